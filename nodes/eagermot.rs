@@ -1,0 +1,5 @@
+//! `eagermot`: the offline and umbrella command line (track, eval, demo).
+
+fn main() -> anyhow::Result<()> {
+    Ok(())
+}

@@ -1,0 +1,56 @@
+//! Error types of the library. Everything that reads a file says which file and which line.
+
+use std::path::PathBuf;
+
+/// An error while reading a data file: the file, the 1-based line (0 when the error is not
+/// about one line) and what is wrong.
+#[derive(Debug, thiserror::Error)]
+#[error("{}:{line}: {msg}", file.display())]
+pub struct ParseError {
+    pub file: PathBuf,
+    pub line: usize,
+    pub msg: String,
+}
+
+impl ParseError {
+    pub fn new(file: impl Into<PathBuf>, line: usize, msg: impl Into<String>) -> Self {
+        Self {
+            file: file.into(),
+            line,
+            msg: msg.into(),
+        }
+    }
+}
+
+/// Errors of the library.
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    #[error(transparent)]
+    Parse(#[from] ParseError),
+    #[error("{}: {source}", path.display())]
+    Io {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("configuration: {0}")]
+    Config(String),
+    #[error("{0}")]
+    Invalid(String),
+}
+
+impl Error {
+    pub fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
+        Error::Io {
+            path: path.into(),
+            source,
+        }
+    }
+}
+
+pub type Result<T> = std::result::Result<T, Error>;
+
+/// Reads a whole text file, mapping the I/O error to one that names the file.
+pub fn read_to_string(path: &std::path::Path) -> Result<String> {
+    std::fs::read_to_string(path).map_err(|e| Error::io(path, e))
+}

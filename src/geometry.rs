@@ -1,0 +1,464 @@
+//! Geometry: oriented 3D boxes (REP-103), 2D boxes, projection into a camera, IoUs and the
+//! scaled distance of EagerMOT's first association stage.
+//!
+//! Frames: REP-103, x forward, y left, z up; yaw about +z; the centre of a box is its geometric
+//! centre and its size is (length along the heading, width, height) in metres.
+//! Parry (glam types) appears only in this module's tests, as an independent check of the
+//! polygon intersection (see [`convex_intersection_area`]).
+
+use nalgebra::{Matrix3x4, Matrix4, Vector3, Vector4};
+use std::f64::consts::PI;
+
+/// An axis-aligned image box, pixels, `x1 <= x2`, `y1 <= y2`.
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
+pub struct Box2D {
+    pub x1: f64,
+    pub y1: f64,
+    pub x2: f64,
+    pub y2: f64,
+}
+
+impl Box2D {
+    pub fn new(x1: f64, y1: f64, x2: f64, y2: f64) -> Self {
+        Self { x1, y1, x2, y2 }
+    }
+
+    pub fn width(&self) -> f64 {
+        self.x2 - self.x1
+    }
+
+    pub fn height(&self) -> f64 {
+        self.y2 - self.y1
+    }
+
+    /// Area; 0 for an empty or inverted box.
+    pub fn area(&self) -> f64 {
+        self.width().max(0.0) * self.height().max(0.0)
+    }
+
+    /// Area of the intersection with `o` (no "+1 pixel" convention).
+    pub fn intersection(&self, o: &Box2D) -> f64 {
+        let w = self.x2.min(o.x2) - self.x1.max(o.x1);
+        let h = self.y2.min(o.y2) - self.y1.max(o.y1);
+        if w <= 0.0 || h <= 0.0 { 0.0 } else { w * h }
+    }
+
+    /// IoU = |A ∩ B| / (|A| + |B| − |A ∩ B|); 0 when the union is empty.
+    pub fn iou(&self, o: &Box2D) -> f64 {
+        let i = self.intersection(o);
+        let u = self.area() + o.area() - i;
+        if u <= 0.0 { 0.0 } else { i / u }
+    }
+}
+
+/// An oriented 3D box in REP-103: geometric centre, size (l, w, h), yaw about +z.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Box3D {
+    pub center: [f64; 3],
+    /// (length along the heading, width, height), metres.
+    pub size: [f64; 3],
+    pub yaw: f64,
+}
+
+impl Box3D {
+    pub fn new(center: [f64; 3], size: [f64; 3], yaw: f64) -> Self {
+        Self { center, size, yaw }
+    }
+
+    /// The footprint in the x-y plane, counter-clockwise.
+    pub fn bev_corners(&self) -> [[f64; 2]; 4] {
+        let (s, c) = self.yaw.sin_cos();
+        let (hl, hw) = (self.size[0] / 2.0, self.size[1] / 2.0);
+        let [cx, cy, _] = self.center;
+        let pt = |u: f64, v: f64| [cx + u * c - v * s, cy + u * s + v * c];
+        [pt(hl, hw), pt(-hl, hw), pt(-hl, -hw), pt(hl, -hw)]
+    }
+
+    /// The 8 corners: the 4 footprint corners at the bottom, then the same 4 at the top.
+    pub fn corners(&self) -> [[f64; 3]; 8] {
+        let bev = self.bev_corners();
+        let zb = self.center[2] - self.size[2] / 2.0;
+        let zt = self.center[2] + self.size[2] / 2.0;
+        let mut out = [[0.0; 3]; 8];
+        for i in 0..4 {
+            out[i] = [bev[i][0], bev[i][1], zb];
+            out[i + 4] = [bev[i][0], bev[i][1], zt];
+        }
+        out
+    }
+
+    pub fn volume(&self) -> f64 {
+        self.size[0] * self.size[1] * self.size[2]
+    }
+
+    /// The same box moved by a rigid transform (4×4, homogeneous); yaw follows the rotation's
+    /// heading about z (the transforms used here are near-planar).
+    pub fn transformed(&self, t: &Matrix4<f64>) -> Box3D {
+        let c = t * Vector4::new(self.center[0], self.center[1], self.center[2], 1.0);
+        let (s, co) = self.yaw.sin_cos();
+        let d = t.fixed_view::<3, 3>(0, 0) * Vector3::new(co, s, 0.0);
+        Box3D {
+            center: [c[0], c[1], c[2]],
+            size: self.size,
+            yaw: d[1].atan2(d[0]),
+        }
+    }
+}
+
+/// Signed area of a polygon (positive when counter-clockwise).
+pub fn polygon_signed_area(p: &[[f64; 2]]) -> f64 {
+    let n = p.len();
+    let mut a = 0.0;
+    for i in 0..n {
+        let j = (i + 1) % n;
+        a += p[i][0] * p[j][1] - p[j][0] * p[i][1];
+    }
+    a / 2.0
+}
+
+/// Area of the intersection of two convex polygons, in either winding.
+///
+/// Sutherland–Hodgman: `a` is clipped by each edge's half-plane of `b` (counter-clockwise,
+/// points on an edge count as inside), then the shoelace area of what is left. Shared and
+/// collinear edges are exact here: identical boxes give exactly their area. (parry 0.31's
+/// `convex_polygons_intersection_points` returns the vertices twice for identical polygons,
+/// doubling the area, so it is used only as an independent cross-check in the tests.)
+pub fn convex_intersection_area(a: &[[f64; 2]], b: &[[f64; 2]]) -> f64 {
+    if a.len() < 3 || b.len() < 3 {
+        return 0.0;
+    }
+    let ccw = polygon_signed_area(b) >= 0.0;
+    let mut poly: Vec<[f64; 2]> = a.to_vec();
+    let mut next: Vec<[f64; 2]> = Vec::with_capacity(a.len() + b.len());
+    let n = b.len();
+    for i in 0..n {
+        let (p, q) = if ccw {
+            (b[i], b[(i + 1) % n])
+        } else {
+            (b[(i + 1) % n], b[i])
+        };
+        // side > 0: left of p→q, inside for a counter-clockwise clipper.
+        let side = |r: [f64; 2]| (q[0] - p[0]) * (r[1] - p[1]) - (q[1] - p[1]) * (r[0] - p[0]);
+        next.clear();
+        let m = poly.len();
+        for j in 0..m {
+            let s = poly[j];
+            let e = poly[(j + 1) % m];
+            let (ds, de) = (side(s), side(e));
+            if ds >= 0.0 {
+                next.push(s);
+                if de < 0.0 {
+                    let t = ds / (ds - de);
+                    next.push([s[0] + t * (e[0] - s[0]), s[1] + t * (e[1] - s[1])]);
+                }
+            } else if de >= 0.0 {
+                let t = ds / (ds - de);
+                next.push([s[0] + t * (e[0] - s[0]), s[1] + t * (e[1] - s[1])]);
+            }
+        }
+        std::mem::swap(&mut poly, &mut next);
+        if poly.len() < 3 {
+            return 0.0;
+        }
+    }
+    polygon_signed_area(&poly).abs()
+}
+
+/// Bird's-eye-view IoU of two oriented boxes: footprint intersection / footprint union.
+pub fn iou_bev(a: &Box3D, b: &Box3D) -> f64 {
+    let i = convex_intersection_area(&a.bev_corners(), &b.bev_corners());
+    let u = a.size[0] * a.size[1] + b.size[0] * b.size[1] - i;
+    if u <= 0.0 { 0.0 } else { i / u }
+}
+
+/// 3D IoU: footprint intersection × height overlap / union of the volumes.
+pub fn iou_3d(a: &Box3D, b: &Box3D) -> f64 {
+    let h_ov = ((a.center[2] + a.size[2] / 2.0).min(b.center[2] + b.size[2] / 2.0)
+        - (a.center[2] - a.size[2] / 2.0).max(b.center[2] - b.size[2] / 2.0))
+    .max(0.0);
+    if h_ov <= 0.0 {
+        return 0.0;
+    }
+    let i = convex_intersection_area(&a.bev_corners(), &b.bev_corners()) * h_ov;
+    let u = a.volume() + b.volume() - i;
+    if u <= 0.0 { 0.0 } else { i / u }
+}
+
+/// Wraps an angle to (−π, π].
+pub fn wrap_angle(a: f64) -> f64 {
+    let mut r = a.rem_euclid(2.0 * PI);
+    if r > PI {
+        r -= 2.0 * PI;
+    }
+    r
+}
+
+/// The yaw difference taken modulo π, in [−π/2, π/2]: a box flipped by π is the same box.
+pub fn yaw_diff_mod_pi(a: f64, b: f64) -> f64 {
+    let mut d = (a - b).rem_euclid(PI);
+    if d > PI / 2.0 {
+        d -= PI;
+    }
+    d
+}
+
+/// Brings `yaw` to within π/2 of `reference`, allowing the π flip, through a properly wrapped
+/// difference: the result is `reference + yaw_diff_mod_pi(yaw, reference)`.
+pub fn align_yaw(yaw: f64, reference: f64) -> f64 {
+    reference + yaw_diff_mod_pi(yaw, reference)
+}
+
+/// EagerMOT's scaled distance: `d = ‖ρ_i − ρ_j‖ · (2 − cos Δθ)`, with `ρ = [x, y, z, l, w, h]`
+/// and Δθ the yaw difference modulo π (so the factor lies in [1, 2]).
+pub fn scaled_distance(a: &Box3D, b: &Box3D) -> f64 {
+    let mut s = 0.0;
+    for k in 0..3 {
+        s += (a.center[k] - b.center[k]).powi(2) + (a.size[k] - b.size[k]).powi(2);
+    }
+    s.sqrt() * (2.0 - yaw_diff_mod_pi(a.yaw, b.yaw).cos())
+}
+
+/// Euclidean distance between the centres in the ground plane (x, y).
+pub fn ground_distance(a: &Box3D, b: &Box3D) -> f64 {
+    ((a.center[0] - b.center[0]).powi(2) + (a.center[1] - b.center[1]).powi(2)).sqrt()
+}
+
+/// A pinhole camera: a 3×4 projection of camera-frame points (x right, y down, z forward,
+/// as KITTI's rectified frame), the transform from the ego/LiDAR frame to that frame, and the
+/// image size.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Camera {
+    pub name: String,
+    /// 3×4 projection applied to homogeneous camera-frame points.
+    pub projection: Matrix3x4<f64>,
+    /// Ego (REP-103) → camera frame, homogeneous.
+    pub cam_from_ego: Matrix4<f64>,
+    pub width: f64,
+    pub height: f64,
+    /// projection · cam_from_ego, precomputed.
+    full: Matrix3x4<f64>,
+}
+
+impl Camera {
+    pub fn new(
+        name: impl Into<String>,
+        projection: Matrix3x4<f64>,
+        cam_from_ego: Matrix4<f64>,
+        width: f64,
+        height: f64,
+    ) -> Self {
+        Self {
+            name: name.into(),
+            projection,
+            cam_from_ego,
+            width,
+            height,
+            full: projection * cam_from_ego,
+        }
+    }
+
+    /// Projects an ego-frame point; `None` when it is not in front of the camera (depth ≤ 0).
+    pub fn project_point(&self, p: [f64; 3]) -> Option<[f64; 2]> {
+        let q = self.full * Vector4::new(p[0], p[1], p[2], 1.0);
+        if q[2] <= 0.0 {
+            return None;
+        }
+        Some([q[0] / q[2], q[1] / q[2]])
+    }
+
+    /// The projection of a 3D box (ego frame) into the image: min/max of the corners in front
+    /// of the camera, clipped to the image. Not visible (`None`) with fewer than 4 corners in
+    /// front or when the clipped box is empty.
+    pub fn project_box(&self, b: &Box3D) -> Option<Box2D> {
+        let (mut x1, mut y1, mut x2, mut y2) = (f64::MAX, f64::MAX, f64::MIN, f64::MIN);
+        let mut n = 0;
+        for c in b.corners() {
+            if let Some([u, v]) = self.project_point(c) {
+                n += 1;
+                x1 = x1.min(u);
+                y1 = y1.min(v);
+                x2 = x2.max(u);
+                y2 = y2.max(v);
+            }
+        }
+        if n < 4 {
+            return None;
+        }
+        let bx = Box2D::new(
+            x1.max(0.0),
+            y1.max(0.0),
+            x2.min(self.width),
+            y2.min(self.height),
+        );
+        if bx.x2 <= bx.x1 || bx.y2 <= bx.y1 {
+            return None;
+        }
+        Some(bx)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn close(a: f64, b: f64, tol: f64) -> bool {
+        (a - b).abs() <= tol
+    }
+
+    #[test]
+    fn iou2d_cases() {
+        let a = Box2D::new(0.0, 0.0, 100.0, 70.0);
+        assert_eq!(a.iou(&a), 1.0);
+        // Shifted 25 px: 75/125.
+        let b = Box2D::new(25.0, 0.0, 125.0, 70.0);
+        assert!(close(a.iou(&b), 0.6, 1e-12));
+        // Disjoint and touching: 0.
+        assert_eq!(a.iou(&Box2D::new(200.0, 0.0, 300.0, 70.0)), 0.0);
+        assert_eq!(a.iou(&Box2D::new(100.0, 0.0, 200.0, 70.0)), 0.0);
+        // Nested: area ratio.
+        let n = Box2D::new(10.0, 10.0, 60.0, 45.0);
+        assert!(close(a.iou(&n), 50.0 * 35.0 / 7000.0, 1e-12));
+    }
+
+    #[test]
+    fn iou3d_cases() {
+        let a = Box3D::new([10.0, 0.0, 0.75], [3.9, 1.6, 1.5], 0.0);
+        assert!(close(iou_3d(&a, &a), 1.0, 1e-12));
+        // Identical rotated boxes (collinear edges everywhere).
+        let r = Box3D::new([10.0, 3.0, 0.75], [3.9, 1.6, 1.5], 0.3);
+        assert!(close(iou_3d(&r, &r), 1.0, 1e-12));
+        assert!(close(iou_bev(&r, &r), 1.0, 1e-12));
+        // Offset by (0.03, 0.04).
+        let b = Box3D::new([10.03, 0.04, 0.75], [3.9, 1.6, 1.5], 0.0);
+        assert!(close(iou_3d(&a, &b), 0.937046, 1e-6));
+        // 4 × 2 box and the same rotated by 90°: 4 / (8 + 8 − 4) = 1/3.
+        let c = Box3D::new([0.0, 0.0, 0.0], [4.0, 2.0, 1.5], 0.0);
+        let d = Box3D::new([0.0, 0.0, 0.0], [4.0, 2.0, 1.5], PI / 2.0);
+        assert!(close(iou_3d(&c, &d), 1.0 / 3.0, 1e-12));
+        // Height shifted by half.
+        let e = Box3D::new([0.0, 0.0, 0.5], [4.0, 2.0, 1.5], 0.0);
+        assert!(close(iou_3d(&c, &e), 0.5, 1e-12));
+        // Disjoint, touching, nested.
+        let f = Box3D::new([4.0, 0.0, 0.0], [4.0, 2.0, 1.5], 0.0);
+        assert_eq!(iou_3d(&c, &f), 0.0);
+        let g = Box3D::new([10.0, 0.0, 0.0], [4.0, 2.0, 1.5], 0.0);
+        assert_eq!(iou_3d(&c, &g), 0.0);
+        let h = Box3D::new([0.2, 0.1, 0.0], [2.0, 1.0, 1.5], 0.4);
+        // Nested: the small box's volume over the large one's.
+        assert!(close(iou_3d(&c, &h), 3.0 / 12.0, 1e-12));
+        assert!(close(iou_3d(&h, &c), 3.0 / 12.0, 1e-12));
+    }
+
+    #[test]
+    fn scaled_distance_and_flips() {
+        let a = Box3D::new([0.0, 0.0, 0.0], [4.0, 2.0, 1.5], PI - 0.01);
+        let b = Box3D::new([0.0, 0.0, 0.0], [4.0, 2.0, 1.5], -PI + 0.01);
+        let c = Box3D::new([3.0, 4.0, 0.0], [4.0, 2.0, 1.5], 0.0);
+        // Same centre/size: distance 0 whatever the angle.
+        assert_eq!(scaled_distance(&a, &b), 0.0);
+        // Near ±π the yaw difference is 0.02, not 2π − 0.02.
+        assert!(close(yaw_diff_mod_pi(a.yaw, b.yaw).abs(), 0.02, 1e-12));
+        // Flipped by π: factor 1.
+        let cf = Box3D { yaw: PI, ..c };
+        let c0 = Box3D::new([0.0, 0.0, 0.0], [4.0, 2.0, 1.5], 0.0);
+        assert!(close(scaled_distance(&c0, &cf), 5.0, 1e-12));
+        // 90°: factor 2.
+        let c90 = Box3D { yaw: PI / 2.0, ..c };
+        assert!(close(scaled_distance(&c0, &c90), 10.0, 1e-12));
+        // align_yaw never returns an angle 2π away.
+        assert!(close(align_yaw(-PI + 0.01, PI - 0.01), PI + 0.01, 1e-12));
+        assert!(close(align_yaw(0.1 + PI, 0.0), 0.1, 1e-12));
+        assert!(close(wrap_angle(3.0 * PI + 0.5), -PI + 0.5, 1e-12));
+    }
+
+    #[test]
+    fn projection_depth_check_and_clipping() {
+        // Camera looking along +x of the ego frame: cam x = −ego y, cam y = −ego z, cam z = ego x.
+        #[rustfmt::skip]
+        let cam_from_ego = Matrix4::new(
+            0.0, -1.0, 0.0, 0.0,
+            0.0, 0.0, -1.0, 0.0,
+            1.0, 0.0, 0.0, 0.0,
+            0.0, 0.0, 0.0, 1.0,
+        );
+        #[rustfmt::skip]
+        let p = Matrix3x4::new(
+            500.0, 0.0, 600.0, 0.0,
+            0.0, 500.0, 200.0, 0.0,
+            0.0, 0.0, 1.0, 0.0,
+        );
+        let cam = Camera::new("c", p, cam_from_ego, 1200.0, 400.0);
+        let front = Box3D::new([10.0, 0.0, 0.0], [2.0, 2.0, 2.0], 0.0);
+        let b = cam.project_box(&front).unwrap();
+        // Nearest face at depth 9: ±1 m → ±500/9 px around the principal point.
+        assert!(close(b.x1, 600.0 - 500.0 / 9.0, 1e-9));
+        assert!(close(b.y2, 200.0 + 500.0 / 9.0, 1e-9));
+        let behind = Box3D::new([-10.0, 0.0, 0.0], [2.0, 2.0, 2.0], 0.0);
+        assert!(cam.project_box(&behind).is_none());
+        // Straddling the image plane: only 4 corners in front, clipped to the image.
+        let near = Box3D::new([0.0, 0.0, 0.0], [2.0, 2.0, 2.0], 0.0);
+        let nb = cam.project_box(&near).unwrap();
+        assert!(nb.x1 >= 0.0 && nb.x2 <= 1200.0 && nb.y1 >= 0.0 && nb.y2 <= 400.0);
+        // Far to the side: outside the image.
+        let side = Box3D::new([10.0, 100.0, 0.0], [2.0, 2.0, 2.0], 0.0);
+        assert!(cam.project_box(&side).is_none());
+    }
+}
+
+#[cfg(test)]
+mod parry_cross_check {
+    use super::*;
+    use parry2d_f64::math::Vector2 as PVec2;
+    use parry2d_f64::transformation::convex_polygons_intersection_points;
+
+    /// Our clipping agrees with parry's on generic (non-collinear) pairs of boxes.
+    #[test]
+    fn agrees_with_parry_on_generic_boxes() {
+        let mut seed = 0x9e3779b97f4a7c15u64;
+        let mut rnd = move || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let mut compared = 0;
+        for _ in 0..2000 {
+            let a = Box3D::new(
+                [rnd() * 4.0, rnd() * 4.0, 0.0],
+                [1.0 + 4.0 * rnd(), 0.5 + 2.0 * rnd(), 1.0],
+                rnd() * 6.28 - 3.14,
+            );
+            let b = Box3D::new(
+                [rnd() * 4.0, rnd() * 4.0, 0.0],
+                [1.0 + 4.0 * rnd(), 0.5 + 2.0 * rnd(), 1.0],
+                rnd() * 6.28 - 3.14,
+            );
+            let ours = convex_intersection_area(&a.bev_corners(), &b.bev_corners());
+            let pa: Vec<PVec2> = a
+                .bev_corners()
+                .iter()
+                .map(|p| PVec2::new(p[0], p[1]))
+                .collect();
+            let pb: Vec<PVec2> = b
+                .bev_corners()
+                .iter()
+                .map(|p| PVec2::new(p[0], p[1]))
+                .collect();
+            let mut out = Vec::new();
+            convex_polygons_intersection_points(&pa, &pb, &mut out);
+            let theirs = if out.len() < 3 {
+                0.0
+            } else {
+                polygon_signed_area(&out.iter().map(|v| [v.x, v.y]).collect::<Vec<_>>()).abs()
+            };
+            assert!(
+                (ours - theirs).abs() < 1e-9,
+                "{a:?} {b:?}: {ours} vs {theirs}"
+            );
+            if ours > 0.0 {
+                compared += 1;
+            }
+        }
+        assert!(compared > 500, "too few overlapping pairs: {compared}");
+    }
+}
