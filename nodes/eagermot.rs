@@ -1,5 +1,109 @@
-//! `eagermot`: the offline and umbrella command line (track, eval, demo).
+//! `eagermot`: the offline and umbrella command line.
+//!
+//! - `eagermot track kitti --data DIR --split val --config FILE --out DIR [--no-2d]`
+//! - `eagermot eval kitti --data DIR --results DIR --split val [--classes ..] [--json FILE]`
 
-fn main() -> anyhow::Result<()> {
+use anyhow::{Context, Result, bail};
+use clap::{Parser, Subcommand};
+use eagermot::config::TrackerConfig;
+use eagermot::kitti::{Sources, split};
+use eagermot::offline::{TrackOptions, track_kitti};
+use std::path::PathBuf;
+
+#[derive(Parser)]
+#[command(name = "eagermot", version, about = "EagerMOT 3D multi-object tracking: offline runs, evaluation, demo")]
+struct Cli {
+    #[command(subcommand)]
+    cmd: Cmd,
+}
+
+#[derive(Subcommand)]
+enum Cmd {
+    /// Track a dataset offline and write KITTI tracking result files.
+    Track {
+        /// Dataset: only `kitti` for now.
+        dataset: String,
+        #[command(flatten)]
+        args: TrackArgs,
+    },
+}
+
+#[derive(clap::Args)]
+struct TrackArgs {
+    /// Folder laid out like `data/kitti` (calib/, oxts/, image_sizes.txt, detections/).
+    #[arg(long)]
+    data: PathBuf,
+    /// `val`, `train`, `all` or a list like `0001,0006`.
+    #[arg(long, default_value = "val")]
+    split: String,
+    /// Tracker configuration (TOML); default: the shipped config/kitti.toml.
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Output folder for NNNN.txt result files.
+    #[arg(long)]
+    out: PathBuf,
+    /// Ignore the 2D detections (the paper's "No 2D info" ablation).
+    #[arg(long)]
+    no_2d: bool,
+    /// 3D detections laid out as `<class>/NNNN.txt` (default `<data>/detections/pointrcnn`).
+    #[arg(long)]
+    det3d: Option<PathBuf>,
+    /// 2D detections laid out as `<class>/NNNN.txt` (default `<data>/detections/rrc`).
+    #[arg(long)]
+    det2d: Option<PathBuf>,
+    /// No progress bar.
+    #[arg(long)]
+    quiet: bool,
+}
+
+fn track(dataset: &str, a: TrackArgs) -> Result<()> {
+    if dataset != "kitti" {
+        bail!("unknown dataset {dataset:?}: only `kitti` is supported");
+    }
+    let mut config = match &a.config {
+        Some(p) => TrackerConfig::from_file(p)?,
+        None => TrackerConfig::kitti(),
+    };
+    if a.no_2d {
+        config.tracker.use_2d = false;
+    }
+    let mut sources = Sources::kitti(&a.data);
+    if let Some(d) = a.det3d {
+        sources.det3d = d;
+    }
+    if let Some(d) = a.det2d {
+        sources.det2d = Some(d);
+    }
+    if !config.tracker.use_2d {
+        sources.det2d = None;
+    }
+    let opts = TrackOptions {
+        sources,
+        sequences: split(&a.split)?,
+        config,
+        out: a.out.clone(),
+        progress: !a.quiet,
+    };
+    let s = track_kitti(&opts).context("tracking failed")?;
+    for w in &s.warnings {
+        eprintln!("warning: {w}");
+    }
+    println!(
+        "{} sequences, {} frames, {} tracks, {} reported track-frames ({} 2D-only updates), {} lines skipped",
+        s.sequences, s.frames, s.tracks, s.reported_track_frames, s.updates_2d, s.skipped_lines
+    );
+    println!(
+        "tracker time {:.3} s: {:.0} frames/s (parsing and writing excluded); results in {}",
+        s.tracker_seconds,
+        s.frames_per_second,
+        a.out.display()
+    );
     Ok(())
+}
+
+fn main() -> Result<()> {
+    let cli = Cli::parse();
+    match cli.cmd {
+        Cmd::Track { dataset, args } => track(&dataset, args),
+    }
 }

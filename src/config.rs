@@ -1,0 +1,267 @@
+//! Tracker configuration: one TOML file per dataset or deployment, per-class values keyed by
+//! class name (`[classes.car] fusion_iou = 0.01`). Checked at load time; an error names the
+//! field. Every field is documented in `config/kitti.toml`.
+
+use crate::error::{Error, Result};
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::path::Path;
+
+/// The first association stage's affinity between a track's predicted box and a detection.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FirstStageMetric {
+    /// `‖ρ_i − ρ_j‖ · (2 − cos Δθ)`, accept when ≤ `first_stage_threshold`.
+    ScaledDistance,
+    /// 3D IoU, accept when ≥ `first_stage_threshold`.
+    Iou3d,
+    /// Distance between the centres on the ground plane, accept when ≤ `first_stage_threshold`.
+    GroundDistance,
+}
+
+impl FirstStageMetric {
+    /// Whether a smaller value is a better match (a distance) or a larger one (an IoU).
+    pub fn is_distance(self) -> bool {
+        !matches!(self, FirstStageMetric::Iou3d)
+    }
+}
+
+/// How pairs are matched in fusion and both association stages.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Matching {
+    /// Best pairs first (the reference).
+    Greedy,
+    /// Optimal assignment over the admissible pairs.
+    Hungarian,
+}
+
+/// Which score a reported track gets.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ScoreRule {
+    /// The reference implementation's rule: `s` while `time_since_2d_update < Age_2d`, else
+    /// `s / (2 · (time_since_2d_update + 1 − Age_2d))`. Only confirmed tracks are reported.
+    Reference,
+    /// The paper's text: unconfirmed tracks are reported too, with half the score.
+    HalveUnconfirmed,
+}
+
+/// What happens to the other cameras' 2D detections when a 3D detection matched in several
+/// cameras keeps the camera where its projection is largest.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum MultiCameraFusion {
+    /// They go back to the 2D-only pool (ours).
+    ReturnToPool,
+    /// They are dropped (the reference).
+    Drop,
+}
+
+/// Parameters of one class (algorithm.md §7).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ClassParams {
+    /// A 3D detection is kept if `score > det_score`.
+    pub det_score: f64,
+    /// A 2D detection is kept if `score > seg_score`.
+    pub seg_score: f64,
+    /// θ_fusion: a projected 3D box and a 2D box are fused when IoU ≥ this.
+    pub fusion_iou: f64,
+    /// θ_3d: first-stage acceptance (a distance upper bound, or an IoU lower bound).
+    pub first_stage_threshold: f64,
+    /// θ_2d: second-stage acceptance, IoU ≥ this.
+    pub second_stage_iou: f64,
+    /// Age_max: a track dies when `time_since_update ≥ max_age`.
+    pub max_age: u32,
+    /// min_hits: a track is confirmed when `hits ≥ min_hits`.
+    pub min_hits: u32,
+    /// Age_2d: the score is not decayed while `time_since_2d_update < max_age_2d`.
+    pub max_age_2d: u32,
+}
+
+/// Constant-velocity Kalman filter numbers, at the nominal frame period.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct KalmanParams {
+    /// Initial variance of x y z θ l w h.
+    pub p0_state: f64,
+    /// Initial variance of the velocity, in (m / frame)².
+    pub p0_velocity: f64,
+    /// Process noise of x y z θ l w h per frame.
+    pub q_state: f64,
+    /// Process noise of the velocity per frame, in (m / frame)².
+    pub q_velocity: f64,
+    /// Measurement noise of x y z θ l w h.
+    pub r: f64,
+}
+
+impl Default for KalmanParams {
+    fn default() -> Self {
+        Self {
+            p0_state: 10.0,
+            p0_velocity: 10_000.0,
+            q_state: 1.0,
+            q_velocity: 0.01,
+            r: 0.01,
+        }
+    }
+}
+
+fn default_true() -> bool {
+    true
+}
+
+/// Settings that apply to every class.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TrackerParams {
+    pub first_stage_metric: FirstStageMetric,
+    pub matching: Matching,
+    pub score_rule: ScoreRule,
+    pub multi_camera_fusion: MultiCameraFusion,
+    /// Nominal frame period in seconds (KITTI: 0.1). The Kalman numbers are per this period.
+    pub frame_period: f64,
+    /// Track in a world frame (ego-motion compensation) when ego poses are given.
+    #[serde(default = "default_true")]
+    pub ego_motion: bool,
+    /// Use the 2D detections at all (false: the paper's "No 2D info" ablation).
+    #[serde(default = "default_true")]
+    pub use_2d: bool,
+    /// `time_since_2d_update` of a track born without a 2D box ("long ago").
+    #[serde(default = "default_long_ago")]
+    pub long_ago_2d: u32,
+}
+
+fn default_long_ago() -> u32 {
+    10
+}
+
+/// The whole tracker configuration.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TrackerConfig {
+    pub tracker: TrackerParams,
+    #[serde(default)]
+    pub kalman: KalmanParams,
+    /// Per-class parameters, keyed by class name. The class index used inside the tracker is
+    /// the position in this (sorted) map.
+    pub classes: BTreeMap<String, ClassParams>,
+}
+
+impl TrackerConfig {
+    /// Reads and checks a TOML file.
+    pub fn from_file(path: &Path) -> Result<Self> {
+        let text = crate::error::read_to_string(path)?;
+        Self::from_toml(&text).map_err(|e| Error::Config(format!("{}: {e}", path.display())))
+    }
+
+    /// Parses and checks TOML text; the error names the field.
+    pub fn from_toml(text: &str) -> std::result::Result<Self, String> {
+        let cfg: TrackerConfig = toml::from_str(text).map_err(|e| e.to_string())?;
+        cfg.validate()?;
+        Ok(cfg)
+    }
+
+    /// The reference's best KITTI parameters (the same as `config/kitti.toml`).
+    pub fn kitti() -> Self {
+        // The file is embedded so that the default and the shipped file cannot disagree.
+        match Self::from_toml(include_str!("../config/kitti.toml")) {
+            Ok(c) => c,
+            Err(e) => panic!("config/kitti.toml shipped with the crate is invalid: {e}"),
+        }
+    }
+
+    /// Checks every value; the error names the field.
+    pub fn validate(&self) -> std::result::Result<(), String> {
+        let t = &self.tracker;
+        if !(t.frame_period.is_finite() && t.frame_period > 0.0) {
+            return Err("tracker.frame_period must be a positive number of seconds".into());
+        }
+        let k = &self.kalman;
+        for (name, v) in [
+            ("kalman.p0_state", k.p0_state),
+            ("kalman.p0_velocity", k.p0_velocity),
+            ("kalman.q_state", k.q_state),
+            ("kalman.q_velocity", k.q_velocity),
+            ("kalman.r", k.r),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(format!("{name} must be positive and finite, is {v}"));
+            }
+        }
+        if self.classes.is_empty() {
+            return Err("classes: at least one class is needed".into());
+        }
+        for (name, c) in &self.classes {
+            for (field, v) in [
+                ("det_score", c.det_score),
+                ("seg_score", c.seg_score),
+                ("fusion_iou", c.fusion_iou),
+                ("first_stage_threshold", c.first_stage_threshold),
+                ("second_stage_iou", c.second_stage_iou),
+            ] {
+                if !v.is_finite() {
+                    return Err(format!("classes.{name}.{field} must be finite"));
+                }
+            }
+            for (field, v) in [
+                ("fusion_iou", c.fusion_iou),
+                ("second_stage_iou", c.second_stage_iou),
+            ] {
+                if !(0.0..=1.0).contains(&v) {
+                    return Err(format!("classes.{name}.{field} is an IoU in [0, 1], is {v}"));
+                }
+            }
+            if c.first_stage_threshold < 0.0 {
+                return Err(format!("classes.{name}.first_stage_threshold must be ≥ 0"));
+            }
+            if c.max_age == 0 {
+                return Err(format!("classes.{name}.max_age must be ≥ 1"));
+            }
+        }
+        Ok(())
+    }
+
+    /// The class index of a name, if configured.
+    pub fn class_index(&self, name: &str) -> Option<usize> {
+        self.classes.keys().position(|k| k == name)
+    }
+
+    /// Class names in index order.
+    pub fn class_names(&self) -> Vec<String> {
+        self.classes.keys().cloned().collect()
+    }
+
+    /// Class parameters in index order.
+    pub fn class_params(&self) -> Vec<ClassParams> {
+        self.classes.values().copied().collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn shipped_kitti_config_is_valid() {
+        let c = TrackerConfig::kitti();
+        assert_eq!(c.class_names(), vec!["car", "cyclist", "pedestrian"]);
+        let car = c.classes["car"];
+        assert_eq!(car.first_stage_threshold, 3.5);
+        assert_eq!(c.classes["pedestrian"].seg_score, 0.9);
+        assert_eq!(c.classes["pedestrian"].min_hits, 2);
+        // Cyclists use the car values.
+        assert_eq!(c.classes["cyclist"], car);
+    }
+
+    #[test]
+    fn errors_name_the_field() {
+        let text = include_str!("../config/kitti.toml").replace("fusion_iou = 0.01", "fusion_iou = 1.5");
+        let e = TrackerConfig::from_toml(&text).unwrap_err();
+        assert!(e.contains("fusion_iou"), "{e}");
+        let text = include_str!("../config/kitti.toml").replace("max_age = 3", "max_agee = 3");
+        let e = TrackerConfig::from_toml(&text).unwrap_err();
+        assert!(e.contains("max_agee"), "{e}");
+    }
+}

@@ -1,0 +1,207 @@
+//! Fusion (EagerMOT §III-A): per camera and per class, 3D detections are projected into the
+//! image and greedily matched to the 2D detections by IoU ≥ θ_fusion. The result is a list of
+//! instances: fused (3D + 2D), 3D-only and 2D-only.
+
+use crate::association::{Affinity, match_pairs};
+use crate::config::{ClassParams, Matching, MultiCameraFusion};
+use crate::detection::{Detection2D, Detection3D};
+use crate::geometry::{Box2D, Camera};
+
+/// One observed object of a frame: a 3D detection, a 2D detection in one camera, or both.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Instance {
+    pub class: usize,
+    /// Index into the frame's 3D detections.
+    pub det3d: Option<usize>,
+    /// `(camera, index into that camera's 2D detections)`.
+    pub det2d: Option<(usize, usize)>,
+}
+
+impl Instance {
+    pub fn is_fused(&self) -> bool {
+        self.det3d.is_some() && self.det2d.is_some()
+    }
+}
+
+/// Fuses one frame's detections. `dets2d[c]` are camera `c`'s 2D detections; `cameras[c]` its
+/// calibration. 3D boxes are in the ego frame the cameras are calibrated against.
+///
+/// 1. Each 3D box is projected into camera `c` (corners behind the camera dropped; fewer than 4
+///    left, or empty after clipping to the image: not visible in `c`).
+/// 2. IoU of every projected box with every 2D detection of the same class.
+/// 3. Greedy matching (or optimal), a pair taken when IoU ≥ θ_fusion.
+/// 4. A 3D detection fused in several cameras keeps the camera where its projected box has the
+///    largest area; the other cameras' 2D detections return to the 2D-only pool or are dropped,
+///    as `multi` says.
+pub fn fuse(
+    dets3d: &[Detection3D],
+    dets2d: &[Vec<Detection2D>],
+    cameras: &[Camera],
+    params: &[ClassParams],
+    matching: Matching,
+    multi: MultiCameraFusion,
+) -> Vec<Instance> {
+    // Per 3D detection, the candidate fusions: (camera, 2D index, projected area).
+    let mut fused_in: Vec<Vec<(usize, usize, f64)>> = vec![Vec::new(); dets3d.len()];
+    let mut used2d: Vec<Vec<bool>> = dets2d.iter().map(|d| vec![false; d.len()]).collect();
+    for (c, cam) in cameras.iter().enumerate() {
+        let Some(d2) = dets2d.get(c) else { continue };
+        if d2.is_empty() || dets3d.is_empty() {
+            continue;
+        }
+        let projected: Vec<Option<Box2D>> = dets3d.iter().map(|d| cam.project_box(&d.bbox)).collect();
+        let aff = Affinity::build(dets3d.len(), d2.len(), |i, j| {
+            let d3 = &dets3d[i];
+            let b = projected[i]?;
+            if d3.class != d2[j].class {
+                return None;
+            }
+            let iou = b.iou(&d2[j].bbox);
+            let theta = params.get(d3.class)?.fusion_iou;
+            (iou >= theta && iou > 0.0).then_some(iou)
+        });
+        for (i, j) in match_pairs(matching, &aff) {
+            let area = projected[i].map_or(0.0, |b| b.area());
+            fused_in[i].push((c, j, area));
+            used2d[c][j] = true;
+        }
+    }
+    let mut out = Vec::with_capacity(dets3d.len() + dets2d.iter().map(Vec::len).sum::<usize>());
+    for (i, cands) in fused_in.iter().enumerate() {
+        // Largest projected area wins; on a tie the lower camera index.
+        let best = cands
+            .iter()
+            .copied()
+            .reduce(|a, b| if b.2 > a.2 { b } else { a });
+        if let Some((bc, bj, _)) = best {
+            if multi == MultiCameraFusion::ReturnToPool {
+                for &(c, j, _) in cands {
+                    if (c, j) != (bc, bj) {
+                        used2d[c][j] = false;
+                    }
+                }
+            }
+        }
+        out.push(Instance {
+            class: dets3d[i].class,
+            det3d: Some(i),
+            det2d: best.map(|(c, j, _)| (c, j)),
+        });
+    }
+    for (c, d2) in dets2d.iter().enumerate() {
+        for (j, d) in d2.iter().enumerate() {
+            if !used2d[c][j] {
+                out.push(Instance {
+                    class: d.class,
+                    det3d: None,
+                    det2d: Some((c, j)),
+                });
+            }
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::TrackerConfig;
+    use crate::geometry::Box3D;
+    use nalgebra::{Matrix3x4, Matrix4};
+
+    /// A camera at the ego origin rotated by `yaw` about z, looking along its +x.
+    fn camera(name: &str, yaw: f64) -> Camera {
+        let (s, c) = yaw.sin_cos();
+        // ego → camera-body (rotate by −yaw), then body (x fwd, y left, z up) → optical.
+        #[rustfmt::skip]
+        let body = Matrix4::new(
+            c, s, 0.0, 0.0,
+            -s, c, 0.0, 0.0,
+            0.0, 0.0, 1.0, 0.0,
+            0.0, 0.0, 0.0, 1.0,
+        );
+        #[rustfmt::skip]
+        let optical = Matrix4::new(
+            0.0, -1.0, 0.0, 0.0,
+            0.0, 0.0, -1.0, 0.0,
+            1.0, 0.0, 0.0, 0.0,
+            0.0, 0.0, 0.0, 1.0,
+        );
+        #[rustfmt::skip]
+        let p = Matrix3x4::new(
+            500.0, 0.0, 600.0, 0.0,
+            0.0, 500.0, 200.0, 0.0,
+            0.0, 0.0, 1.0, 0.0,
+        );
+        Camera::new(name, p, optical * body, 1200.0, 400.0)
+    }
+
+    fn det3(x: f64, y: f64, class: usize) -> Detection3D {
+        Detection3D {
+            bbox: Box3D::new([x, y, 0.0], [4.0, 1.8, 1.5], 0.0),
+            class,
+            score: 1.0,
+        }
+    }
+
+    #[test]
+    fn fused_3d_only_and_2d_only_instances() {
+        let cfg = TrackerConfig::kitti();
+        let car = cfg.class_index("car").unwrap();
+        let ped = cfg.class_index("pedestrian").unwrap();
+        let cams = vec![camera("front", 0.0)];
+        let d3 = vec![det3(10.0, 0.0, car), det3(10.0, 4.0, car)];
+        let p0 = cams[0].project_box(&d3[0].bbox).unwrap();
+        let d2 = vec![vec![
+            Detection2D::new(p0, car, 0.9),
+            // Same place but another class: not fused.
+            Detection2D::new(p0, ped, 0.95),
+            Detection2D::new(Box2D::new(10.0, 10.0, 20.0, 20.0), car, 0.9),
+        ]];
+        let inst = fuse(&d3, &d2, &cams, &cfg.class_params(), Matching::Greedy, MultiCameraFusion::ReturnToPool);
+        assert_eq!(inst.len(), 4);
+        assert_eq!(inst[0].det2d, Some((0, 0)));
+        assert!(inst[0].is_fused());
+        assert_eq!(inst[1].det2d, None);
+        let only2d: Vec<_> = inst.iter().filter(|i| i.det3d.is_none()).map(|i| i.det2d).collect();
+        assert_eq!(only2d, vec![Some((0, 1)), Some((0, 2))]);
+    }
+
+    #[test]
+    fn ties_go_to_the_first_pair() {
+        let cfg = TrackerConfig::kitti();
+        let car = cfg.class_index("car").unwrap();
+        let cams = vec![camera("front", 0.0)];
+        // Two identical 3D boxes and one 2D box: the first 3D detection gets it.
+        let d3 = vec![det3(10.0, 0.0, car), det3(10.0, 0.0, car)];
+        let p = cams[0].project_box(&d3[0].bbox).unwrap();
+        let d2 = vec![vec![Detection2D::new(p, car, 0.9)]];
+        let inst = fuse(&d3, &d2, &cams, &cfg.class_params(), Matching::Greedy, MultiCameraFusion::ReturnToPool);
+        assert_eq!(inst[0].det2d, Some((0, 0)));
+        assert_eq!(inst[1].det2d, None);
+        assert_eq!(inst.len(), 2);
+    }
+
+    #[test]
+    fn object_seen_by_two_cameras_keeps_the_larger_projection() {
+        let cfg = TrackerConfig::kitti();
+        let car = cfg.class_index("car").unwrap();
+        // Front camera (±50° field of view) and one turned 45° to the left: a car 58°–71° to the
+        // left is at the front view's edge (clipped) and whole in the left one.
+        let cams = vec![camera("front", 0.0), camera("front_left", std::f64::consts::FRAC_PI_4)];
+        let d3 = vec![det3(5.0, 8.0, car)];
+        let pf = cams[0].project_box(&d3[0].bbox).unwrap();
+        let pl = cams[1].project_box(&d3[0].bbox).unwrap();
+        assert!(pl.area() > pf.area(), "{pf:?} {pl:?}");
+        let d2 = vec![vec![Detection2D::new(pf, car, 0.9)], vec![Detection2D::new(pl, car, 0.9)]];
+        let params = cfg.class_params();
+        let inst = fuse(&d3, &d2, &cams, &params, Matching::Greedy, MultiCameraFusion::ReturnToPool);
+        assert_eq!(inst[0].det2d, Some((1, 0)));
+        // Ours: the front camera's box goes back to the 2D-only pool ...
+        assert_eq!(inst.len(), 2);
+        assert_eq!(inst[1].det2d, Some((0, 0)));
+        // ... the reference drops it.
+        let inst = fuse(&d3, &d2, &cams, &params, Matching::Greedy, MultiCameraFusion::Drop);
+        assert_eq!(inst.len(), 1);
+    }
+}

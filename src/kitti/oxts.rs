@@ -1,0 +1,82 @@
+//! KITTI oxts (GPS/IMU) → ego poses in a world frame fixed at the first frame.
+
+use crate::error::{ParseError, Result};
+use nalgebra::{Matrix3, Matrix4, Rotation3, Vector3};
+use std::path::Path;
+
+const EARTH_RADIUS: f64 = 6_378_137.0;
+
+/// One oxts record: position (lat, lon in degrees, alt in metres) and attitude (rad).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Oxts {
+    pub lat: f64,
+    pub lon: f64,
+    pub alt: f64,
+    pub roll: f64,
+    pub pitch: f64,
+    pub yaw: f64,
+}
+
+/// Reads `oxts/NNNN.txt` (30 fields a line; the first 6 are used).
+pub fn read_oxts(path: &Path) -> Result<Vec<Oxts>> {
+    let text = crate::error::read_to_string(path)?;
+    let mut out = Vec::new();
+    for (i, line) in text.lines().enumerate() {
+        let f: Vec<&str> = line.split_whitespace().collect();
+        if f.is_empty() {
+            continue;
+        }
+        if f.len() < 6 {
+            return Err(ParseError::new(path, i + 1, format!("expected 30 fields, found {}", f.len())).into());
+        }
+        let mut v = [0.0; 6];
+        for (k, x) in v.iter_mut().enumerate() {
+            *x = f[k]
+                .parse()
+                .ok()
+                .filter(|x: &f64| x.is_finite())
+                .ok_or_else(|| ParseError::new(path, i + 1, format!("field {} is not a finite number", k + 1)))?;
+        }
+        out.push(Oxts {
+            lat: v[0],
+            lon: v[1],
+            alt: v[2],
+            roll: v[3],
+            pitch: v[4],
+            yaw: v[5],
+        });
+    }
+    Ok(out)
+}
+
+/// IMU poses in a local Mercator frame (the KITTI devkit's convention): scale from the first
+/// latitude, `R = Rz(yaw) Ry(pitch) Rx(roll)`.
+pub fn imu_poses(oxts: &[Oxts]) -> Vec<Matrix4<f64>> {
+    let Some(first) = oxts.first() else {
+        return Vec::new();
+    };
+    let scale = (first.lat.to_radians()).cos();
+    oxts.iter()
+        .map(|o| {
+            let tx = scale * o.lon.to_radians() * EARTH_RADIUS;
+            let ty = scale * EARTH_RADIUS * ((90.0 + o.lat) * std::f64::consts::PI / 360.0).tan().ln();
+            let r: Matrix3<f64> = *Rotation3::from_euler_angles(o.roll, o.pitch, o.yaw).matrix();
+            let mut m = Matrix4::identity();
+            m.fixed_view_mut::<3, 3>(0, 0).copy_from(&r);
+            m.fixed_view_mut::<3, 1>(0, 3).copy_from(&Vector3::new(tx, ty, o.alt));
+            m
+        })
+        .collect()
+}
+
+/// Ego (Velodyne) poses in a world frame equal to the Velodyne frame of the first record:
+/// `world_from_velo(t) = (T_imu(0) · imu_from_velo)⁻¹ · T_imu(t) · imu_from_velo`.
+pub fn velo_poses(oxts: &[Oxts], tr_imu_velo: &Matrix4<f64>) -> Vec<Matrix4<f64>> {
+    let imu = imu_poses(oxts);
+    let imu_from_velo = tr_imu_velo.try_inverse().unwrap_or_else(Matrix4::identity);
+    let Some(first) = imu.first() else {
+        return Vec::new();
+    };
+    let w0 = (first * imu_from_velo).try_inverse().unwrap_or_else(Matrix4::identity);
+    imu.iter().map(|t| w0 * t * imu_from_velo).collect()
+}

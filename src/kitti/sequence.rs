@@ -1,0 +1,293 @@
+//! Loading a KITTI tracking sequence into tracker frames, running the tracker over it and
+//! writing the results in the KITTI tracking format.
+
+use super::calib::{Calib, read_image_sizes};
+use super::detections::{Skipped, by_frame, read_det2d, read_det3d};
+use super::oxts::{read_oxts, velo_poses};
+use crate::config::TrackerConfig;
+use crate::detection::{Detection2D, Detection3D};
+use crate::error::{Error, Result};
+use crate::geometry::{Box2D, Camera, wrap_angle};
+use crate::tracker::{FrameInput, TrackReport, Tracker, TrackerStats};
+use nalgebra::Matrix4;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+/// The val split of the 3D-MOT protocol (AB3DMOT, EagerMOT).
+pub const VAL: [&str; 11] = [
+    "0001", "0006", "0008", "0010", "0012", "0013", "0014", "0015", "0016", "0018", "0019",
+];
+/// The train split.
+pub const TRAIN: [&str; 10] = [
+    "0000", "0002", "0003", "0004", "0005", "0007", "0009", "0011", "0017", "0020",
+];
+
+/// `val`, `train`, `all` or a comma-separated list of sequence numbers.
+pub fn split(name: &str) -> Result<Vec<String>> {
+    let v: Vec<String> = match name {
+        "val" => VAL.iter().map(|s| s.to_string()).collect(),
+        "train" => TRAIN.iter().map(|s| s.to_string()).collect(),
+        "all" => (0..21).map(|i| format!("{i:04}")).collect(),
+        list => list
+            .split(',')
+            .map(|s| {
+                let s = s.trim();
+                s.parse::<u32>()
+                    .map(|n| format!("{n:04}"))
+                    .map_err(|_| Error::Invalid(format!("not a sequence number: {s:?} (use val, train, all or 0001,0006)")))
+            })
+            .collect::<Result<_>>()?,
+    };
+    if v.is_empty() {
+        return Err(Error::Invalid("empty split".into()));
+    }
+    Ok(v)
+}
+
+/// Where a run reads from.
+#[derive(Debug, Clone)]
+pub struct Sources {
+    /// Laid out like `data/kitti`: `calib/`, `oxts/`, `image_sizes.txt`, `label_02/`.
+    pub data: PathBuf,
+    /// `<class>/NNNN.txt` 3D detections (default `<data>/detections/pointrcnn`).
+    pub det3d: PathBuf,
+    /// `<class>/NNNN.txt` 2D detections (default `<data>/detections/rrc`); `None`: no 2D.
+    pub det2d: Option<PathBuf>,
+}
+
+impl Sources {
+    /// The layout of `data/kitti` with its PointRCNN and RRC detections.
+    pub fn kitti(data: &Path) -> Self {
+        Self {
+            data: data.to_path_buf(),
+            det3d: data.join("detections").join("pointrcnn"),
+            det2d: Some(data.join("detections").join("rrc")),
+        }
+    }
+}
+
+/// One sequence, ready to be tracked.
+#[derive(Debug, Clone)]
+pub struct Sequence {
+    pub name: String,
+    pub calib: Calib,
+    pub camera: Camera,
+    /// `world_from_ego` per frame.
+    pub poses: Vec<Matrix4<f64>>,
+    pub frames: Vec<FrameInput>,
+    /// Detection lines skipped for invalid values.
+    pub skipped: Skipped,
+    /// Things worth telling (missing optional files).
+    pub warnings: Vec<String>,
+}
+
+/// Loads a sequence's calibration, poses and detections. Classes are the configured ones; the
+/// detection folder of a class is its name (`car`, `pedestrian`, `cyclist`).
+pub fn load_sequence(src: &Sources, seq: &str, cfg: &TrackerConfig) -> Result<Sequence> {
+    let calib = Calib::from_file(&src.data.join("calib").join(format!("{seq}.txt")))?;
+    let sizes_path = src.data.join("image_sizes.txt");
+    let sizes = read_image_sizes(&sizes_path)?;
+    let &(w, h) = sizes
+        .get(seq)
+        .ok_or_else(|| Error::Invalid(format!("{}: no line for sequence {seq}", sizes_path.display())))?;
+    let camera = calib.camera(w, h);
+    let mut warnings = Vec::new();
+    let oxts_path = src.data.join("oxts").join(format!("{seq}.txt"));
+    let poses = if oxts_path.is_file() {
+        velo_poses(&read_oxts(&oxts_path)?, &calib.tr_imu_velo)
+    } else {
+        warnings.push(format!("{}: missing, no ego-motion compensation", oxts_path.display()));
+        Vec::new()
+    };
+
+    let mut skipped = Skipped::default();
+    let mut d3: Vec<(usize, super::detections::CamDetection3D)> = Vec::new();
+    let mut d2: Vec<(usize, super::detections::CamDetection2D)> = Vec::new();
+    let mut any3d = false;
+    for (ci, class) in cfg.class_names().iter().enumerate() {
+        match read_det3d(&src.det3d, class, seq)? {
+            Some((d, s)) => {
+                any3d = true;
+                skipped.merge(s);
+                d3.extend(d.into_iter().map(|x| (ci, x)));
+            }
+            None => warnings.push(format!(
+                "{}: no 3D detections for class {class}",
+                src.det3d.join(class).join(format!("{seq}.txt")).display()
+            )),
+        }
+        if let Some(dir) = &src.det2d {
+            match read_det2d(dir, class, seq)? {
+                Some((d, s)) => {
+                    skipped.merge(s);
+                    d2.extend(d.into_iter().map(|x| (ci, x)));
+                }
+                None if !dir.join(class).is_dir() => warnings.push(format!(
+                    "{}: no such folder, class {class} is tracked without 2D detections",
+                    dir.join(class).display()
+                )),
+                None => warnings.push(format!(
+                    "{}: no 2D detections for class {class}",
+                    dir.join(class).join(format!("{seq}.txt")).display()
+                )),
+            }
+        }
+    }
+    if !any3d {
+        return Err(Error::Invalid(format!(
+            "{}: no 3D detection file for sequence {seq} in any class folder",
+            src.det3d.display()
+        )));
+    }
+    let by3 = by_frame(&d3, |x| x.1.frame);
+    let by2 = by_frame(&d2, |x| x.1.frame);
+    let label_frames = label_frame_count(&src.data.join("label_02").join(format!("{seq}.txt")));
+    let n_frames = [
+        poses.len() as u32,
+        label_frames,
+        by3.keys().next_back().map_or(0, |f| f + 1),
+        by2.keys().next_back().map_or(0, |f| f + 1),
+    ]
+    .into_iter()
+    .max()
+    .unwrap_or(0);
+    if !poses.is_empty() && (poses.len() as u32) < n_frames {
+        warnings.push(format!(
+            "{}: {} poses for {n_frames} frames; the last pose is held",
+            oxts_path.display(),
+            poses.len()
+        ));
+    }
+    let frames = (0..n_frames)
+        .map(|f| {
+            let pose = poses.get(f as usize).or(poses.last()).copied();
+            let dets3d = by3
+                .get(&f)
+                .map(|v| {
+                    v.iter()
+                        .map(|(c, d)| Detection3D {
+                            bbox: calib.cam_box_to_ego(d.xyz, d.hwl, d.ry),
+                            class: *c,
+                            score: d.score,
+                        })
+                        .collect()
+                })
+                .unwrap_or_default();
+            let cam0: Vec<Detection2D> = by2
+                .get(&f)
+                .map(|v| {
+                    v.iter()
+                        .map(|(c, d)| {
+                            let [x1, y1, x2, y2] = d.bbox;
+                            Detection2D::new(Box2D::new(x1, y1, x2, y2), *c, d.score)
+                        })
+                        .collect()
+                })
+                .unwrap_or_default();
+            FrameInput {
+                time: f64::from(f) * cfg.tracker.frame_period,
+                ego_pose: pose,
+                dets3d,
+                dets2d: vec![cam0],
+            }
+        })
+        .collect();
+    Ok(Sequence {
+        name: seq.to_string(),
+        calib,
+        camera,
+        poses,
+        frames,
+        skipped,
+        warnings,
+    })
+}
+
+/// The number of frames a label file covers (max frame + 1), 0 when absent or unreadable.
+fn label_frame_count(path: &Path) -> u32 {
+    let Ok(text) = std::fs::read_to_string(path) else {
+        return 0;
+    };
+    text.lines()
+        .filter_map(|l| l.split_whitespace().next()?.parse::<u32>().ok())
+        .max()
+        .map_or(0, |m| m + 1)
+}
+
+/// The tracker's output for one sequence.
+#[derive(Debug, Clone)]
+pub struct SequenceResult {
+    pub name: String,
+    /// Reported tracks per frame.
+    pub frames: Vec<Vec<TrackReport>>,
+    /// Time spent inside the tracker (file parsing excluded).
+    pub tracker_time: Duration,
+    pub stats: TrackerStats,
+    /// Distinct track ids reported.
+    pub tracks: usize,
+}
+
+/// Runs a fresh tracker over a sequence.
+pub fn track_sequence(seq: &Sequence, cfg: &TrackerConfig) -> SequenceResult {
+    let mut tracker = Tracker::new(cfg.clone(), vec![seq.camera.clone()]);
+    let mut frames = Vec::with_capacity(seq.frames.len());
+    let mut elapsed = Duration::ZERO;
+    for f in &seq.frames {
+        let t0 = Instant::now();
+        let out = tracker.step(f);
+        elapsed += t0.elapsed();
+        frames.push(out);
+    }
+    let mut ids: Vec<u64> = frames.iter().flatten().map(|t| t.id).collect();
+    ids.sort_unstable();
+    ids.dedup();
+    SequenceResult {
+        name: seq.name.clone(),
+        frames,
+        tracker_time: elapsed,
+        stats: tracker.stats(),
+        tracks: ids.len(),
+    }
+}
+
+/// The KITTI type name of a class name (`car` → `Car`).
+pub fn kitti_type(class: &str) -> String {
+    let mut c = class.chars();
+    match c.next() {
+        Some(f) => f.to_uppercase().chain(c).collect(),
+        None => String::new(),
+    }
+}
+
+/// Formats results as KITTI tracking lines,
+/// `frame id type 0 0 alpha x1 y1 x2 y2 h w l x y z ry score`: the 3D box in that frame's
+/// camera frame, the 2D box the clipped projection of the 3D box into image_02. Tracks that do
+/// not project into the image are not written (KITTI labels only objects in the camera's view).
+pub fn format_results(seq: &Sequence, result: &SequenceResult, class_names: &[String]) -> String {
+    let types: Vec<String> = class_names.iter().map(|c| kitti_type(c)).collect();
+    let mut s = String::new();
+    for (f, tracks) in result.frames.iter().enumerate() {
+        for t in tracks {
+            let Some(b2) = seq.camera.project_box(&t.ego) else { continue };
+            let (xyz, hwl, ry) = seq.calib.ego_box_to_cam(&t.ego);
+            let ry = wrap_angle(ry);
+            let alpha = wrap_angle(ry - xyz[0].atan2(xyz[2]));
+            let ty = types.get(t.class).map_or("Unknown", String::as_str);
+            let _ = writeln!(
+                s,
+                "{f} {} {ty} 0 0 {alpha:.6} {:.6} {:.6} {:.6} {:.6} {:.6} {:.6} {:.6} {:.6} {:.6} {:.6} {ry:.6} {:.6}",
+                t.id, b2.x1, b2.y1, b2.x2, b2.y2, hwl[0], hwl[1], hwl[2], xyz[0], xyz[1], xyz[2], t.score
+            );
+        }
+    }
+    s
+}
+
+/// Writes `<out>/<seq>.txt`.
+pub fn write_results(out: &Path, seq: &Sequence, result: &SequenceResult, class_names: &[String]) -> Result<PathBuf> {
+    std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
+    let path = out.join(format!("{}.txt", seq.name));
+    std::fs::write(&path, format_results(seq, result, class_names)).map_err(|e| Error::io(&path, e))?;
+    Ok(path)
+}

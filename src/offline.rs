@@ -1,0 +1,85 @@
+//! Offline runs over a dataset on disk: what `eagermot track` does, as a library function.
+
+use crate::config::TrackerConfig;
+use crate::error::Result;
+use crate::kitti::{Sources, load_sequence, track_sequence, write_results};
+use indicatif::{ProgressBar, ProgressStyle};
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+/// Options of an offline KITTI run.
+#[derive(Debug, Clone)]
+pub struct TrackOptions {
+    pub sources: Sources,
+    pub sequences: Vec<String>,
+    pub config: TrackerConfig,
+    pub out: PathBuf,
+    pub progress: bool,
+}
+
+/// What an offline run did.
+#[derive(Debug, Clone, Default, serde::Serialize)]
+pub struct TrackSummary {
+    pub sequences: usize,
+    pub frames: u64,
+    /// Distinct track ids reported, summed over sequences.
+    pub tracks: u64,
+    pub reported_track_frames: u64,
+    pub updates_2d: u64,
+    /// Seconds inside the tracker (parsing and writing excluded).
+    pub tracker_seconds: f64,
+    pub frames_per_second: f64,
+    pub skipped_lines: usize,
+    pub warnings: Vec<String>,
+}
+
+/// Tracks every sequence and writes `<out>/NNNN.txt` for each.
+pub fn track_kitti(opts: &TrackOptions) -> Result<TrackSummary> {
+    let names = opts.config.class_names();
+    let bar = if opts.progress {
+        let b = ProgressBar::new(opts.sequences.len() as u64);
+        b.set_style(
+            ProgressStyle::with_template("{bar:30} {pos}/{len} sequences {msg}")
+                .unwrap_or_else(|_| ProgressStyle::default_bar()),
+        );
+        b
+    } else {
+        ProgressBar::hidden()
+    };
+    let mut sum = TrackSummary::default();
+    let mut time = Duration::ZERO;
+    for seq in &opts.sequences {
+        bar.set_message(seq.clone());
+        let s = load_sequence(&opts.sources, seq, &opts.config)?;
+        let r = track_sequence(&s, &opts.config);
+        write_results(&opts.out, &s, &r, &names)?;
+        sum.sequences += 1;
+        sum.frames += s.frames.len() as u64;
+        sum.tracks += r.tracks as u64;
+        sum.reported_track_frames += r.frames.iter().map(|f| f.len() as u64).sum::<u64>();
+        sum.updates_2d += r.stats.updates_2d;
+        sum.skipped_lines += s.skipped.count;
+        for w in &s.warnings {
+            if !sum.warnings.contains(w) {
+                sum.warnings.push(w.clone());
+            }
+        }
+        sum.warnings.extend(s.skipped.examples.iter().map(|e| format!("skipped {e}")));
+        time += r.tracker_time;
+        bar.inc(1);
+    }
+    bar.finish_and_clear();
+    sum.tracker_seconds = time.as_secs_f64();
+    sum.frames_per_second = if sum.tracker_seconds > 0.0 {
+        sum.frames as f64 / sum.tracker_seconds
+    } else {
+        0.0
+    };
+    Ok(sum)
+}
+
+/// The data folder next to the project (`../shared/data/kitti`), if it exists.
+pub fn default_kitti_data() -> Option<PathBuf> {
+    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data/kitti");
+    p.is_dir().then_some(p)
+}

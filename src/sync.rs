@@ -1,0 +1,519 @@
+//! Time synchronisation of sensor batches (architecture.md, "Time synchronisation").
+//!
+//! The tracker steps on LiDAR sweeps. For a sweep captured at `t` it waits, up to a deadline
+//! after the sweep's arrival, for each live camera's batch whose capture time is within a
+//! tolerance of `t`, then fuses what it has: a camera that is late or gone contributes nothing.
+//! Batches that arrive for a time already stepped are late and dropped; duplicate and
+//! out-of-order sequence numbers, and capture times far in the future, are rejected. With no
+//! LiDAR for a while but camera batches coming, camera-only steps advance the tracks by
+//! prediction and update them from 2D. Pure logic: no networking, no clock of its own (every
+//! call is given the monotonic `now` and, where needed, the wall clock).
+
+use std::collections::{BTreeMap, VecDeque};
+use std::time::{Duration, Instant};
+
+/// Synchronisation settings (the tracker configuration's `[sync]` table).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SyncConfig {
+    /// A camera batch belongs to a sweep when |t_cam − t_sweep| ≤ this, ms.
+    pub tolerance_ms: f64,
+    /// How long a sweep waits for the cameras after its arrival, ms.
+    pub deadline_ms: f64,
+    /// A camera with no batch for this long is gone, ms.
+    pub camera_timeout_ms: f64,
+    /// With no LiDAR sweep for this long, camera batches drive steps on their own, ms.
+    pub lidar_timeout_ms: f64,
+    /// A capture time more than this ahead of the tracker host's clock is rejected, ms.
+    pub max_future_ms: f64,
+    /// Sweeps waiting at most; beyond, the oldest is dropped (the tracker cannot keep up).
+    pub max_pending: usize,
+}
+
+impl Default for SyncConfig {
+    fn default() -> Self {
+        Self {
+            tolerance_ms: 50.0,
+            deadline_ms: 100.0,
+            camera_timeout_ms: 1000.0,
+            lidar_timeout_ms: 500.0,
+            max_future_ms: 5000.0,
+            max_pending: 20,
+        }
+    }
+}
+
+fn ms(v: f64) -> Duration {
+    Duration::from_secs_f64(v.max(0.0) / 1000.0)
+}
+
+/// Why a batch was not used. Counted per kind in the status.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Drop {
+    /// The same sequence number again.
+    DuplicateSeq,
+    /// A sequence number below the last one seen.
+    OutOfOrderSeq,
+    /// Arrived for a capture time already stepped.
+    Late,
+    /// Capture time too far ahead of the tracker host's clock.
+    Future,
+    /// From a camera without calibration.
+    UnknownCamera,
+    /// A camera batch that no sweep used.
+    Unmatched,
+    /// Dropped because too many sweeps were waiting.
+    Overflow,
+}
+
+/// A batch with what the synchroniser needs to know of it.
+#[derive(Debug, Clone)]
+pub struct Stamped<T> {
+    pub seq: u64,
+    pub capture_ns: u64,
+    pub arrival: Instant,
+    pub msg: T,
+}
+
+/// What a step gets: the sweep (if any) and the chosen batch of each camera.
+#[derive(Debug, Clone)]
+pub struct SyncedFrame<L, C> {
+    pub capture_ns: u64,
+    pub lidar: Option<Stamped<L>>,
+    /// `(camera index, batch)`.
+    pub cameras: Vec<(usize, Stamped<C>)>,
+    /// Arrival of the last input used: the start of the latency measurement.
+    pub last_arrival: Instant,
+}
+
+/// Per-camera counters and state.
+#[derive(Debug, Clone, Default, serde::Serialize)]
+pub struct CameraCounters {
+    pub batches: u64,
+    pub fused: u64,
+    pub dropped: BTreeMap<String, u64>,
+}
+
+#[derive(Debug)]
+struct CameraState {
+    /// Its liveliness token is present.
+    token: bool,
+    last_seq: Option<u64>,
+    last_arrival: Option<Instant>,
+    pending: VecDeque<Stamped<()>>,
+    counters: CameraCounters,
+}
+
+/// The synchroniser. `C` is the camera batch type, `L` the LiDAR batch type.
+#[derive(Debug)]
+pub struct Synchroniser<L, C> {
+    cfg: SyncConfig,
+    cams: Vec<CameraState>,
+    cam_msgs: Vec<VecDeque<C>>,
+    lidar_last_seq: BTreeMap<String, u64>,
+    lidar_last_arrival: Option<Instant>,
+    sweeps: VecDeque<Stamped<L>>,
+    last_step_ns: Option<u64>,
+    /// Drops by kind, all sensors.
+    pub drops: BTreeMap<Drop, u64>,
+    pub lidar_batches: u64,
+}
+
+impl<L, C> Synchroniser<L, C> {
+    pub fn new(cfg: SyncConfig) -> Self {
+        Self {
+            cfg,
+            cams: Vec::new(),
+            cam_msgs: Vec::new(),
+            lidar_last_seq: BTreeMap::new(),
+            lidar_last_arrival: None,
+            sweeps: VecDeque::new(),
+            last_step_ns: None,
+            drops: BTreeMap::new(),
+            lidar_batches: 0,
+        }
+    }
+
+    pub fn config(&self) -> &SyncConfig {
+        &self.cfg
+    }
+
+    /// Registers a camera (once its calibration is known); returns its index.
+    pub fn add_camera(&mut self) -> usize {
+        self.cams.push(CameraState {
+            token: false,
+            last_seq: None,
+            last_arrival: None,
+            pending: VecDeque::new(),
+            counters: CameraCounters::default(),
+        });
+        self.cam_msgs.push(VecDeque::new());
+        self.cams.len() - 1
+    }
+
+    pub fn camera_count(&self) -> usize {
+        self.cams.len()
+    }
+
+    pub fn camera_counters(&self, cam: usize) -> Option<&CameraCounters> {
+        self.cams.get(cam).map(|c| &c.counters)
+    }
+
+    /// Whether a camera is alive: its liveliness token is present, or it sent a batch within
+    /// the camera timeout.
+    pub fn camera_alive(&self, cam: usize, now: Instant) -> bool {
+        self.cams.get(cam).is_some_and(|c| {
+            c.token
+                || c.last_arrival
+                    .is_some_and(|t| now.saturating_duration_since(t) <= ms(self.cfg.camera_timeout_ms))
+        })
+    }
+
+    /// A camera's liveliness token appeared.
+    pub fn camera_present(&mut self, cam: usize) {
+        if let Some(c) = self.cams.get_mut(cam) {
+            c.token = true;
+        }
+    }
+
+    /// A camera announced it is gone (its liveliness token went away): it is no longer waited
+    /// for, and its sequence numbers start afresh when it comes back.
+    pub fn camera_gone(&mut self, cam: usize) {
+        if let Some(c) = self.cams.get_mut(cam) {
+            c.token = false;
+            c.last_arrival = None;
+            c.last_seq = None;
+        }
+    }
+
+    fn count(&mut self, d: Drop) {
+        *self.drops.entry(d).or_insert(0) += 1;
+    }
+
+    fn count_cam(&mut self, cam: usize, d: Drop) {
+        self.count(d);
+        if let Some(c) = self.cams.get_mut(cam) {
+            let key = serde_json::to_value(d)
+                .ok()
+                .and_then(|v| v.as_str().map(str::to_string))
+                .unwrap_or_default();
+            *c.counters.dropped.entry(key).or_insert(0) += 1;
+        }
+    }
+
+    fn check_time(&self, capture_ns: u64, wall_ns: u64) -> Result<(), Drop> {
+        let max_future = (self.cfg.max_future_ms * 1e6) as u64;
+        if capture_ns > wall_ns.saturating_add(max_future) {
+            return Err(Drop::Future);
+        }
+        Ok(())
+    }
+
+    /// Counts a rejection that happened before the synchroniser (e.g. unknown camera).
+    pub fn reject(&mut self, d: Drop) {
+        self.count(d);
+    }
+
+    /// A LiDAR sweep arrived.
+    pub fn push_lidar(&mut self, sensor: &str, s: Stamped<L>, wall_ns: u64) -> Result<(), Drop> {
+        let r = self.accept_lidar(sensor, &s, wall_ns);
+        if let Err(d) = r {
+            self.count(d);
+            return r;
+        }
+        self.lidar_batches += 1;
+        self.lidar_last_seq.insert(sensor.to_string(), s.seq);
+        self.lidar_last_arrival = Some(s.arrival);
+        // Keep the sweeps in capture order (arrival order may be mixed).
+        let pos = self.sweeps.iter().position(|x| x.capture_ns > s.capture_ns).unwrap_or(self.sweeps.len());
+        self.sweeps.insert(pos, s);
+        while self.sweeps.len() > self.cfg.max_pending.max(1) {
+            self.sweeps.pop_front();
+            self.count(Drop::Overflow);
+        }
+        Ok(())
+    }
+
+    fn accept_lidar(&self, sensor: &str, s: &Stamped<L>, wall_ns: u64) -> Result<(), Drop> {
+        if let Some(&last) = self.lidar_last_seq.get(sensor) {
+            if s.seq == last {
+                return Err(Drop::DuplicateSeq);
+            }
+            if s.seq < last {
+                return Err(Drop::OutOfOrderSeq);
+            }
+        }
+        self.check_time(s.capture_ns, wall_ns)?;
+        if self.last_step_ns.is_some_and(|t| s.capture_ns <= t) {
+            return Err(Drop::Late);
+        }
+        Ok(())
+    }
+
+    /// A camera batch arrived from the camera with index `cam`.
+    pub fn push_camera(&mut self, cam: usize, s: Stamped<C>, wall_ns: u64) -> Result<(), Drop> {
+        let Some(state) = self.cams.get(cam) else {
+            self.count(Drop::UnknownCamera);
+            return Err(Drop::UnknownCamera);
+        };
+        let tol = (self.cfg.tolerance_ms * 1e6) as u64;
+        let verdict = match state.last_seq {
+            Some(last) if s.seq == last => Err(Drop::DuplicateSeq),
+            Some(last) if s.seq < last => Err(Drop::OutOfOrderSeq),
+            _ => self.check_time(s.capture_ns, wall_ns).and_then(|_| {
+                if self.last_step_ns.is_some_and(|t| s.capture_ns.saturating_add(tol) < t) {
+                    Err(Drop::Late)
+                } else {
+                    Ok(())
+                }
+            }),
+        };
+        if let Err(d) = verdict {
+            self.count_cam(cam, d);
+            return Err(d);
+        }
+        let c = &mut self.cams[cam];
+        c.last_seq = Some(s.seq);
+        c.last_arrival = Some(s.arrival);
+        c.counters.batches += 1;
+        let pos = c.pending.iter().position(|x| x.capture_ns > s.capture_ns).unwrap_or(c.pending.len());
+        c.pending.insert(
+            pos,
+            Stamped {
+                seq: s.seq,
+                capture_ns: s.capture_ns,
+                arrival: s.arrival,
+                msg: (),
+            },
+        );
+        self.cam_msgs[cam].insert(pos, s.msg);
+        Ok(())
+    }
+
+    /// When `poll` should be called again at the latest, if something is waiting.
+    pub fn next_deadline(&self) -> Option<Instant> {
+        let d = ms(self.cfg.deadline_ms);
+        if let Some(s) = self.sweeps.front() {
+            return Some(s.arrival + d);
+        }
+        self.cams
+            .iter()
+            .filter_map(|c| c.pending.front().map(|p| p.arrival + d))
+            .min()
+    }
+
+    /// Whether camera `cam` can still send a batch for time `t`: it is alive and has nothing
+    /// pending at or after `t − tolerance`.
+    fn waiting_for(&self, cam: usize, t: u64, now: Instant) -> bool {
+        let tol = (self.cfg.tolerance_ms * 1e6) as u64;
+        if !self.camera_alive(cam, now) {
+            return false;
+        }
+        !self.cams[cam].pending.iter().any(|p| p.capture_ns + tol >= t)
+    }
+
+    /// Takes camera `cam`'s batch closest to `t` within the tolerance; batches at or before
+    /// `t + tolerance` not taken are dropped as unmatched.
+    fn take_camera(&mut self, cam: usize, t: u64) -> Option<Stamped<C>> {
+        let tol = (self.cfg.tolerance_ms * 1e6) as u64;
+        let c = &self.cams[cam];
+        let best = c
+            .pending
+            .iter()
+            .enumerate()
+            .filter(|(_, p)| p.capture_ns.abs_diff(t) <= tol)
+            .min_by_key(|(_, p)| p.capture_ns.abs_diff(t))
+            .map(|(i, _)| i);
+        let mut out = None;
+        let mut unmatched = 0;
+        let mut i = 0;
+        let mut k = 0;
+        while i < self.cams[cam].pending.len() {
+            let p = &self.cams[cam].pending[i];
+            if p.capture_ns <= t.saturating_add(tol) {
+                let p = self.cams[cam].pending.remove(i);
+                let m = self.cam_msgs[cam].remove(i);
+                if let (Some(p), Some(m)) = (p, m) {
+                    if Some(k) == best {
+                        out = Some(Stamped {
+                            seq: p.seq,
+                            capture_ns: p.capture_ns,
+                            arrival: p.arrival,
+                            msg: m,
+                        });
+                    } else {
+                        unmatched += 1;
+                    }
+                }
+            } else {
+                i += 1;
+            }
+            k += 1;
+        }
+        for _ in 0..unmatched {
+            self.count_cam(cam, Drop::Unmatched);
+        }
+        if out.is_some() {
+            self.cams[cam].counters.fused += 1;
+        }
+        out
+    }
+
+    /// Returns the next frame to track, if one is ready at `now`.
+    pub fn poll(&mut self, now: Instant) -> Option<SyncedFrame<L, C>> {
+        let deadline = ms(self.cfg.deadline_ms);
+        if let Some(s) = self.sweeps.front() {
+            let t = s.capture_ns;
+            let waiting = (0..self.cams.len()).any(|c| self.waiting_for(c, t, now));
+            if waiting && now < s.arrival + deadline {
+                return None;
+            }
+            let sweep = self.sweeps.pop_front()?;
+            let mut last = sweep.arrival;
+            let mut cams = Vec::new();
+            for c in 0..self.cams.len() {
+                if let Some(b) = self.take_camera(c, t) {
+                    last = last.max(b.arrival);
+                    cams.push((c, b));
+                }
+            }
+            self.last_step_ns = Some(t);
+            return Some(SyncedFrame {
+                capture_ns: t,
+                lidar: Some(sweep),
+                cameras: cams,
+                last_arrival: last,
+            });
+        }
+        // No sweep waiting: camera-only steps while the LiDAR is silent.
+        let lidar_silent = self
+            .lidar_last_arrival
+            .is_none_or(|t| now.saturating_duration_since(t) > ms(self.cfg.lidar_timeout_ms));
+        if !lidar_silent {
+            return None;
+        }
+        let (cam0, first) = self
+            .cams
+            .iter()
+            .enumerate()
+            .filter_map(|(i, c)| c.pending.front().map(|p| (i, p.capture_ns, p.arrival)))
+            .min_by_key(|x| x.1)
+            .map(|(i, t, a)| (i, (t, a)))?;
+        let (t, arrival) = first;
+        let waiting = (0..self.cams.len()).any(|c| c != cam0 && self.waiting_for(c, t, now));
+        if waiting && now < arrival + deadline {
+            return None;
+        }
+        let mut last = arrival;
+        let mut cams = Vec::new();
+        for c in 0..self.cams.len() {
+            if let Some(b) = self.take_camera(c, t) {
+                last = last.max(b.arrival);
+                cams.push((c, b));
+            }
+        }
+        self.last_step_ns = Some(t);
+        Some(SyncedFrame {
+            capture_ns: t,
+            lidar: None,
+            cameras: cams,
+            last_arrival: last,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const MS: u64 = 1_000_000;
+    const WALL: u64 = 1_000_000 * MS;
+
+    fn st<T>(seq: u64, t_ms: u64, arrival: Instant, msg: T) -> Stamped<T> {
+        Stamped {
+            seq,
+            capture_ns: WALL + t_ms * MS,
+            arrival,
+            msg,
+        }
+    }
+
+    #[test]
+    fn waits_for_live_cameras_then_fuses() {
+        let t0 = Instant::now();
+        let mut s: Synchroniser<u32, u32> = Synchroniser::new(SyncConfig::default());
+        let c = s.add_camera();
+        // The camera is alive (sent a batch at t = 0).
+        s.push_camera(c, st(0, 0, t0, 100), WALL).unwrap();
+        s.push_lidar("l", st(0, 0, t0, 1), WALL).unwrap();
+        let f = s.poll(t0).unwrap();
+        assert_eq!(f.cameras.len(), 1);
+        assert_eq!(f.cameras[0].1.msg, 100);
+        // Next sweep at 100 ms: the camera's batch (+30 ms) is not there yet: wait ...
+        let t1 = t0 + Duration::from_millis(100);
+        s.push_lidar("l", st(1, 100, t1, 2), WALL).unwrap();
+        assert!(s.poll(t1).is_none());
+        // ... it arrives 40 ms later, within the tolerance: fused.
+        let t2 = t1 + Duration::from_millis(40);
+        s.push_camera(c, st(1, 130, t2, 101), WALL).unwrap();
+        let f = s.poll(t2).unwrap();
+        assert_eq!(f.cameras[0].1.msg, 101);
+        assert_eq!(f.last_arrival, t2);
+        // Sweep at 200 ms, camera silent: after the deadline, 3D only.
+        let t3 = t0 + Duration::from_millis(200);
+        s.push_lidar("l", st(2, 200, t3, 3), WALL).unwrap();
+        assert!(s.poll(t3 + Duration::from_millis(50)).is_none());
+        let f = s.poll(t3 + Duration::from_millis(101)).unwrap();
+        assert!(f.cameras.is_empty());
+        // The camera's batch for 200 ms arrives now: late.
+        assert_eq!(s.push_camera(c, st(2, 140, t3, 102), WALL), Err(Drop::Late));
+        assert_eq!(s.drops[&Drop::Late], 1);
+    }
+
+    #[test]
+    fn rejects_duplicates_out_of_order_and_future() {
+        let t0 = Instant::now();
+        let mut s: Synchroniser<u32, u32> = Synchroniser::new(SyncConfig::default());
+        let c = s.add_camera();
+        s.push_lidar("l", st(5, 0, t0, 1), WALL).unwrap();
+        assert_eq!(s.push_lidar("l", st(5, 10, t0, 1), WALL), Err(Drop::DuplicateSeq));
+        assert_eq!(s.push_lidar("l", st(4, 10, t0, 1), WALL), Err(Drop::OutOfOrderSeq));
+        assert_eq!(s.push_lidar("l", st(6, 3_600_000, t0, 1), WALL), Err(Drop::Future));
+        s.push_camera(c, st(1, 0, t0, 1), WALL).unwrap();
+        assert_eq!(s.push_camera(c, st(1, 0, t0, 1), WALL), Err(Drop::DuplicateSeq));
+        assert_eq!(s.push_camera(9, st(1, 0, t0, 1), WALL), Err(Drop::UnknownCamera));
+        // A camera that went away starts its sequence numbers afresh.
+        s.camera_gone(c);
+        s.push_camera(c, st(0, 20, t0, 1), WALL).unwrap();
+    }
+
+    #[test]
+    fn camera_gone_is_not_waited_for_and_cameras_drive_without_lidar() {
+        let t0 = Instant::now();
+        let mut s: Synchroniser<u32, u32> = Synchroniser::new(SyncConfig::default());
+        let c = s.add_camera();
+        s.push_camera(c, st(0, 0, t0, 1), WALL).unwrap();
+        s.poll(t0 + Duration::from_millis(600));
+        // Camera gone: a sweep does not wait for it.
+        s.camera_gone(c);
+        s.push_lidar("l", st(0, 100, t0 + Duration::from_millis(700), 1), WALL).unwrap();
+        assert!(s.poll(t0 + Duration::from_millis(700)).is_some());
+        // LiDAR silent for over 500 ms; camera batches drive camera-only steps.
+        let t = t0 + Duration::from_millis(1300);
+        s.push_camera(c, st(1, 700, t, 7), WALL).unwrap();
+        let f = s.poll(t).unwrap();
+        assert!(f.lidar.is_none());
+        assert_eq!(f.cameras[0].1.msg, 7);
+    }
+
+    #[test]
+    fn sweeps_out_of_arrival_order_are_stepped_in_capture_order() {
+        let t0 = Instant::now();
+        let mut s: Synchroniser<u32, u32> = Synchroniser::new(SyncConfig::default());
+        s.push_lidar("a", st(1, 100, t0, 2), WALL).unwrap();
+        s.push_lidar("b", st(1, 50, t0, 1), WALL).unwrap();
+        assert_eq!(s.poll(t0).unwrap().lidar.unwrap().msg, 1);
+        assert_eq!(s.poll(t0).unwrap().lidar.unwrap().msg, 2);
+    }
+}

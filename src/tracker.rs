@@ -1,0 +1,600 @@
+//! The EagerMOT tracker: fusion, two association stages, Kalman state update and the track
+//! lifecycle (algorithm.md §1–§6). No I/O and no networking: the same code runs offline and in
+//! the tracker node.
+
+use crate::association::{Affinity, match_pairs};
+use crate::config::{ClassParams, FirstStageMetric, ScoreRule, TrackerConfig};
+use crate::detection::{Detection2D, Detection3D};
+use crate::fusion::fuse;
+use crate::geometry::{Box2D, Box3D, Camera, ground_distance, iou_3d, scaled_distance};
+use crate::kalman::{KalmanFilter, KalmanModel};
+use nalgebra::Matrix4;
+
+/// How a track was updated in the latest frame.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum UpdateKind {
+    /// Born from an instance with a 3D box.
+    Born,
+    /// First stage: a 3D box (fused or not).
+    ThreeD,
+    /// Second stage: only a 2D box in this camera.
+    TwoD { camera: usize },
+    /// Not matched: state predicted only.
+    Predicted,
+}
+
+/// One track.
+#[derive(Debug, Clone)]
+pub struct Track {
+    pub id: u64,
+    pub class: usize,
+    pub kf: KalmanFilter,
+    /// The latest 3D detection score.
+    pub score: f64,
+    pub hits: u32,
+    pub age: u32,
+    pub time_since_update: u32,
+    pub time_since_2d_update: u32,
+    /// The last 2D box seen in each camera, if any.
+    pub boxes2d: Vec<Option<Box2D>>,
+    pub last_update: UpdateKind,
+    /// The camera and 2D box of this frame's 2D match (fused or second stage), if any.
+    pub matched2d: Option<(usize, Box2D)>,
+}
+
+/// One frame of input. Boxes are in the ego frame; `ego_pose` maps ego → world.
+#[derive(Debug, Clone, Default)]
+pub struct FrameInput {
+    /// Capture time of the frame, seconds.
+    pub time: f64,
+    pub ego_pose: Option<Matrix4<f64>>,
+    pub dets3d: Vec<Detection3D>,
+    /// `dets2d[c]` for camera `c` of the tracker's rig; missing cameras have no detections.
+    pub dets2d: Vec<Vec<Detection2D>>,
+}
+
+/// A track as reported after a frame.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct TrackReport {
+    pub id: u64,
+    pub class: usize,
+    /// In the tracking (world) frame.
+    pub world: Box3D,
+    /// In this frame's ego frame.
+    pub ego: Box3D,
+    /// m/s, tracking frame.
+    pub velocity: [f64; 3],
+    /// The reported score (after the score rule).
+    pub score: f64,
+    pub confirmed: bool,
+    pub hits: u32,
+    pub age: u32,
+    pub time_since_update: u32,
+    pub time_since_2d_update: u32,
+    pub last_update: UpdateKind,
+    pub matched2d: Option<(usize, Box2D)>,
+}
+
+/// Counters of one tracker's life.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub struct TrackerStats {
+    pub frames: u64,
+    pub tracks_born: u64,
+    pub updates_3d: u64,
+    pub updates_2d: u64,
+    /// Detections dropped for an unknown class index or non-finite values.
+    pub rejected_detections: u64,
+}
+
+/// The tracker of one sensor rig.
+pub struct Tracker {
+    params: Vec<ClassParams>,
+    cfg: TrackerConfig,
+    model: KalmanModel,
+    cameras: Vec<Camera>,
+    tracks: Vec<Track>,
+    next_id: u64,
+    frame_count: u64,
+    last_time: Option<f64>,
+    stats: TrackerStats,
+}
+
+impl Tracker {
+    /// A tracker for a rig of cameras (possibly none), ids starting at 1.
+    pub fn new(cfg: TrackerConfig, cameras: Vec<Camera>) -> Self {
+        let model = KalmanModel::new(&cfg.kalman, cfg.tracker.frame_period);
+        Self {
+            params: cfg.class_params(),
+            cfg,
+            model,
+            cameras,
+            tracks: Vec::new(),
+            next_id: 1,
+            frame_count: 0,
+            last_time: None,
+            stats: TrackerStats::default(),
+        }
+    }
+
+    /// Ids of new tracks start at `first` (a restarted tracker stays unique by passing a base
+    /// above every id it issued before).
+    pub fn with_first_id(mut self, first: u64) -> Self {
+        self.next_id = first.max(1);
+        self
+    }
+
+    pub fn config(&self) -> &TrackerConfig {
+        &self.cfg
+    }
+
+    pub fn cameras(&self) -> &[Camera] {
+        &self.cameras
+    }
+
+    /// Adds a camera to the rig (its calibration became known); returns its index.
+    pub fn add_camera(&mut self, cam: Camera) -> usize {
+        self.cameras.push(cam);
+        for t in &mut self.tracks {
+            t.boxes2d.resize(self.cameras.len(), None);
+        }
+        self.cameras.len() - 1
+    }
+
+    /// Replaces the calibration of camera `c` (a camera that restarted with a new one).
+    pub fn set_camera(&mut self, c: usize, cam: Camera) {
+        if let Some(slot) = self.cameras.get_mut(c) {
+            *slot = cam;
+        }
+    }
+
+    pub fn tracks(&self) -> &[Track] {
+        &self.tracks
+    }
+
+    pub fn stats(&self) -> TrackerStats {
+        self.stats
+    }
+
+    pub fn next_id(&self) -> u64 {
+        self.next_id
+    }
+
+    /// Runs one frame and returns the reported tracks (see [`ScoreRule`]).
+    pub fn step(&mut self, input: &FrameInput) -> Vec<TrackReport> {
+        let mut out = Vec::new();
+        self.step_into(input, &mut out);
+        out
+    }
+
+    /// As [`Tracker::step`], writing into `out` (cleared first).
+    pub fn step_into(&mut self, input: &FrameInput, out: &mut Vec<TrackReport>) {
+        out.clear();
+        self.frame_count += 1;
+        self.stats.frames += 1;
+        let dt = match self.last_time {
+            Some(t0) if input.time > t0 => input.time - t0,
+            _ => 0.0,
+        };
+        if self.last_time.is_none_or(|t0| input.time > t0) {
+            self.last_time = Some(input.time);
+        }
+        let ego_pose = if self.cfg.tracker.ego_motion {
+            input.ego_pose.unwrap_or_else(Matrix4::identity)
+        } else {
+            Matrix4::identity()
+        };
+        let ego_from_world = ego_pose.try_inverse().unwrap_or_else(Matrix4::identity);
+
+        // Score filters and sanity of the detections.
+        let n_classes = self.params.len();
+        let mut rejected = 0u64;
+        let dets3d: Vec<Detection3D> = input
+            .dets3d
+            .iter()
+            .filter(|d| {
+                let ok = d.class < n_classes && valid_box3d(&d.bbox) && !d.score.is_nan();
+                rejected += u64::from(!ok);
+                ok && d.score > self.params[d.class].det_score
+            })
+            .copied()
+            .collect();
+        let dets2d: Vec<Vec<Detection2D>> = if self.cfg.tracker.use_2d {
+            (0..self.cameras.len())
+                .map(|c| {
+                    input.dets2d.get(c).map_or_else(Vec::new, |v| {
+                        v.iter()
+                            .filter(|d| {
+                                let ok = d.class < n_classes && valid_box2d(&d.bbox) && !d.score.is_nan();
+                                rejected += u64::from(!ok);
+                                ok && d.score > self.params[d.class].seg_score
+                            })
+                            .cloned()
+                            .collect()
+                    })
+                })
+                .collect()
+        } else {
+            Vec::new()
+        };
+        self.stats.rejected_detections += rejected;
+        let world3d: Vec<Box3D> = dets3d.iter().map(|d| d.bbox.transformed(&ego_pose)).collect();
+
+        // 1. Fusion (in the ego frame, where the cameras are calibrated).
+        let instances = fuse(
+            &dets3d,
+            &dets2d,
+            &self.cameras,
+            &self.params,
+            self.cfg.tracker.matching,
+            self.cfg.tracker.multi_camera_fusion,
+        );
+
+        // Every track predicts to this frame's time, every frame.
+        for t in &mut self.tracks {
+            t.kf.predict(&self.model, dt);
+            t.age += 1;
+            t.time_since_update += 1;
+            t.time_since_2d_update += 1;
+            t.last_update = UpdateKind::Predicted;
+            t.matched2d = None;
+        }
+        let predicted: Vec<Box3D> = self.tracks.iter().map(|t| t.kf.state_box()).collect();
+
+        let mut track_matched = vec![false; self.tracks.len()];
+        let mut inst_matched = vec![false; instances.len()];
+        let matching = self.cfg.tracker.matching;
+        let metric = self.cfg.tracker.first_stage_metric;
+
+        for class in 0..n_classes {
+            let p = self.params[class];
+            let trk_idx: Vec<usize> = (0..self.tracks.len())
+                .filter(|&k| self.tracks[k].class == class)
+                .collect();
+            // 2. First stage: instances with a 3D box ↔ tracks.
+            let inst3d: Vec<usize> = (0..instances.len())
+                .filter(|&k| instances[k].class == class && instances[k].det3d.is_some())
+                .collect();
+            let aff = Affinity::build(inst3d.len(), trk_idx.len(), |i, j| {
+                let det = instances[inst3d[i]].det3d.map(|d| &world3d[d])?;
+                first_stage_affinity(metric, det, &predicted[trk_idx[j]], p.first_stage_threshold)
+            });
+            for (i, j) in match_pairs(matching, &aff) {
+                let (ii, tk) = (inst3d[i], trk_idx[j]);
+                inst_matched[ii] = true;
+                track_matched[tk] = true;
+                let inst = instances[ii];
+                let Some(d) = inst.det3d else { continue };
+                let t = &mut self.tracks[tk];
+                t.kf.update(&self.model, &world3d[d]);
+                t.score = dets3d[d].score;
+                t.time_since_update = 0;
+                t.hits += 1;
+                t.last_update = UpdateKind::ThreeD;
+                self.stats.updates_3d += 1;
+                if let Some((c, j2)) = inst.det2d {
+                    set_2d(t, c, dets2d[c][j2].bbox);
+                }
+            }
+
+            // 3. Second stage: 2D-only instances ↔ tracks left from the first stage.
+            let left: Vec<usize> = trk_idx.iter().copied().filter(|&k| !track_matched[k]).collect();
+            if left.is_empty() {
+                continue;
+            }
+            // Per track, its best (largest-area) camera match: (camera, instance, track box area).
+            let mut best: Vec<Option<(usize, usize, f64)>> = vec![None; left.len()];
+            for (c, cam) in self.cameras.iter().enumerate() {
+                let inst2d: Vec<usize> = (0..instances.len())
+                    .filter(|&k| {
+                        let it = &instances[k];
+                        it.class == class && it.det3d.is_none() && it.det2d.is_some_and(|(cc, _)| cc == c)
+                    })
+                    .collect();
+                if inst2d.is_empty() {
+                    continue;
+                }
+                let track_boxes: Vec<Option<Box2D>> = left
+                    .iter()
+                    .map(|&k| {
+                        let ego = predicted[k].transformed(&ego_from_world);
+                        cam.project_box(&ego).or(self.tracks[k].boxes2d.get(c).copied().flatten())
+                    })
+                    .collect();
+                let aff = Affinity::build(inst2d.len(), left.len(), |i, j| {
+                    let (_, jd) = instances[inst2d[i]].det2d?;
+                    let iou = track_boxes[j]?.iou(&dets2d[c][jd].bbox);
+                    (iou >= p.second_stage_iou && iou > 0.0).then_some(iou)
+                });
+                for (i, j) in match_pairs(matching, &aff) {
+                    let area = track_boxes[j].map_or(0.0, |b| b.area());
+                    if best[j].is_none_or(|(_, _, a)| area > a) {
+                        best[j] = Some((c, inst2d[i], area));
+                    }
+                }
+            }
+            for (j, b) in best.iter().enumerate() {
+                let Some((c, ii, _)) = *b else { continue };
+                let Some((_, jd)) = instances[ii].det2d else { continue };
+                inst_matched[ii] = true;
+                let tk = left[j];
+                track_matched[tk] = true;
+                let t = &mut self.tracks[tk];
+                set_2d(t, c, dets2d[c][jd].bbox);
+                t.time_since_update = 0;
+                t.hits += 1;
+                t.last_update = UpdateKind::TwoD { camera: c };
+                self.stats.updates_2d += 1;
+            }
+        }
+
+        // Death: time_since_update ≥ Age_max.
+        let params = &self.params;
+        self.tracks
+            .retain(|t| t.time_since_update < params[t.class].max_age);
+
+        // Birth: every instance with a 3D box left unmatched after the first stage.
+        let n_cams = self.cameras.len();
+        for (k, inst) in instances.iter().enumerate() {
+            if inst_matched[k] {
+                continue;
+            }
+            let Some(d) = inst.det3d else { continue };
+            let mut t = Track {
+                id: self.next_id,
+                class: inst.class,
+                kf: KalmanFilter::new(&self.model, &world3d[d]),
+                score: dets3d[d].score,
+                hits: 1,
+                age: 1,
+                time_since_update: 0,
+                time_since_2d_update: self.cfg.tracker.long_ago_2d,
+                boxes2d: vec![None; n_cams],
+                last_update: UpdateKind::Born,
+                matched2d: None,
+            };
+            if let Some((c, j2)) = inst.det2d {
+                set_2d(&mut t, c, dets2d[c][j2].bbox);
+            }
+            self.next_id += 1;
+            self.stats.tracks_born += 1;
+            self.tracks.push(t);
+        }
+
+        // Report.
+        for t in &self.tracks {
+            let p = &self.params[t.class];
+            let confirmed = t.hits >= p.min_hits
+                || (self.frame_count <= u64::from(p.min_hits) && t.hits >= t.age);
+            if t.time_since_update != 0 {
+                continue;
+            }
+            let score = match self.cfg.tracker.score_rule {
+                ScoreRule::Reference => {
+                    if !confirmed {
+                        continue;
+                    }
+                    if t.time_since_2d_update < p.max_age_2d {
+                        t.score
+                    } else {
+                        t.score / (2.0 * f64::from(t.time_since_2d_update + 1 - p.max_age_2d))
+                    }
+                }
+                ScoreRule::HalveUnconfirmed => {
+                    if confirmed {
+                        t.score
+                    } else {
+                        t.score / 2.0
+                    }
+                }
+            };
+            let world = t.kf.state_box();
+            out.push(TrackReport {
+                id: t.id,
+                class: t.class,
+                world,
+                ego: world.transformed(&ego_from_world),
+                velocity: t.kf.velocity(),
+                score,
+                confirmed,
+                hits: t.hits,
+                age: t.age,
+                time_since_update: t.time_since_update,
+                time_since_2d_update: t.time_since_2d_update,
+                last_update: t.last_update,
+                matched2d: t.matched2d,
+            });
+        }
+    }
+}
+
+/// Overwrites the track's 2D box in camera `c`, `time_since_2d_update = 0`.
+fn set_2d(t: &mut Track, c: usize, b: Box2D) {
+    if let Some(slot) = t.boxes2d.get_mut(c) {
+        *slot = Some(b);
+    }
+    t.time_since_2d_update = 0;
+    t.matched2d = Some((c, b));
+}
+
+/// The first stage's affinity (higher is better) when the pair is admissible.
+fn first_stage_affinity(metric: FirstStageMetric, det: &Box3D, trk: &Box3D, theta: f64) -> Option<f64> {
+    match metric {
+        FirstStageMetric::ScaledDistance => {
+            let d = scaled_distance(det, trk);
+            (d <= theta).then_some(-d)
+        }
+        FirstStageMetric::GroundDistance => {
+            let d = ground_distance(det, trk);
+            (d <= theta).then_some(-d)
+        }
+        FirstStageMetric::Iou3d => {
+            let v = iou_3d(det, trk);
+            (v >= theta && v > 0.0).then_some(v)
+        }
+    }
+}
+
+/// A box the tracker accepts: finite numbers, positive sizes.
+pub fn valid_box3d(b: &Box3D) -> bool {
+    b.center.iter().all(|v| v.is_finite())
+        && b.size.iter().all(|v| v.is_finite() && *v > 0.0)
+        && b.yaw.is_finite()
+}
+
+/// A 2D box the tracker accepts: finite, non-empty.
+pub fn valid_box2d(b: &Box2D) -> bool {
+    [b.x1, b.y1, b.x2, b.y2].iter().all(|v| v.is_finite()) && b.x2 > b.x1 && b.y2 > b.y1
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::Matrix3x4;
+
+    /// A camera at the ego origin looking along +x, 1200×400 px.
+    fn camera() -> Camera {
+        #[rustfmt::skip]
+        let cam_from_ego = Matrix4::new(
+            0.0, -1.0, 0.0, 0.0,
+            0.0, 0.0, -1.0, 0.0,
+            1.0, 0.0, 0.0, 0.0,
+            0.0, 0.0, 0.0, 1.0,
+        );
+        #[rustfmt::skip]
+        let p = Matrix3x4::new(
+            500.0, 0.0, 600.0, 0.0,
+            0.0, 500.0, 200.0, 0.0,
+            0.0, 0.0, 1.0, 0.0,
+        );
+        Camera::new("front", p, cam_from_ego, 1200.0, 400.0)
+    }
+
+    fn tracker() -> (Tracker, usize, usize) {
+        let cfg = TrackerConfig::kitti();
+        let car = cfg.class_index("car").unwrap();
+        let ped = cfg.class_index("pedestrian").unwrap();
+        (Tracker::new(cfg, vec![camera()]), car, ped)
+    }
+
+    fn car_at(x: f64, class: usize, score: f64) -> Detection3D {
+        Detection3D {
+            bbox: Box3D::new([x, 0.0, 0.0], [4.0, 1.8, 1.5], 0.0),
+            class,
+            score,
+        }
+    }
+
+    fn frame(f: u32, d3: Vec<Detection3D>, d2: Vec<Detection2D>) -> FrameInput {
+        FrameInput {
+            time: f64::from(f) * 0.1,
+            ego_pose: None,
+            dets3d: d3,
+            dets2d: vec![d2],
+        }
+    }
+
+    #[test]
+    fn birth_2d_only_update_and_death() {
+        let (mut t, car, _) = tracker();
+        let d3 = car_at(20.0, car, 8.0);
+        let b2 = camera().project_box(&d3.bbox).unwrap();
+        // Frame 0: a fused instance starts a track, confirmed at once (min_hits 1).
+        let out = t.step(&frame(0, vec![d3], vec![Detection2D::new(b2, car, 0.9)]));
+        assert_eq!(out.len(), 1);
+        let id = out[0].id;
+        assert_eq!((out[0].hits, out[0].time_since_2d_update), (1, 0));
+        assert_eq!(out[0].last_update, UpdateKind::Born);
+        assert_eq!(out[0].score, 8.0);
+        // Frame 1: only a 2D box: the second stage keeps the track alive, 3D state predicted.
+        let out = t.step(&frame(1, vec![], vec![Detection2D::new(b2, car, 0.9)]));
+        assert_eq!(out.len(), 1);
+        assert_eq!(out[0].id, id);
+        assert_eq!(out[0].last_update, UpdateKind::TwoD { camera: 0 });
+        assert_eq!((out[0].hits, out[0].time_since_update), (2, 0));
+        assert!((out[0].world.center[0] - 20.0).abs() < 1e-9);
+        // Frames 2–3: nothing; the track lives on unreported (tsu 1, 2) ...
+        assert!(t.step(&frame(2, vec![], vec![])).is_empty());
+        assert!(t.step(&frame(3, vec![], vec![])).is_empty());
+        assert_eq!(t.tracks().len(), 1);
+        // ... and dies when time_since_update reaches Age_max = 3.
+        assert!(t.step(&frame(4, vec![], vec![])).is_empty());
+        assert!(t.tracks().is_empty());
+    }
+
+    #[test]
+    fn first_stage_keeps_ids_and_score_decays_without_2d() {
+        let (mut t, car, _) = tracker();
+        let mut ids = Vec::new();
+        for f in 0..6 {
+            // 10 m/s along x, no 2D detections.
+            let out = t.step(&frame(f, vec![car_at(10.0 + f64::from(f), car, 4.0)], vec![]));
+            assert_eq!(out.len(), 1);
+            ids.push(out[0].id);
+            // Born "long ago" in 2D (10): s / (2·(tsu2d + 1 − Age_2d)).
+            let tsu2d = 10 + f;
+            assert_eq!(out[0].time_since_2d_update, tsu2d);
+            assert!((out[0].score - 4.0 / (2.0 * f64::from(tsu2d + 1 - 3))).abs() < 1e-12);
+        }
+        assert!(ids.iter().all(|&i| i == ids[0]));
+        // The filter has learnt the velocity (m/s).
+        let v = t.tracks()[0].kf.velocity();
+        assert!((v[0] - 10.0).abs() < 1.0, "{v:?}");
+        // A detection too far away (scaled distance > 3.5) starts a new track instead.
+        let out = t.step(&frame(6, vec![car_at(30.0, car, 4.0)], vec![]));
+        assert_eq!(out.len(), 1);
+        assert_ne!(out[0].id, ids[0]);
+    }
+
+    #[test]
+    fn confirmation_needs_min_hits_after_the_first_frames() {
+        let (mut t, car, ped) = tracker();
+        // Two empty frames: frame_count passes min_hits (2) of pedestrians.
+        for f in 0..2 {
+            t.step(&frame(f, vec![], vec![]));
+        }
+        let mut p = car_at(8.0, ped, 3.0);
+        p.bbox.size = [0.8, 0.6, 1.7];
+        let out = t.step(&frame(2, vec![p], vec![]));
+        assert!(out.is_empty(), "a pedestrian needs 2 hits");
+        assert_eq!(t.tracks().len(), 1);
+        let out = t.step(&frame(3, vec![p], vec![]));
+        assert_eq!(out.len(), 1);
+        assert!(out[0].confirmed);
+        // A car is confirmed at its first hit.
+        let out = t.step(&frame(4, vec![p, car_at(30.0, car, 2.0)], vec![]));
+        assert_eq!(out.len(), 2);
+    }
+
+    #[test]
+    fn score_filters_and_bad_detections() {
+        let (mut t, car, ped) = tracker();
+        // Car kept if score > 0 (strict); pedestrian 2D kept if score > 0.9.
+        let out = t.step(&frame(0, vec![car_at(10.0, car, 0.0), car_at(20.0, car, 0.1)], vec![]));
+        assert_eq!(out.len(), 1);
+        let mut nan = car_at(30.0, car, 1.0);
+        nan.bbox.center[1] = f64::NAN;
+        let mut neg = car_at(40.0, car, 1.0);
+        neg.bbox.size[0] = -1.0;
+        let unknown = car_at(50.0, 99, 1.0);
+        t.step(&frame(1, vec![nan, neg, unknown], vec![Detection2D::new(Box2D::new(1.0, 1.0, 0.0, 5.0), ped, 1.0)]));
+        assert_eq!(t.stats().rejected_detections, 4);
+    }
+
+    #[test]
+    fn real_time_step_is_used_for_prediction() {
+        let (mut t, car, _) = tracker();
+        for f in 0..5 {
+            t.step(&frame(f, vec![car_at(10.0 + f64::from(f), car, 4.0)], vec![]));
+        }
+        // A frame dropped: the next one is 0.2 s later and 2 m further; still the same track.
+        let id = t.tracks()[0].id;
+        let out = t.step(&FrameInput {
+            time: 0.6,
+            dets3d: vec![car_at(16.0, car, 4.0)],
+            ..frame(6, vec![], vec![])
+        });
+        assert_eq!(out[0].id, id);
+        assert!((out[0].world.center[0] - 16.0).abs() < 0.05, "{:?}", out[0].world);
+    }
+}

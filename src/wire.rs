@@ -1,0 +1,550 @@
+//! Wire messages and their codec: CBOR (RFC 8949) through serde, one entry point each way.
+//!
+//! Every message carries `version` ([`SCHEMA_VERSION`]). Decoding is strict: a size limit
+//! before anything is parsed, unknown fields, a wrong version, trailing bytes after the one
+//! CBOR item, non-finite numbers and out-of-range values are all errors. Boxes are REP-103
+//! (x forward, y left, z up, yaw about +z, geometric centre, size = length, width, height in
+//! metres). Times are capture times in nanoseconds on the sensor host's clock.
+//! `docs/wire.md` documents every field for clients in other languages.
+
+use serde::{Deserialize, Serialize, de::DeserializeOwned};
+use std::collections::BTreeMap;
+
+/// The schema version every message carries.
+pub const SCHEMA_VERSION: u32 = 1;
+
+/// Limits applied while decoding untrusted input.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Limits {
+    /// Largest encoded message, bytes.
+    pub max_bytes: usize,
+    /// Most boxes in one batch (or tracks in one frame).
+    pub max_items: usize,
+    /// Largest box dimension, metres (an absurd size is an error).
+    pub max_size_m: f64,
+    /// Largest distance of a box centre from the sensor, metres.
+    pub max_range_m: f64,
+}
+
+impl Default for Limits {
+    fn default() -> Self {
+        Self {
+            max_bytes: 4 << 20,
+            max_items: 10_000,
+            max_size_m: 50.0,
+            max_range_m: 10_000.0,
+        }
+    }
+}
+
+/// Why a message was rejected. Each kind is counted separately by the tracker's status.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum DecodeError {
+    #[error("message of {0} bytes is over the limit of {1}")]
+    TooLarge(usize, usize),
+    #[error("not a valid message: {0}")]
+    Malformed(String),
+    #[error("{0} bytes after the end of the message")]
+    TrailingBytes(usize),
+    #[error("schema version {0}, expected {SCHEMA_VERSION}")]
+    Version(u32),
+    #[error("non-finite number in {0}")]
+    NonFinite(&'static str),
+    #[error("invalid value: {0}")]
+    Invalid(String),
+    #[error("{0} items, over the limit of {1}")]
+    TooManyItems(usize, usize),
+}
+
+impl DecodeError {
+    /// A short stable name of the kind, for counters.
+    pub fn kind(&self) -> &'static str {
+        match self {
+            DecodeError::TooLarge(..) => "too_large",
+            DecodeError::Malformed(_) => "malformed",
+            DecodeError::TrailingBytes(_) => "trailing_bytes",
+            DecodeError::Version(_) => "wrong_version",
+            DecodeError::NonFinite(_) => "non_finite",
+            DecodeError::Invalid(_) => "invalid_value",
+            DecodeError::TooManyItems(..) => "too_many_items",
+        }
+    }
+}
+
+/// A rigid pose: translation (m) and unit quaternion `[w, x, y, z]`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Pose {
+    pub translation: [f64; 3],
+    pub rotation: [f64; 4],
+}
+
+impl Pose {
+    pub const IDENTITY: Pose = Pose {
+        translation: [0.0; 3],
+        rotation: [1.0, 0.0, 0.0, 0.0],
+    };
+
+    /// As a homogeneous 4×4 matrix (the quaternion is normalised).
+    pub fn to_matrix(&self) -> nalgebra::Matrix4<f64> {
+        let [w, x, y, z] = self.rotation;
+        let q = nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(w, x, y, z));
+        let t = nalgebra::Translation3::new(self.translation[0], self.translation[1], self.translation[2]);
+        nalgebra::Isometry3::from_parts(t, q).to_homogeneous()
+    }
+
+    /// From a homogeneous matrix whose upper-left 3×3 is (close to) a rotation.
+    pub fn from_matrix(m: &nalgebra::Matrix4<f64>) -> Pose {
+        let r = nalgebra::Rotation3::from_matrix(&m.fixed_view::<3, 3>(0, 0).into_owned());
+        let q = nalgebra::UnitQuaternion::from_rotation_matrix(&r);
+        Pose {
+            translation: [m[(0, 3)], m[(1, 3)], m[(2, 3)]],
+            rotation: [q.w, q.i, q.j, q.k],
+        }
+    }
+}
+
+/// An oriented 3D box on the wire.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Box3DMsg {
+    /// Class name as in the tracker's configuration (`car`, `pedestrian`, ...).
+    pub class: String,
+    pub score: f64,
+    /// Geometric centre, metres, in the batch's frame.
+    pub center: [f64; 3],
+    /// Length (along the heading), width, height, metres; all > 0.
+    pub size: [f64; 3],
+    /// Heading about +z, radians.
+    pub yaw: f64,
+}
+
+/// A 2D detection on the wire.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Box2DMsg {
+    pub class: String,
+    pub score: f64,
+    /// `[x1, y1, x2, y2]`, pixels, `x1 < x2`, `y1 < y2`.
+    pub bbox: [f64; 4],
+    /// Optional segmentation mask (COCO RLE string), carried through untouched.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mask: Option<String>,
+}
+
+/// One LiDAR sweep's 3D detections: `<prefix>/<site>/lidar/<sensor>/boxes3d`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Boxes3DBatch {
+    pub version: u32,
+    pub sensor: String,
+    /// Increases by one per sweep.
+    pub seq: u64,
+    /// Capture time, ns, sensor host clock.
+    pub capture_ns: u64,
+    /// The frame the boxes are in (the ego frame, e.g. `base_link`).
+    pub frame_id: String,
+    /// Ego pose at capture time: ego → world (identity for a static roadside unit).
+    pub ego_pose: Pose,
+    pub boxes: Vec<Box3DMsg>,
+}
+
+/// One image's 2D detections: `<prefix>/<site>/camera/<sensor>/boxes2d`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Boxes2DBatch {
+    pub version: u32,
+    pub sensor: String,
+    pub seq: u64,
+    pub capture_ns: u64,
+    pub boxes: Vec<Box2DMsg>,
+}
+
+/// A camera's calibration: answered on `<prefix>/<site>/camera/<sensor>/calib`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CameraCalib {
+    pub version: u32,
+    pub sensor: String,
+    /// 3×4 projection of optical-frame points (x right, y down, z forward), row-major.
+    pub projection: [f64; 12],
+    /// Ego → optical frame, 4×4 row-major.
+    pub cam_from_ego: [f64; 16],
+    pub width: u32,
+    pub height: u32,
+}
+
+/// Where a track's latest update came from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum UpdateMsg {
+    Born,
+    #[serde(rename = "3d")]
+    ThreeD,
+    #[serde(rename = "2d")]
+    TwoD,
+    Predicted,
+}
+
+/// One track in a track frame.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TrackMsg {
+    /// Unique per site, also across tracker restarts.
+    pub id: u64,
+    pub class: String,
+    pub score: f64,
+    pub confirmed: bool,
+    /// Box in the world frame of the site.
+    pub center: [f64; 3],
+    pub size: [f64; 3],
+    pub yaw: f64,
+    /// m/s, world frame.
+    pub velocity: [f64; 3],
+    pub hits: u32,
+    pub age: u32,
+    pub time_since_update: u32,
+    pub time_since_2d_update: u32,
+    pub update: UpdateMsg,
+    /// Camera of this frame's 2D match and its box, if any.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub camera: Option<String>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub bbox2d: Option<[f64; 4]>,
+}
+
+/// One tracking step's output: `<prefix>/<site>/tracks`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TrackFrame {
+    pub version: u32,
+    pub site: String,
+    /// Tracking step number, from 0.
+    pub step: u64,
+    /// Capture time of the LiDAR sweep (or camera batch) that drove the step, ns.
+    pub capture_ns: u64,
+    /// The LiDAR batch's sequence number, if a sweep drove the step.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub lidar_seq: Option<u64>,
+    /// Cameras whose batches were fused in this step.
+    pub cameras: Vec<String>,
+    /// Always `world`.
+    pub frame_id: String,
+    /// The ego pose used for this step (ego → world), so that clients can bring the tracks
+    /// into the ego frame.
+    pub ego_pose: Pose,
+    pub tracks: Vec<TrackMsg>,
+}
+
+/// One camera as the tracker sees it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CameraStatus {
+    pub sensor: String,
+    /// Sent a batch within the camera timeout (and its liveliness token has not gone).
+    pub alive: bool,
+    /// Batches accepted.
+    pub batches: u64,
+    /// Batches fused into a step.
+    pub fused: u64,
+    /// Batches dropped, by reason (`late`, `unmatched`, `duplicate_seq`, ...).
+    pub dropped: BTreeMap<String, u64>,
+    /// Times the camera went away (liveliness token gone or timeout).
+    pub gone: u64,
+}
+
+/// Latency from the arrival of a step's last input to the publication of its track frame.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LatencyStatus {
+    /// Steps measured (the most recent ones, at most a few thousand).
+    pub count: u64,
+    pub p50_ms: f64,
+    pub p99_ms: f64,
+    pub max_ms: f64,
+}
+
+/// The tracker's status: answered on `<prefix>/<site>/status`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Status {
+    pub version: u32,
+    pub site: String,
+    pub uptime_s: f64,
+    pub steps: u64,
+    /// Steps driven by cameras alone (no LiDAR sweep).
+    pub camera_only_steps: u64,
+    pub tracks_active: u64,
+    pub lidar_batches: u64,
+    pub cameras: Vec<CameraStatus>,
+    /// Every rejected or dropped input, by kind (decode errors, sync drops, unknown classes).
+    pub rejected: BTreeMap<String, u64>,
+    pub latency: LatencyStatus,
+}
+
+/// Every message type, for the codec's generic checks.
+pub trait Message: Serialize + DeserializeOwned {
+    const NAME: &'static str;
+    fn version(&self) -> u32;
+    /// Checks values after decoding (finite numbers, sizes, counts).
+    fn validate(&self, limits: &Limits) -> Result<(), DecodeError>;
+}
+
+fn finite<const N: usize>(v: &[f64; N], what: &'static str) -> Result<(), DecodeError> {
+    if v.iter().all(|x| x.is_finite()) {
+        Ok(())
+    } else {
+        Err(DecodeError::NonFinite(what))
+    }
+}
+
+fn count(n: usize, l: &Limits) -> Result<(), DecodeError> {
+    if n > l.max_items {
+        Err(DecodeError::TooManyItems(n, l.max_items))
+    } else {
+        Ok(())
+    }
+}
+
+fn check_pose(p: &Pose) -> Result<(), DecodeError> {
+    finite(&p.translation, "ego_pose.translation")?;
+    finite(&p.rotation, "ego_pose.rotation")?;
+    let n: f64 = p.rotation.iter().map(|x| x * x).sum::<f64>().sqrt();
+    if (n - 1.0).abs() > 1e-3 {
+        return Err(DecodeError::Invalid(format!("ego_pose.rotation is not a unit quaternion (norm {n})")));
+    }
+    Ok(())
+}
+
+fn check_box3d(b: &Box3DMsg, l: &Limits) -> Result<(), DecodeError> {
+    finite(&b.center, "boxes.center")?;
+    finite(&b.size, "boxes.size")?;
+    finite(&[b.yaw, b.score], "boxes.yaw/score")?;
+    if b.size.iter().any(|s| *s <= 0.0 || *s > l.max_size_m) {
+        return Err(DecodeError::Invalid(format!("box size {:?} outside (0, {}] m", b.size, l.max_size_m)));
+    }
+    if b.center.iter().any(|c| c.abs() > l.max_range_m) {
+        return Err(DecodeError::Invalid(format!("box centre {:?} beyond {} m", b.center, l.max_range_m)));
+    }
+    Ok(())
+}
+
+impl Message for Boxes3DBatch {
+    const NAME: &'static str = "boxes3d";
+    fn version(&self) -> u32 {
+        self.version
+    }
+    fn validate(&self, l: &Limits) -> Result<(), DecodeError> {
+        count(self.boxes.len(), l)?;
+        check_pose(&self.ego_pose)?;
+        self.boxes.iter().try_for_each(|b| check_box3d(b, l))
+    }
+}
+
+impl Message for Boxes2DBatch {
+    const NAME: &'static str = "boxes2d";
+    fn version(&self) -> u32 {
+        self.version
+    }
+    fn validate(&self, l: &Limits) -> Result<(), DecodeError> {
+        count(self.boxes.len(), l)?;
+        for b in &self.boxes {
+            finite(&b.bbox, "boxes.bbox")?;
+            finite(&[b.score], "boxes.score")?;
+            let [x1, y1, x2, y2] = b.bbox;
+            if x2 <= x1 || y2 <= y1 || x1.abs().max(x2.abs()).max(y1.abs()).max(y2.abs()) > 1e6 {
+                return Err(DecodeError::Invalid(format!("2D box {:?} is empty, inverted or absurd", b.bbox)));
+            }
+        }
+        Ok(())
+    }
+}
+
+impl Message for CameraCalib {
+    const NAME: &'static str = "calib";
+    fn version(&self) -> u32 {
+        self.version
+    }
+    fn validate(&self, _l: &Limits) -> Result<(), DecodeError> {
+        finite(&self.projection, "projection")?;
+        finite(&self.cam_from_ego, "cam_from_ego")?;
+        if self.width == 0 || self.height == 0 || self.width > 100_000 || self.height > 100_000 {
+            return Err(DecodeError::Invalid(format!("image size {}×{}", self.width, self.height)));
+        }
+        Ok(())
+    }
+}
+
+impl Message for TrackFrame {
+    const NAME: &'static str = "tracks";
+    fn version(&self) -> u32 {
+        self.version
+    }
+    fn validate(&self, l: &Limits) -> Result<(), DecodeError> {
+        count(self.tracks.len(), l)?;
+        for t in &self.tracks {
+            finite(&t.center, "tracks.center")?;
+            finite(&t.size, "tracks.size")?;
+            finite(&t.velocity, "tracks.velocity")?;
+            finite(&[t.yaw, t.score], "tracks.yaw/score")?;
+        }
+        check_pose(&self.ego_pose)
+    }
+}
+
+impl Message for Status {
+    const NAME: &'static str = "status";
+    fn version(&self) -> u32 {
+        self.version
+    }
+    fn validate(&self, l: &Limits) -> Result<(), DecodeError> {
+        count(self.cameras.len(), l)
+    }
+}
+
+/// Encodes a message as CBOR.
+pub fn encode<M: Message>(m: &M) -> Vec<u8> {
+    let mut out = Vec::with_capacity(256);
+    // Writing into a Vec cannot fail for these plain types.
+    if let Err(e) = ciborium::into_writer(m, &mut out) {
+        // Unreachable for our message types (no maps with non-string keys, no I/O errors).
+        debug_assert!(false, "CBOR encoding of {} failed: {e}", M::NAME);
+        out.clear();
+    }
+    out
+}
+
+/// Decodes one message strictly: size limit, exactly one CBOR item, known fields only, the
+/// schema version, finite numbers and sane values.
+pub fn decode<M: Message>(bytes: &[u8], limits: &Limits) -> Result<M, DecodeError> {
+    if bytes.len() > limits.max_bytes {
+        return Err(DecodeError::TooLarge(bytes.len(), limits.max_bytes));
+    }
+    let mut rest = bytes;
+    let mut scratch = vec![0u8; 64 * 1024];
+    let m: M = ciborium::de::from_reader_with_buffer(&mut rest, &mut scratch)
+        .map_err(|e| DecodeError::Malformed(e.to_string()))?;
+    if !rest.is_empty() {
+        return Err(DecodeError::TrailingBytes(rest.len()));
+    }
+    if m.version() != SCHEMA_VERSION {
+        return Err(DecodeError::Version(m.version()));
+    }
+    m.validate(limits)?;
+    Ok(m)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn batch() -> Boxes3DBatch {
+        Boxes3DBatch {
+            version: SCHEMA_VERSION,
+            sensor: "velodyne".into(),
+            seq: 7,
+            capture_ns: 1_000_000_000,
+            frame_id: "base_link".into(),
+            ego_pose: Pose::IDENTITY,
+            boxes: vec![Box3DMsg {
+                class: "car".into(),
+                score: 9.5,
+                center: [10.0, -2.0, 0.8],
+                size: [4.2, 1.8, 1.5],
+                yaw: 0.1,
+            }],
+        }
+    }
+
+    #[test]
+    fn round_trip() {
+        let b = batch();
+        let bytes = encode(&b);
+        assert_eq!(decode::<Boxes3DBatch>(&bytes, &Limits::default()).unwrap(), b);
+    }
+
+    #[test]
+    fn strict_decoding_rejects_each_kind() {
+        let l = Limits::default();
+        let kind = |bytes: &[u8]| decode::<Boxes3DBatch>(bytes, &l).unwrap_err().kind();
+        assert_eq!(kind(b"not cbor at all"), "malformed");
+        assert_eq!(kind(&[]), "malformed");
+        let mut t = encode(&batch());
+        t.push(0);
+        assert_eq!(kind(&t), "trailing_bytes");
+        let mut v = batch();
+        v.version = 2;
+        assert_eq!(kind(&encode(&v)), "wrong_version");
+        let mut n = batch();
+        n.boxes[0].center[0] = f64::NAN;
+        assert_eq!(kind(&encode(&n)), "non_finite");
+        let mut n = batch();
+        n.boxes[0].size[1] = f64::INFINITY;
+        assert_eq!(kind(&encode(&n)), "non_finite");
+        let mut s = batch();
+        s.boxes[0].size[0] = -1.0;
+        assert_eq!(kind(&encode(&s)), "invalid_value");
+        s.boxes[0].size[0] = 1e6;
+        assert_eq!(kind(&encode(&s)), "invalid_value");
+        let mut q = batch();
+        q.ego_pose.rotation = [2.0, 0.0, 0.0, 0.0];
+        assert_eq!(kind(&encode(&q)), "invalid_value");
+        let mut many = batch();
+        many.boxes = vec![many.boxes[0].clone(); 10_001];
+        assert_eq!(kind(&encode(&many)), "too_many_items");
+        let small = Limits { max_bytes: 10, ..l };
+        assert_eq!(decode::<Boxes3DBatch>(&encode(&batch()), &small).unwrap_err().kind(), "too_large");
+        // A 2D batch is not a 3D batch.
+        let b2 = Boxes2DBatch {
+            version: 1,
+            sensor: "cam".into(),
+            seq: 0,
+            capture_ns: 0,
+            boxes: vec![],
+        };
+        assert_eq!(kind(&encode(&b2)), "malformed");
+    }
+
+    #[test]
+    fn unknown_fields_are_rejected() {
+        #[derive(Serialize)]
+        struct Extra<'a> {
+            version: u32,
+            sensor: &'a str,
+            seq: u64,
+            capture_ns: u64,
+            boxes: Vec<Box2DMsg>,
+            surprise: u8,
+        }
+        let mut bytes = Vec::new();
+        ciborium::into_writer(
+            &Extra {
+                version: 1,
+                sensor: "c",
+                seq: 0,
+                capture_ns: 0,
+                boxes: vec![],
+                surprise: 1,
+            },
+            &mut bytes,
+        )
+        .unwrap();
+        let e = decode::<Boxes2DBatch>(&bytes, &Limits::default()).unwrap_err();
+        assert_eq!(e.kind(), "malformed", "{e}");
+    }
+
+    #[test]
+    fn pose_matrix_round_trip() {
+        let p = Pose {
+            translation: [1.0, 2.0, 3.0],
+            rotation: [0.9238795325112867, 0.0, 0.0, 0.3826834323650898],
+        };
+        let q = Pose::from_matrix(&p.to_matrix());
+        for k in 0..3 {
+            assert!((p.translation[k] - q.translation[k]).abs() < 1e-12);
+        }
+        for k in 0..4 {
+            assert!((p.rotation[k] - q.rotation[k]).abs() < 1e-12);
+        }
+    }
+}

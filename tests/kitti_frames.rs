@@ -1,0 +1,63 @@
+//! The frames and the projection are right: ground-truth 3D boxes of val sequences, converted
+//! to the ego frame (REP-103) and projected with the calibration, land on the ground-truth 2D
+//! boxes.
+
+mod common;
+
+use eagermot::geometry::Box2D;
+use eagermot::kitti::calib::{Calib, read_image_sizes};
+use eagermot::kitti::label::read_tracking_file;
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+#[test]
+fn ground_truth_boxes_project_onto_ground_truth_2d_boxes() {
+    let Some(data) = common::kitti_data() else { return };
+    let sizes = read_image_sizes(&data.join("image_sizes.txt")).unwrap();
+    for seq in ["0001", "0014", "0019"] {
+        let calib = Calib::from_file(&data.join(format!("calib/{seq}.txt"))).unwrap();
+        let (w, h) = sizes[seq];
+        let cam = calib.camera(w, h);
+        let labels = read_tracking_file(&data.join(format!("label_02/{seq}.txt"))).unwrap();
+        let (mut car, mut ped_vertical) = (Vec::new(), Vec::new());
+        for l in labels.iter().filter(|l| l.kind != "DontCare" && l.trunc == 0.0 && l.occ == 0.0) {
+            let ego = calib.cam_box_to_ego(l.xyz, l.hwl, l.ry);
+            // REP-103: labelled objects are in front (x > 0); size is (l, w, h).
+            assert!(ego.center[0] > 0.0, "{seq}: {ego:?}");
+            assert_eq!(ego.size, [l.hwl[2], l.hwl[1], l.hwl[0]]);
+            let p = cam.project_box(&ego).expect("a labelled object projects");
+            let g = Box2D::new(l.bbox[0], l.bbox[1], l.bbox[2], l.bbox[3]);
+            match l.kind.as_str() {
+                "Car" => car.push(p.iou(&g)),
+                // A pedestrian's 3D box is wider than the person (stride, arms), but its
+                // vertical extent is the person's: compare the y intervals.
+                "Pedestrian" => {
+                    let i = (p.y2.min(g.y2) - p.y1.max(g.y1)).max(0.0);
+                    ped_vertical.push(i / (p.height() + g.height() - i));
+                }
+                _ => {}
+            }
+            // Round trip back to the KITTI camera frame.
+            let (xyz, hwl, _) = calib.ego_box_to_cam(&ego);
+            for k in 0..3 {
+                assert!((xyz[k] - l.xyz[k]).abs() < 1e-6 && (hwl[k] - l.hwl[k]).abs() < 1e-12);
+            }
+        }
+        if !car.is_empty() {
+            let above = car.iter().filter(|&&v| v > 0.9).count() as f64 / car.len() as f64;
+            let m = median(car.clone());
+            eprintln!("{seq}: {} cars, median IoU {m:.4}, {:.1}% above 0.9", car.len(), 100.0 * above);
+            assert!(car.len() > 50, "{seq}: only {} cars", car.len());
+            assert!(m > 0.95 && above > 0.9, "{seq}: median {m}, {above} above 0.9");
+        }
+        if !ped_vertical.is_empty() {
+            let m = median(ped_vertical.clone());
+            eprintln!("{seq}: {} pedestrians, median vertical IoU {m:.4}", ped_vertical.len());
+            assert!(m > 0.95, "{seq}: pedestrian vertical IoU {m}");
+        }
+        assert!(!car.is_empty() || !ped_vertical.is_empty());
+    }
+}
