@@ -1,0 +1,318 @@
+//! Evaluation of KITTI tracking results under the two protocols of
+//! `docs/evaluation.md`:
+//!
+//! - Protocol A ([`kitti3d`]): the AB3DMOT 3D MOT protocol (3D IoU, sAMOTA/AMOTA/AMOTP and the
+//!   CLEAR numbers at the best threshold), for car, pedestrian and cyclist;
+//! - Protocol B ([`kitti2d`]): the TrackEval KITTI 2D box protocol (HOTA, CLEAR, Identity), for
+//!   car and pedestrian.
+//!
+//! Both are reproduced with their quirks, so that the numbers agree with the reference
+//! evaluators to the last printed digit.
+//!
+//! Input handling (shared by both protocols):
+//! - the ground truth of sequence `NNNN` is `data_dir/label_02/NNNN.txt`, the tracker output
+//!   `results_dir/NNNN.txt` (all classes in one file);
+//! - the sequence length (the seqmap's END) is the ground truth's largest frame index + 1;
+//! - a missing result file counts as an empty tracker output and is listed in
+//!   [`Report::missing_results`];
+//! - a malformed line is an error naming the file and the line;
+//! - a line whose type is not one of car, van, truck, pedestrian, person, cyclist, tram, misc,
+//!   dontcare (case-insensitive) is skipped and counted in
+//!   [`Report::skipped_unknown_type_lines`].
+
+pub mod kitti2d;
+pub mod kitti3d;
+pub mod report;
+
+pub use kitti2d::Kitti2dResult;
+pub use kitti3d::{Kitti3dResult, SweepPoint};
+pub use report::{ClassReport, Report};
+
+use crate::error::{Error, ParseError, Result};
+use crate::kitti::label::TrackingLine;
+use serde::Serialize;
+use std::path::{Path, PathBuf};
+
+/// An evaluated class.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Class {
+    Car,
+    Pedestrian,
+    Cyclist,
+}
+
+impl Class {
+    /// car, pedestrian, cyclist.
+    pub const ALL: [Class; 3] = [Class::Car, Class::Pedestrian, Class::Cyclist];
+
+    /// Lower-case name.
+    pub fn name(self) -> &'static str {
+        match self {
+            Class::Car => "car",
+            Class::Pedestrian => "pedestrian",
+            Class::Cyclist => "cyclist",
+        }
+    }
+
+    /// Parses `car`, `pedestrian` or `cyclist` (case-insensitive).
+    pub fn parse(s: &str) -> Result<Class> {
+        match s.trim().to_ascii_lowercase().as_str() {
+            "car" => Ok(Class::Car),
+            "pedestrian" => Ok(Class::Pedestrian),
+            "cyclist" => Ok(Class::Cyclist),
+            other => Err(Error::Config(format!(
+                "unknown class {other:?} (expected car, pedestrian or cyclist)"
+            ))),
+        }
+    }
+}
+
+impl std::fmt::Display for Class {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// The usual 3D-MOT validation split.
+pub const VAL_SEQUENCES: [&str; 11] = [
+    "0001", "0006", "0008", "0010", "0012", "0013", "0014", "0015", "0016", "0018", "0019",
+];
+/// The usual 3D-MOT training split.
+pub const TRAIN_SEQUENCES: [&str; 10] = [
+    "0000", "0002", "0003", "0004", "0005", "0007", "0009", "0011", "0017", "0020",
+];
+
+/// Sequence names of a split: `val`, `train`, `all` (0000–0020) or a comma-separated list of
+/// sequence numbers (`0001,0006`; `1,6` is accepted and zero-padded).
+pub fn split_sequences(name: &str) -> Result<Vec<String>> {
+    let name = name.trim();
+    match name.to_ascii_lowercase().as_str() {
+        "val" => return Ok(VAL_SEQUENCES.iter().map(|s| s.to_string()).collect()),
+        "train" => return Ok(TRAIN_SEQUENCES.iter().map(|s| s.to_string()).collect()),
+        "all" => return Ok((0..=20).map(|i| format!("{i:04}")).collect()),
+        _ => {}
+    }
+    let mut out = Vec::new();
+    for part in name.split(',') {
+        let p = part.trim();
+        if p.is_empty() || p.len() > 4 || !p.bytes().all(|b| b.is_ascii_digit()) {
+            return Err(Error::Config(format!(
+                "bad split {name:?}: expected val, train, all or a list like 0001,0006"
+            )));
+        }
+        let s = format!("{p:0>4}");
+        if !out.contains(&s) {
+            out.push(s);
+        }
+    }
+    Ok(out)
+}
+
+/// The types a line may have (lower case). Others are skipped and counted.
+pub const KNOWN_TYPES: [&str; 9] = [
+    "car",
+    "van",
+    "truck",
+    "pedestrian",
+    "person",
+    "cyclist",
+    "tram",
+    "misc",
+    "dontcare",
+];
+
+/// One line of a tracking file as the evaluators see it.
+#[derive(Debug, Clone)]
+pub struct EvalLine {
+    pub line: TrackingLine,
+    /// The type, lower-cased.
+    pub kind: String,
+    /// 1-based line number in its file.
+    pub line_no: usize,
+}
+
+/// Parses a whole tracking file. Returns the lines of known types and how many lines were
+/// skipped for an unknown type. Blank lines are skipped.
+pub fn parse_eval_lines(
+    text: &str,
+    path: &Path,
+) -> std::result::Result<(Vec<EvalLine>, usize), ParseError> {
+    let mut out = Vec::new();
+    let mut unknown = 0;
+    for (i, raw) in text.lines().enumerate() {
+        if raw.trim().is_empty() {
+            continue;
+        }
+        let line = TrackingLine::parse(raw, path, i + 1)?;
+        let kind = line.kind.to_ascii_lowercase();
+        if !KNOWN_TYPES.contains(&kind.as_str()) {
+            unknown += 1;
+            continue;
+        }
+        out.push(EvalLine {
+            line,
+            kind,
+            line_no: i + 1,
+        });
+    }
+    Ok((out, unknown))
+}
+
+/// Everything the evaluators need about one sequence.
+#[derive(Debug, Clone)]
+pub struct SequenceInput {
+    pub name: String,
+    pub gt_path: PathBuf,
+    pub gt: Vec<EvalLine>,
+    pub tracker_path: PathBuf,
+    /// Empty when the result file is missing.
+    pub tracker: Vec<EvalLine>,
+    pub tracker_missing: bool,
+    /// Lines of either file skipped for an unknown type.
+    pub skipped_unknown: usize,
+    /// The seqmap's END: number of frames.
+    pub n_frames: u32,
+}
+
+impl SequenceInput {
+    /// Builds a sequence from parsed lines; the frame count is derived from the ground truth.
+    pub fn new(
+        name: impl Into<String>,
+        gt_path: impl Into<PathBuf>,
+        gt: Vec<EvalLine>,
+        tracker_path: impl Into<PathBuf>,
+        tracker: Option<Vec<EvalLine>>,
+    ) -> Self {
+        let n_frames = frames_from_gt(&gt);
+        SequenceInput {
+            name: name.into(),
+            gt_path: gt_path.into(),
+            gt,
+            tracker_path: tracker_path.into(),
+            tracker_missing: tracker.is_none(),
+            tracker: tracker.unwrap_or_default(),
+            skipped_unknown: 0,
+            n_frames,
+        }
+    }
+
+    /// Reads `data_dir/label_02/<name>.txt` and `results_dir/<name>.txt` (missing = empty).
+    pub fn load(data_dir: &Path, results_dir: &Path, name: &str) -> Result<Self> {
+        let gt_path = data_dir.join("label_02").join(format!("{name}.txt"));
+        let text = crate::error::read_to_string(&gt_path)?;
+        let (gt, unknown_gt) = parse_eval_lines(&text, &gt_path)?;
+        let tracker_path = results_dir.join(format!("{name}.txt"));
+        let (tracker, unknown_trk) = match std::fs::read_to_string(&tracker_path) {
+            Ok(text) => {
+                let (l, u) = parse_eval_lines(&text, &tracker_path)?;
+                (Some(l), u)
+            }
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => (None, 0),
+            Err(e) => return Err(Error::io(&tracker_path, e)),
+        };
+        let mut s = SequenceInput::new(name, gt_path, gt, tracker_path, tracker);
+        s.skipped_unknown = unknown_gt + unknown_trk;
+        Ok(s)
+    }
+}
+
+/// The seqmap END (number of frames) of a sequence: the ground truth's largest frame + 1, or 0
+/// for an empty ground truth.
+pub fn frames_from_gt(gt: &[EvalLine]) -> u32 {
+    gt.iter()
+        .map(|l| l.line.frame.saturating_add(1))
+        .max()
+        .unwrap_or(0)
+}
+
+/// Evaluates the tracker output in `results_dir` against the ground truth in
+/// `data_dir/label_02` for the given sequences and classes, under both protocols (Protocol B
+/// only for car and pedestrian).
+pub fn evaluate_kitti(
+    data_dir: &Path,
+    results_dir: &Path,
+    seqs: &[String],
+    classes: &[Class],
+) -> Result<Report> {
+    let inputs = seqs
+        .iter()
+        .map(|s| SequenceInput::load(data_dir, results_dir, s))
+        .collect::<Result<Vec<_>>>()?;
+    evaluate_sequences(&inputs, classes)
+}
+
+/// Evaluates already loaded sequences (see [`evaluate_kitti`]).
+pub fn evaluate_sequences(inputs: &[SequenceInput], classes: &[Class]) -> Result<Report> {
+    let mut out = Vec::new();
+    for &class in classes {
+        let (kitti3d, kitti3d_note) = kitti3d::evaluate_class(inputs, class, 0.25)?;
+        let kitti2d = match class {
+            Class::Car | Class::Pedestrian => Some(kitti2d::evaluate_class(inputs, class)?),
+            Class::Cyclist => None,
+        };
+        out.push(ClassReport {
+            class,
+            kitti3d,
+            kitti3d_note,
+            kitti2d,
+        });
+    }
+    Ok(Report {
+        sequences: inputs.iter().map(|s| s.name.clone()).collect(),
+        classes: out,
+        missing_results: inputs
+            .iter()
+            .filter(|s| s.tracker_missing)
+            .map(|s| s.name.clone())
+            .collect(),
+        skipped_unknown_type_lines: inputs.iter().map(|s| s.skipped_unknown).sum(),
+    })
+}
+
+#[cfg(test)]
+mod scene_tests;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn splits() {
+        assert_eq!(split_sequences("val").unwrap().len(), 11);
+        assert_eq!(split_sequences("train").unwrap().len(), 10);
+        let all = split_sequences("all").unwrap();
+        assert_eq!(all.len(), 21);
+        assert_eq!(all[0], "0000");
+        assert_eq!(all[20], "0020");
+        assert_eq!(
+            split_sequences("0001,0006").unwrap(),
+            vec!["0001".to_string(), "0006".to_string()]
+        );
+        assert_eq!(split_sequences(" 1, 6 ").unwrap(), vec!["0001", "0006"]);
+        assert!(split_sequences("vall").is_err());
+        assert!(split_sequences("0001,").is_err());
+        assert!(split_sequences("12345").is_err());
+    }
+
+    #[test]
+    fn unknown_types_are_skipped_and_counted() {
+        let text = "0 1 Car 0 0 0 1 2 3 4 1 1 1 0 0 0 0 1\n\n\
+                    0 2 Spaceship 0 0 0 1 2 3 4 1 1 1 0 0 0 0 1\n\
+                    1 2 DONTCARE 0 0 0 1 2 3 4 1 1 1 0 0 0 0 1\n";
+        let (l, u) = parse_eval_lines(text, Path::new("t.txt")).unwrap();
+        assert_eq!(u, 1);
+        assert_eq!(l.len(), 2);
+        assert_eq!(l[1].kind, "dontcare");
+        assert_eq!(l[1].line_no, 4);
+        let e = parse_eval_lines("0 1 Car 0 0", Path::new("t.txt")).unwrap_err();
+        assert!(e.to_string().starts_with("t.txt:1:"));
+    }
+
+    #[test]
+    fn class_names() {
+        assert_eq!(Class::parse("Car").unwrap(), Class::Car);
+        assert!(Class::parse("van").is_err());
+        assert_eq!(Class::Cyclist.to_string(), "cyclist");
+    }
+}
