@@ -319,13 +319,20 @@ fn hota_sequence(s: &SeqB, acc: &mut HotaAcc) -> Result<()> {
     let mut tc = vec![0u64; nt];
     for fr in &s.frames {
         let (n, m) = (fr.gt.len(), fr.trk.len());
-        let mut rs = vec![0.0f64; n];
+        if n == 0 || m == 0 {
+            for &g in &fr.gt {
+                gc[g] += 1;
+            }
+            for &t in &fr.trk {
+                tc[t] += 1;
+            }
+            continue;
+        }
+        let rs: Vec<f64> = fr.sim.chunks_exact(m).map(|row| row.iter().sum()).collect();
         let mut cs = vec![0.0f64; m];
-        for i in 0..n {
-            for j in 0..m {
-                let v = fr.sim[i * m + j];
-                rs[i] += v;
-                cs[j] += v;
+        for row in fr.sim.chunks_exact(m) {
+            for (c, v) in cs.iter_mut().zip(row) {
+                *c += v;
             }
         }
         for i in 0..n {

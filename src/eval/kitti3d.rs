@@ -79,7 +79,7 @@ pub fn iou3d(a: &KittiBox3, b: &KittiBox3) -> f64 {
     let i_bev = convex_intersection_area(&a.footprint(), &b.footprint());
     let inter = i_bev * h_ov;
     let union = a.volume() + b.volume() - inter;
-    if !(union > 0.0) || !inter.is_finite() {
+    if union.is_nan() || union <= 0.0 || !inter.is_finite() {
         return 0.0;
     }
     let iou = inter / union;
@@ -414,7 +414,8 @@ fn run_pass(seqs: &mut [SeqA], tau: f64, max_cost: f64) -> Result<PassStats> {
             for &b in boxes {
                 seq.trks[b].score = v;
             }
-            kept[k] = !(v < tau);
+            // `v < τ` removes the track (a NaN average never does).
+            kept[k] = v.partial_cmp(&tau) != Some(std::cmp::Ordering::Less);
         }
 
         // Step 2 and 3: association and counting per frame.
@@ -477,7 +478,7 @@ fn run_pass(seqs: &mut [SeqA], tau: f64, max_cost: f64) -> Result<PassStats> {
                     continue;
                 }
                 let trk = &seq.trks[fr.trk[c]];
-                if !(trk.ignorable && !trk.valid) {
+                if !trk.ignorable || trk.valid {
                     st.fp += 1;
                 }
             }

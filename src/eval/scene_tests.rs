@@ -175,7 +175,7 @@ fn id_switch_from_frame_25() {
     near(x.mota, 0.98);
     assert_eq!((x.ids, x.frag), (1, 1));
     let y = b(&r);
-    near(y.hota, 0.7071);
+    near(y.hota, std::f64::consts::FRAC_1_SQRT_2);
     near(y.deta, 1.0);
     near(y.assa, 0.5);
     near(y.mota, 0.98);
@@ -304,7 +304,7 @@ fn false_positive_track_low_score() {
     exact(x.mota, 1.0);
     assert_eq!(x.fp, 0);
     let y = b(&r);
-    near(y.hota, 0.7071);
+    near(y.hota, std::f64::consts::FRAC_1_SQRT_2);
     near(y.deta, 0.5);
     near(y.assa, 1.0);
     near(y.mota, 0.0);
@@ -321,7 +321,7 @@ fn false_positive_track_high_score() {
     assert_eq!(x.fp, 50);
     assert_eq!(x.best_threshold, -10000.0);
     let y = b(&r);
-    near(y.hota, 0.7071);
+    near(y.hota, std::f64::consts::FRAC_1_SQRT_2);
     near(y.deta, 0.5);
     near(y.mota, 0.0);
     near(y.idf1, 0.6667);
