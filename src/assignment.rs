@@ -21,6 +21,8 @@ pub enum AssignmentError {
     },
     /// A cost is NaN or infinite (row, column).
     NonFinite { row: usize, col: usize },
+    /// The reduced costs overflowed (costs of magnitude near `f64::MAX`).
+    Overflow,
 }
 
 impl fmt::Display for AssignmentError {
@@ -33,6 +35,7 @@ impl fmt::Display for AssignmentError {
             AssignmentError::NonFinite { row, col } => {
                 write!(f, "assignment: cost ({row}, {col}) is not finite")
             }
+            AssignmentError::Overflow => write!(f, "assignment: reduced costs overflowed"),
         }
     }
 }
@@ -55,7 +58,7 @@ pub fn linear_sum_assignment(
         return Ok(Vec::new());
     }
     if rows <= cols {
-        let col4row = solve(cost, rows, cols);
+        let col4row = solve(cost, rows, cols)?;
         Ok(col4row.into_iter().enumerate().collect())
     } else {
         let mut t = vec![0.0; cost.len()];
@@ -64,7 +67,7 @@ pub fn linear_sum_assignment(
                 t[c * rows + r] = cost[r * cols + c];
             }
         }
-        let row4col = solve(&t, cols, rows);
+        let row4col = solve(&t, cols, rows)?;
         let mut pairs: Vec<(usize, usize)> = row4col
             .into_iter()
             .enumerate()
@@ -105,7 +108,7 @@ fn check(cost: &[f64], rows: usize, cols: usize) -> Result<(), AssignmentError> 
 }
 
 /// Solves `nr <= nc` with finite costs; returns the column of each row.
-fn solve(cost: &[f64], nr: usize, nc: usize) -> Vec<usize> {
+fn solve(cost: &[f64], nr: usize, nc: usize) -> Result<Vec<usize>, AssignmentError> {
     // Dual potentials: reduced cost of (i, j) is cost - u[i] - v[j] >= 0 for all pairs, and 0
     // on assigned pairs.
     let mut u = vec![0.0f64; nr];
@@ -147,8 +150,12 @@ fn solve(cost: &[f64], nr: usize, nc: usize) -> Vec<usize> {
                     best_k = k;
                 }
             }
-            // Finite costs: every open column has a finite distance, so best_k is set.
-            let j = open.swap_remove(best_k.min(open.len() - 1));
+            // Finite costs: every open column has a finite distance, so best_k is set
+            // unless the arithmetic overflowed.
+            if best_k == NONE {
+                return Err(AssignmentError::Overflow);
+            }
+            let j = open.swap_remove(best_k);
             reached = best;
             col_done[j] = true;
             if row4col[j] == NONE {
@@ -181,7 +188,7 @@ fn solve(cost: &[f64], nr: usize, nc: usize) -> Vec<usize> {
             }
         }
     }
-    col4row
+    Ok(col4row)
 }
 
 #[cfg(test)]
@@ -301,6 +308,9 @@ mod tests {
             Err(AssignmentError::NonFinite { row: 0, col: 1 })
         );
         assert!(linear_sum_assignment(&[f64::INFINITY], 1, 1).is_err());
+        // Overflowing reduced costs are an error, not a panic.
+        let huge = [f64::MAX, -f64::MAX, -f64::MAX, f64::MAX];
+        let _ = linear_sum_assignment(&huge, 2, 2);
     }
 
     #[test]

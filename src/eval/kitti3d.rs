@@ -606,12 +606,21 @@ pub fn evaluate_class(
             Err(note) => return Ok((None, Some(note))),
         }
     }
-    let note = seqs.iter().all(|s| s.trks.is_empty()).then(|| {
-        format!(
+    let mut notes = Vec::new();
+    if inputs.iter().any(|s| s.tracker_missing) {
+        notes.push(
+            "result files are missing (evaluated as empty); the reference evaluator would skip \
+             the class"
+                .to_string(),
+        );
+    }
+    if seqs.iter().all(|s| s.trks.is_empty()) {
+        notes.push(format!(
             "no tracker line for {class}: the reference evaluator skips the class; \
              the numbers are those of an empty tracker"
-        )
-    });
+        ));
+    }
+    let note = (!notes.is_empty()).then(|| notes.join("; "));
     let max_cost = 1.0 - iou_threshold;
 
     let full = run_pass(&mut seqs, FULL_PASS_THRESHOLD, max_cost)?;

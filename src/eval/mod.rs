@@ -159,6 +159,10 @@ pub fn parse_eval_lines(
     Ok((out, unknown))
 }
 
+/// Ground-truth frame indices must stay below this (KITTI's longest sequence has 1059 frames);
+/// the evaluators allocate per frame.
+pub const MAX_FRAMES: u32 = 1_000_000;
+
 /// Everything the evaluators need about one sequence.
 #[derive(Debug, Clone)]
 pub struct SequenceInput {
@@ -244,6 +248,19 @@ pub fn evaluate_kitti(
 
 /// Evaluates already loaded sequences (see [`evaluate_kitti`]).
 pub fn evaluate_sequences(inputs: &[SequenceInput], classes: &[Class]) -> Result<Report> {
+    for s in inputs {
+        if let Some(l) = s.gt.iter().find(|l| l.line.frame >= MAX_FRAMES) {
+            return Err(ParseError::new(
+                &s.gt_path,
+                l.line_no,
+                format!(
+                    "frame {} is implausibly large (limit {MAX_FRAMES})",
+                    l.line.frame
+                ),
+            )
+            .into());
+        }
+    }
     let mut out = Vec::new();
     for &class in classes {
         let (kitti3d, kitti3d_note) = kitti3d::evaluate_class(inputs, class, 0.25)?;

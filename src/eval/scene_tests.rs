@@ -561,3 +561,70 @@ fn table_has_both_protocols() {
     assert!(t.contains("100.00"), "{t}");
     assert!(t.contains("93.70"), "{t}");
 }
+
+fn temp_dir(name: &str) -> std::path::PathBuf {
+    let d = std::env::temp_dir().join(format!("eagermot_scene_{}_{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(d.join("label_02")).unwrap();
+    d
+}
+
+fn text(objs: &[Obj]) -> String {
+    objs.iter().map(|o| o.text() + "\n").collect()
+}
+
+#[test]
+fn files_on_disk_missing_and_malformed() {
+    let d = temp_dir("files");
+    let res = d.join("results");
+    std::fs::create_dir_all(&res).unwrap();
+    std::fs::write(d.join("label_02/0000.txt"), text(&car_gt(50))).unwrap();
+    std::fs::write(d.join("label_02/0001.txt"), text(&car_gt(50))).unwrap();
+    let mut t = text(&perfect(50));
+    t.push_str("0 5 Spaceship 0 0 0 1 2 3 4 1 1 1 0 0 0 0 1\n");
+    std::fs::write(res.join("0000.txt"), &t).unwrap();
+    let seqs = split_sequences("0000,0001").unwrap();
+    let r = evaluate_kitti(&d, &res, &seqs, &[Class::Car]).unwrap();
+    assert_eq!(r.missing_results, vec!["0001".to_string()]);
+    assert_eq!(r.skipped_unknown_type_lines, 1);
+    let c = r.class(Class::Car).unwrap();
+    assert!(c.kitti3d_note.as_ref().unwrap().contains("missing"));
+    // Sequence 0000 perfect, 0001 empty.
+    assert_eq!(c.kitti3d.as_ref().unwrap().fn_, 50);
+    assert_eq!(c.kitti2d.as_ref().unwrap().clr_tp, 50);
+
+    // A malformed line: an error naming the file and the line.
+    t.push_str("3 1 Car 0 0 0 500 150 600\n");
+    std::fs::write(res.join("0000.txt"), &t).unwrap();
+    let e = evaluate_kitti(&d, &res, &seqs, &[Class::Car]).unwrap_err();
+    let msg = e.to_string();
+    assert!(msg.contains("0000.txt:52:"), "{msg}");
+    // A missing ground truth is an error.
+    let seqs = split_sequences("0002").unwrap();
+    assert!(evaluate_kitti(&d, &res, &seqs, &[Class::Car]).is_err());
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
+fn implausible_frame_is_an_error() {
+    let mut g = car_gt(2);
+    g[1].frame = 4_000_000_000;
+    let seq = SequenceInput::new("0000", "g.txt", lines(&g), "t", Some(Vec::new()));
+    let e = evaluate_sequences(&[seq], &[Class::Car]).unwrap_err();
+    assert!(e.to_string().starts_with("g.txt:2:"), "{e}");
+}
+
+#[test]
+fn seventeen_field_tracker_lines_score_minus_one() {
+    let t: Vec<Obj> = (0..50)
+        .map(|f| {
+            let mut o = trk(f, 1, 0.0, CAR_BOX, 1.0);
+            o.score = None;
+            o
+        })
+        .collect();
+    let r = eval(&car_gt(50), &t);
+    let x = a(&r);
+    exact(x.mota, 1.0);
+    assert_eq!(x.sweep[0].threshold, -1.0);
+}

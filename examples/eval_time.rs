@@ -1,0 +1,93 @@
+//! Times the evaluation of the KITTI val split.
+//!
+//! `cargo run --release --example eval_time [DATA_DIR [RESULTS_DIR]]`: without RESULTS_DIR, the
+//! deterministic degraded tracker of `docs/evaluation.md` §C.3 is generated into a temporary
+//! directory first. DATA_DIR defaults to `../shared/data/kitti`.
+
+use eagermot::eval::{Class, evaluate_kitti, split_sequences};
+use std::path::PathBuf;
+use std::time::Instant;
+
+fn main() -> anyhow::Result<()> {
+    let mut args = std::env::args().skip(1);
+    let data = args
+        .next()
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/data/kitti"));
+    let seqs = split_sequences("val")?;
+    let mut generated = None;
+    let results = match args.next() {
+        Some(r) => PathBuf::from(r),
+        None => {
+            let dir =
+                std::env::temp_dir().join(format!("eagermot_eval_time_{}", std::process::id()));
+            std::fs::create_dir_all(&dir)?;
+            for seq in &seqs {
+                let text =
+                    std::fs::read_to_string(data.join("label_02").join(format!("{seq}.txt")))?;
+                std::fs::write(dir.join(format!("{seq}.txt")), degraded(&text)?)?;
+            }
+            generated = Some(dir.clone());
+            dir
+        }
+    };
+    let t = Instant::now();
+    let report = evaluate_kitti(&data, &results, &seqs, &Class::ALL)?;
+    let secs = t.elapsed().as_secs_f64();
+    println!("{}", report.table());
+    println!("evaluated {} sequences in {secs:.3} s", seqs.len());
+    if let Some(dir) = generated {
+        let _ = std::fs::remove_dir_all(dir);
+    }
+    Ok(())
+}
+
+/// The degraded tracker of §C.3 from one ground-truth file.
+fn degraded(text: &str) -> anyhow::Result<String> {
+    let mut lines: Vec<(i64, String)> = Vec::new();
+    for line in text.lines() {
+        let f: Vec<&str> = line.split(' ').collect();
+        if f.len() < 17 || !matches!(f[2], "Car" | "Pedestrian" | "Cyclist") {
+            continue;
+        }
+        let fr: i64 = f[0].parse()?;
+        let k: i64 = f[1].parse()?;
+        let trunc = f[3].parse::<f64>()? as i64;
+        let occ = f[4].parse::<f64>()? as i64;
+        let (kind, alpha) = (f[2], f[5]);
+        let mut v = [0.0f64; 11];
+        for (i, x) in v.iter_mut().enumerate() {
+            *x = f[6 + i].parse()?;
+        }
+        let [x1, y1, x2, y2, h, w, l, x, y, z, ry] = v;
+        if (fr + k) % 7 != 0 {
+            let id = if fr < 100 { k } else { k + 1000 };
+            let score = (1 + k % 5) as f64 + 0.1 * (fr % 3) as f64;
+            lines.push((
+                fr,
+                format!(
+                    "{fr} {id} {kind} {trunc} {occ} {alpha} {:.6} {y1:.6} {:.6} {y2:.6} {h:.6} {w:.6} {l:.6} {:.6} {y:.6} {:.6} {ry:.6} {score:.6}",
+                    x1 + 3.0,
+                    x2 + 3.0,
+                    x + 0.1,
+                    z + 0.15
+                ),
+            ));
+        }
+        if (fr + k) % 11 == 0 {
+            let score = 0.5 + 0.1 * (fr % 2) as f64;
+            lines.push((
+                fr,
+                format!(
+                    "{fr} {} {kind} {trunc} {occ} {alpha} {:.6} {y1:.6} {:.6} {y2:.6} {h:.6} {w:.6} {l:.6} {:.6} {y:.6} {z:.6} {ry:.6} {score:.6}",
+                    k + 5000,
+                    x1 + 150.0,
+                    x2 + 150.0,
+                    x + 5.0
+                ),
+            ));
+        }
+    }
+    lines.sort_by_key(|(fr, _)| *fr);
+    Ok(lines.into_iter().map(|(_, l)| l + "\n").collect())
+}
