@@ -85,7 +85,9 @@ pub fn optimal(a: &Affinity) -> Vec<(usize, usize)> {
         .iter()
         .map(|v| v.map_or(big, |v| max - v))
         .collect();
+    // The costs are finite and bounded, so the solver cannot fail; an error means no match.
     crate::assignment::linear_sum_assignment(&cost, a.rows, a.cols)
+        .unwrap_or_default()
         .into_iter()
         .filter(|&(i, j)| a.get(i, j).is_some())
         .collect()

@@ -426,12 +426,12 @@ mod parry_cross_check {
             let a = Box3D::new(
                 [rnd() * 4.0, rnd() * 4.0, 0.0],
                 [1.0 + 4.0 * rnd(), 0.5 + 2.0 * rnd(), 1.0],
-                rnd() * 6.28 - 3.14,
+                (rnd() - 0.5) * 2.0 * PI,
             );
             let b = Box3D::new(
                 [rnd() * 4.0, rnd() * 4.0, 0.0],
                 [1.0 + 4.0 * rnd(), 0.5 + 2.0 * rnd(), 1.0],
-                rnd() * 6.28 - 3.14,
+                (rnd() - 0.5) * 2.0 * PI,
             );
             let ours = convex_intersection_area(&a.bev_corners(), &b.bev_corners());
             let pa: Vec<PVec2> = a

@@ -6,6 +6,7 @@ pub mod association;
 pub mod config;
 pub mod detection;
 pub mod error;
+pub mod eval;
 pub mod fusion;
 pub mod geometry;
 pub mod kalman;
