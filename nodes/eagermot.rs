@@ -26,6 +26,58 @@ enum Cmd {
         #[command(flatten)]
         args: TrackArgs,
     },
+    /// Evaluate KITTI tracking result files against the ground truth (3D MOT and 2D HOTA).
+    Eval {
+        /// Dataset: only `kitti`.
+        dataset: String,
+        #[command(flatten)]
+        args: EvalArgs,
+    },
+}
+
+#[derive(clap::Args)]
+struct EvalArgs {
+    /// Folder laid out like `data/kitti` (reads `label_02/`).
+    #[arg(long)]
+    data: PathBuf,
+    /// Folder of result files `NNNN.txt` (all classes in one file).
+    #[arg(long)]
+    results: PathBuf,
+    /// `val`, `train`, `all` or a list like `0001,0006`.
+    #[arg(long, default_value = "val")]
+    split: String,
+    /// Classes to evaluate.
+    #[arg(long, default_value = "car,pedestrian,cyclist")]
+    classes: String,
+    /// Also write every number as JSON to this file.
+    #[arg(long)]
+    json: Option<PathBuf>,
+}
+
+fn eval(dataset: &str, a: EvalArgs) -> Result<()> {
+    if dataset != "kitti" {
+        bail!("unknown dataset {dataset:?}: only `kitti` is supported");
+    }
+    let classes = a
+        .classes
+        .split(',')
+        .map(eagermot::eval::Class::parse)
+        .collect::<eagermot::Result<Vec<_>>>()?;
+    let t0 = std::time::Instant::now();
+    let report = eagermot::eval::evaluate_kitti(&a.data, &a.results, &split(&a.split)?, &classes)?;
+    let secs = t0.elapsed().as_secs_f64();
+    for m in &report.missing_results {
+        eprintln!("warning: no result file for sequence {m}: counted as an empty tracker output");
+    }
+    if report.skipped_unknown_type_lines > 0 {
+        eprintln!("warning: {} lines with an unknown type skipped", report.skipped_unknown_type_lines);
+    }
+    print!("{}", report.table());
+    eprintln!("evaluated {} sequences in {secs:.2} s", report.sequences.len());
+    if let Some(p) = &a.json {
+        std::fs::write(p, report.to_json()?).with_context(|| format!("writing {}", p.display()))?;
+    }
+    Ok(())
 }
 
 #[derive(clap::Args)]
@@ -105,5 +157,6 @@ fn main() -> Result<()> {
     let cli = Cli::parse();
     match cli.cmd {
         Cmd::Track { dataset, args } => track(&dataset, args),
+        Cmd::Eval { dataset, args } => eval(&dataset, args),
     }
 }

@@ -78,6 +78,11 @@ pub struct ClassParams {
     pub min_hits: u32,
     /// Age_2d: the score is not decayed while `time_since_2d_update < max_age_2d`.
     pub max_age_2d: u32,
+    /// Whether the reported score decays with `time_since_2d_update` (the reference's rule).
+    /// Off for a class that no 2D detector reports (its tracks would all decay with age);
+    /// always off when the 2D detections are not used.
+    #[serde(default = "default_true")]
+    pub score_decay_2d: bool,
 }
 
 /// Constant-velocity Kalman filter numbers, at the nominal frame period.

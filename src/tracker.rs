@@ -374,7 +374,7 @@ impl Tracker {
                     if !confirmed {
                         continue;
                     }
-                    if t.time_since_2d_update < p.max_age_2d {
+                    if !p.score_decay_2d || !self.cfg.tracker.use_2d || t.time_since_2d_update < p.max_age_2d {
                         t.score
                     } else {
                         t.score / (2.0 * f64::from(t.time_since_2d_update + 1 - p.max_age_2d))

@@ -14,36 +14,8 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
-/// The val split of the 3D-MOT protocol (AB3DMOT, EagerMOT).
-pub const VAL: [&str; 11] = [
-    "0001", "0006", "0008", "0010", "0012", "0013", "0014", "0015", "0016", "0018", "0019",
-];
-/// The train split.
-pub const TRAIN: [&str; 10] = [
-    "0000", "0002", "0003", "0004", "0005", "0007", "0009", "0011", "0017", "0020",
-];
-
-/// `val`, `train`, `all` or a comma-separated list of sequence numbers.
-pub fn split(name: &str) -> Result<Vec<String>> {
-    let v: Vec<String> = match name {
-        "val" => VAL.iter().map(|s| s.to_string()).collect(),
-        "train" => TRAIN.iter().map(|s| s.to_string()).collect(),
-        "all" => (0..21).map(|i| format!("{i:04}")).collect(),
-        list => list
-            .split(',')
-            .map(|s| {
-                let s = s.trim();
-                s.parse::<u32>()
-                    .map(|n| format!("{n:04}"))
-                    .map_err(|_| Error::Invalid(format!("not a sequence number: {s:?} (use val, train, all or 0001,0006)")))
-            })
-            .collect::<Result<_>>()?,
-    };
-    if v.is_empty() {
-        return Err(Error::Invalid("empty split".into()));
-    }
-    Ok(v)
-}
+/// The splits (defined with the evaluator, which needs them too).
+pub use crate::eval::{TRAIN_SEQUENCES as TRAIN, VAL_SEQUENCES as VAL, split_sequences as split};
 
 /// Where a run reads from.
 #[derive(Debug, Clone)]
