@@ -215,7 +215,9 @@ impl TrackerConfig {
                 ("second_stage_iou", c.second_stage_iou),
             ] {
                 if !(0.0..=1.0).contains(&v) {
-                    return Err(format!("classes.{name}.{field} is an IoU in [0, 1], is {v}"));
+                    return Err(format!(
+                        "classes.{name}.{field} is an IoU in [0, 1], is {v}"
+                    ));
                 }
             }
             if c.first_stage_threshold < 0.0 {
@@ -254,15 +256,26 @@ mod tests {
         assert_eq!(c.class_names(), vec!["car", "cyclist", "pedestrian"]);
         let car = c.classes["car"];
         assert_eq!(car.first_stage_threshold, 3.5);
-        assert_eq!(c.classes["pedestrian"].seg_score, 0.9);
+        assert_eq!(c.classes["pedestrian"].seg_score, 0.5);
         assert_eq!(c.classes["pedestrian"].min_hits, 2);
-        // Cyclists use the car values.
-        assert_eq!(c.classes["cyclist"], car);
+        // Cyclists use the car values, but no 2D score decay (no 2D detector).
+        let cyc = c.classes["cyclist"];
+        assert_eq!(
+            ClassParams {
+                score_decay_2d: true,
+                ..cyc
+            },
+            car
+        );
+        assert!(!cyc.score_decay_2d);
+        let tuned = TrackerConfig::from_toml(include_str!("../config/kitti-tuned.toml")).unwrap();
+        assert_eq!(tuned.classes["car"].max_age, 5);
     }
 
     #[test]
     fn errors_name_the_field() {
-        let text = include_str!("../config/kitti.toml").replace("fusion_iou = 0.01", "fusion_iou = 1.5");
+        let text =
+            include_str!("../config/kitti.toml").replace("fusion_iou = 0.01", "fusion_iou = 1.5");
         let e = TrackerConfig::from_toml(&text).unwrap_err();
         assert!(e.contains("fusion_iou"), "{e}");
         let text = include_str!("../config/kitti.toml").replace("max_age = 3", "max_agee = 3");

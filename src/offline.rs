@@ -64,7 +64,8 @@ pub fn track_kitti(opts: &TrackOptions) -> Result<TrackSummary> {
                 sum.warnings.push(w.clone());
             }
         }
-        sum.warnings.extend(s.skipped.examples.iter().map(|e| format!("skipped {e}")));
+        sum.warnings
+            .extend(s.skipped.examples.iter().map(|e| format!("skipped {e}")));
         time += r.tracker_time;
         bar.inc(1);
     }
@@ -76,6 +77,49 @@ pub fn track_kitti(opts: &TrackOptions) -> Result<TrackSummary> {
         0.0
     };
     Ok(sum)
+}
+
+/// Tracks the sequences in memory and evaluates the output against `<data>/label_02` under
+/// both protocols (no files written): what tuning and the accuracy tests use.
+pub fn track_and_evaluate(
+    sources: &Sources,
+    sequences: &[String],
+    config: &TrackerConfig,
+) -> Result<(crate::eval::Report, TrackSummary)> {
+    use crate::eval::{Class, SequenceInput, evaluate_sequences, parse_eval_lines};
+    let names = config.class_names();
+    let mut inputs = Vec::with_capacity(sequences.len());
+    let mut sum = TrackSummary::default();
+    let mut time = Duration::ZERO;
+    for seq in sequences {
+        let s = load_sequence(sources, seq, config)?;
+        let r = track_sequence(&s, config);
+        time += r.tracker_time;
+        sum.sequences += 1;
+        sum.frames += s.frames.len() as u64;
+        sum.tracks += r.tracks as u64;
+        sum.reported_track_frames += r.frames.iter().map(|f| f.len() as u64).sum::<u64>();
+        sum.updates_2d += r.stats.updates_2d;
+        let text = crate::kitti::sequence::format_results(&s, &r, &names);
+        let out_name = std::path::PathBuf::from(format!("<memory>/{seq}.txt"));
+        let (lines, _) = parse_eval_lines(&text, &out_name)?;
+        let gt_path = sources.data.join("label_02").join(format!("{seq}.txt"));
+        let (gt, _) = parse_eval_lines(&crate::error::read_to_string(&gt_path)?, &gt_path)?;
+        inputs.push(SequenceInput::new(
+            seq.clone(),
+            gt_path,
+            gt,
+            out_name,
+            Some(lines),
+        ));
+    }
+    sum.tracker_seconds = time.as_secs_f64();
+    sum.frames_per_second = if sum.tracker_seconds > 0.0 {
+        sum.frames as f64 / sum.tracker_seconds
+    } else {
+        0.0
+    };
+    Ok((evaluate_sequences(&inputs, &Class::ALL)?, sum))
 }
 
 /// The data folder next to the project (`../shared/data/kitti`), if it exists.

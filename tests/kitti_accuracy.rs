@@ -1,0 +1,77 @@
+//! Accuracy regression test: the tracker on the real KITTI val split (PointRCNN 3D + RRC 2D
+//! detections), scored with the project's evaluator (AB3DMOT protocol, 3D IoU 0.25).
+//!
+//! Floors: AB3DMOT's published numbers with the same detections (car sAMOTA 93.34, MOTA
+//! 86.47); pedestrian sAMOTA ≥ 80 with the train-tuned parameters. And fusion is the point of
+//! the method: the 2D detections must improve car sAMOTA and MOTA over `--no-2d`.
+
+mod common;
+
+use eagermot::config::TrackerConfig;
+use eagermot::eval::{Class, Report};
+use eagermot::kitti::{Sources, split};
+use eagermot::offline::track_and_evaluate;
+
+fn run(cfg: &TrackerConfig) -> Option<Report> {
+    let data = common::kitti_data()?;
+    let mut src = Sources::kitti(&data);
+    if !cfg.tracker.use_2d {
+        src.det2d = None;
+    }
+    let (rep, sum) = track_and_evaluate(&src, &split("val").unwrap(), cfg).unwrap();
+    assert_eq!(sum.frames, 3908);
+    eprintln!("{}", rep.table());
+    Some(rep)
+}
+
+fn a(rep: &Report, c: Class) -> (f64, f64) {
+    let r = rep
+        .class(c)
+        .and_then(|c| c.kitti3d.as_ref())
+        .expect("3D result");
+    (100.0 * r.samota, 100.0 * r.mota)
+}
+
+#[test]
+fn reference_parameters_beat_ab3dmot_on_val_and_fusion_helps() {
+    let cfg = TrackerConfig::from_file(std::path::Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/config/kitti.toml"
+    )))
+    .unwrap();
+    let Some(with2d) = run(&cfg) else { return };
+    let (s, m) = a(&with2d, Class::Car);
+    assert!(s >= 93.3 && m >= 86.5, "car sAMOTA {s:.2} MOTA {m:.2}");
+    let mut no2d = cfg.clone();
+    no2d.tracker.use_2d = false;
+    let Some(without) = run(&no2d) else { return };
+    let (s0, m0) = a(&without, Class::Car);
+    assert!(
+        s > s0 + 1.0 && m > m0 + 2.0,
+        "2D: {s:.2}/{m:.2}, no 2D: {s0:.2}/{m0:.2}"
+    );
+    // 2D HOTA improves too.
+    let h = |r: &Report| {
+        r.class(Class::Car)
+            .and_then(|c| c.kitti2d.as_ref())
+            .map(|k| k.hota)
+            .unwrap()
+    };
+    assert!(h(&with2d) > h(&without));
+}
+
+#[test]
+fn tuned_parameters_meet_the_floors_on_val() {
+    let cfg = TrackerConfig::from_file(std::path::Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/config/kitti-tuned.toml"
+    )))
+    .unwrap();
+    let Some(rep) = run(&cfg) else { return };
+    let (s, m) = a(&rep, Class::Car);
+    assert!(s >= 93.3 && m >= 86.5, "car sAMOTA {s:.2} MOTA {m:.2}");
+    let (ps, _) = a(&rep, Class::Pedestrian);
+    assert!(ps >= 80.0, "pedestrian sAMOTA {ps:.2}");
+    let (cs, _) = a(&rep, Class::Cyclist);
+    assert!(cs >= 70.0, "cyclist sAMOTA {cs:.2}");
+}
