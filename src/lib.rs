@@ -11,6 +11,7 @@ pub mod fusion;
 pub mod geometry;
 pub mod kalman;
 pub mod kitti;
+pub mod net;
 pub mod offline;
 pub mod sync;
 pub mod tracker;

@@ -165,8 +165,9 @@ impl<L, C> Synchroniser<L, C> {
     pub fn camera_alive(&self, cam: usize, now: Instant) -> bool {
         self.cams.get(cam).is_some_and(|c| {
             c.token
-                || c.last_arrival
-                    .is_some_and(|t| now.saturating_duration_since(t) <= ms(self.cfg.camera_timeout_ms))
+                || c.last_arrival.is_some_and(|t| {
+                    now.saturating_duration_since(t) <= ms(self.cfg.camera_timeout_ms)
+                })
         })
     }
 
@@ -226,7 +227,11 @@ impl<L, C> Synchroniser<L, C> {
         self.lidar_last_seq.insert(sensor.to_string(), s.seq);
         self.lidar_last_arrival = Some(s.arrival);
         // Keep the sweeps in capture order (arrival order may be mixed).
-        let pos = self.sweeps.iter().position(|x| x.capture_ns > s.capture_ns).unwrap_or(self.sweeps.len());
+        let pos = self
+            .sweeps
+            .iter()
+            .position(|x| x.capture_ns > s.capture_ns)
+            .unwrap_or(self.sweeps.len());
         self.sweeps.insert(pos, s);
         while self.sweeps.len() > self.cfg.max_pending.max(1) {
             self.sweeps.pop_front();
@@ -262,7 +267,10 @@ impl<L, C> Synchroniser<L, C> {
             Some(last) if s.seq == last => Err(Drop::DuplicateSeq),
             Some(last) if s.seq < last => Err(Drop::OutOfOrderSeq),
             _ => self.check_time(s.capture_ns, wall_ns).and_then(|_| {
-                if self.last_step_ns.is_some_and(|t| s.capture_ns.saturating_add(tol) < t) {
+                if self
+                    .last_step_ns
+                    .is_some_and(|t| s.capture_ns.saturating_add(tol) < t)
+                {
                     Err(Drop::Late)
                 } else {
                     Ok(())
@@ -277,7 +285,11 @@ impl<L, C> Synchroniser<L, C> {
         c.last_seq = Some(s.seq);
         c.last_arrival = Some(s.arrival);
         c.counters.batches += 1;
-        let pos = c.pending.iter().position(|x| x.capture_ns > s.capture_ns).unwrap_or(c.pending.len());
+        let pos = c
+            .pending
+            .iter()
+            .position(|x| x.capture_ns > s.capture_ns)
+            .unwrap_or(c.pending.len());
         c.pending.insert(
             pos,
             Stamped {
@@ -310,7 +322,10 @@ impl<L, C> Synchroniser<L, C> {
         if !self.camera_alive(cam, now) {
             return false;
         }
-        !self.cams[cam].pending.iter().any(|p| p.capture_ns + tol >= t)
+        !self.cams[cam]
+            .pending
+            .iter()
+            .any(|p| p.capture_ns + tol >= t)
     }
 
     /// Takes camera `cam`'s batch closest to `t` within the tolerance; batches at or before
@@ -477,12 +492,27 @@ mod tests {
         let mut s: Synchroniser<u32, u32> = Synchroniser::new(SyncConfig::default());
         let c = s.add_camera();
         s.push_lidar("l", st(5, 0, t0, 1), WALL).unwrap();
-        assert_eq!(s.push_lidar("l", st(5, 10, t0, 1), WALL), Err(Drop::DuplicateSeq));
-        assert_eq!(s.push_lidar("l", st(4, 10, t0, 1), WALL), Err(Drop::OutOfOrderSeq));
-        assert_eq!(s.push_lidar("l", st(6, 3_600_000, t0, 1), WALL), Err(Drop::Future));
+        assert_eq!(
+            s.push_lidar("l", st(5, 10, t0, 1), WALL),
+            Err(Drop::DuplicateSeq)
+        );
+        assert_eq!(
+            s.push_lidar("l", st(4, 10, t0, 1), WALL),
+            Err(Drop::OutOfOrderSeq)
+        );
+        assert_eq!(
+            s.push_lidar("l", st(6, 3_600_000, t0, 1), WALL),
+            Err(Drop::Future)
+        );
         s.push_camera(c, st(1, 0, t0, 1), WALL).unwrap();
-        assert_eq!(s.push_camera(c, st(1, 0, t0, 1), WALL), Err(Drop::DuplicateSeq));
-        assert_eq!(s.push_camera(9, st(1, 0, t0, 1), WALL), Err(Drop::UnknownCamera));
+        assert_eq!(
+            s.push_camera(c, st(1, 0, t0, 1), WALL),
+            Err(Drop::DuplicateSeq)
+        );
+        assert_eq!(
+            s.push_camera(9, st(1, 0, t0, 1), WALL),
+            Err(Drop::UnknownCamera)
+        );
         // A camera that went away starts its sequence numbers afresh.
         s.camera_gone(c);
         s.push_camera(c, st(0, 20, t0, 1), WALL).unwrap();
@@ -497,7 +527,8 @@ mod tests {
         s.poll(t0 + Duration::from_millis(600));
         // Camera gone: a sweep does not wait for it.
         s.camera_gone(c);
-        s.push_lidar("l", st(0, 100, t0 + Duration::from_millis(700), 1), WALL).unwrap();
+        s.push_lidar("l", st(0, 100, t0 + Duration::from_millis(700), 1), WALL)
+            .unwrap();
         assert!(s.poll(t0 + Duration::from_millis(700)).is_some());
         // LiDAR silent for over 500 ms; camera batches drive camera-only steps.
         let t = t0 + Duration::from_millis(1300);

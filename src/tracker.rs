@@ -205,7 +205,9 @@ impl Tracker {
                     input.dets2d.get(c).map_or_else(Vec::new, |v| {
                         v.iter()
                             .filter(|d| {
-                                let ok = d.class < n_classes && valid_box2d(&d.bbox) && !d.score.is_nan();
+                                let ok = d.class < n_classes
+                                    && valid_box2d(&d.bbox)
+                                    && !d.score.is_nan();
                                 rejected += u64::from(!ok);
                                 ok && d.score > self.params[d.class].seg_score
                             })
@@ -218,7 +220,10 @@ impl Tracker {
             Vec::new()
         };
         self.stats.rejected_detections += rejected;
-        let world3d: Vec<Box3D> = dets3d.iter().map(|d| d.bbox.transformed(&ego_pose)).collect();
+        let world3d: Vec<Box3D> = dets3d
+            .iter()
+            .map(|d| d.bbox.transformed(&ego_pose))
+            .collect();
 
         // 1. Fusion (in the ego frame, where the cameras are calibrated).
         let instances = fuse(
@@ -278,7 +283,11 @@ impl Tracker {
             }
 
             // 3. Second stage: 2D-only instances ↔ tracks left from the first stage.
-            let left: Vec<usize> = trk_idx.iter().copied().filter(|&k| !track_matched[k]).collect();
+            let left: Vec<usize> = trk_idx
+                .iter()
+                .copied()
+                .filter(|&k| !track_matched[k])
+                .collect();
             if left.is_empty() {
                 continue;
             }
@@ -288,7 +297,9 @@ impl Tracker {
                 let inst2d: Vec<usize> = (0..instances.len())
                     .filter(|&k| {
                         let it = &instances[k];
-                        it.class == class && it.det3d.is_none() && it.det2d.is_some_and(|(cc, _)| cc == c)
+                        it.class == class
+                            && it.det3d.is_none()
+                            && it.det2d.is_some_and(|(cc, _)| cc == c)
                     })
                     .collect();
                 if inst2d.is_empty() {
@@ -298,7 +309,8 @@ impl Tracker {
                     .iter()
                     .map(|&k| {
                         let ego = predicted[k].transformed(&ego_from_world);
-                        cam.project_box(&ego).or(self.tracks[k].boxes2d.get(c).copied().flatten())
+                        cam.project_box(&ego)
+                            .or(self.tracks[k].boxes2d.get(c).copied().flatten())
                     })
                     .collect();
                 let aff = Affinity::build(inst2d.len(), left.len(), |i, j| {
@@ -315,7 +327,9 @@ impl Tracker {
             }
             for (j, b) in best.iter().enumerate() {
                 let Some((c, ii, _)) = *b else { continue };
-                let Some((_, jd)) = instances[ii].det2d else { continue };
+                let Some((_, jd)) = instances[ii].det2d else {
+                    continue;
+                };
                 inst_matched[ii] = true;
                 let tk = left[j];
                 track_matched[tk] = true;
@@ -374,7 +388,10 @@ impl Tracker {
                     if !confirmed {
                         continue;
                     }
-                    if !p.score_decay_2d || !self.cfg.tracker.use_2d || t.time_since_2d_update < p.max_age_2d {
+                    if !p.score_decay_2d
+                        || !self.cfg.tracker.use_2d
+                        || t.time_since_2d_update < p.max_age_2d
+                    {
                         t.score
                     } else {
                         t.score / (2.0 * f64::from(t.time_since_2d_update + 1 - p.max_age_2d))
@@ -418,7 +435,12 @@ fn set_2d(t: &mut Track, c: usize, b: Box2D) {
 }
 
 /// The first stage's affinity (higher is better) when the pair is admissible.
-fn first_stage_affinity(metric: FirstStageMetric, det: &Box3D, trk: &Box3D, theta: f64) -> Option<f64> {
+fn first_stage_affinity(
+    metric: FirstStageMetric,
+    det: &Box3D,
+    trk: &Box3D,
+    theta: f64,
+) -> Option<f64> {
     match metric {
         FirstStageMetric::ScaledDistance => {
             let d = scaled_distance(det, trk);
@@ -528,7 +550,11 @@ mod tests {
         let mut ids = Vec::new();
         for f in 0..6 {
             // 10 m/s along x, no 2D detections.
-            let out = t.step(&frame(f, vec![car_at(10.0 + f64::from(f), car, 4.0)], vec![]));
+            let out = t.step(&frame(
+                f,
+                vec![car_at(10.0 + f64::from(f), car, 4.0)],
+                vec![],
+            ));
             assert_eq!(out.len(), 1);
             ids.push(out[0].id);
             // Born "long ago" in 2D (10): s / (2·(tsu2d + 1 − Age_2d)).
@@ -570,14 +596,22 @@ mod tests {
     fn score_filters_and_bad_detections() {
         let (mut t, car, ped) = tracker();
         // Car kept if score > 0 (strict); pedestrian 2D kept if score > 0.9.
-        let out = t.step(&frame(0, vec![car_at(10.0, car, 0.0), car_at(20.0, car, 0.1)], vec![]));
+        let out = t.step(&frame(
+            0,
+            vec![car_at(10.0, car, 0.0), car_at(20.0, car, 0.1)],
+            vec![],
+        ));
         assert_eq!(out.len(), 1);
         let mut nan = car_at(30.0, car, 1.0);
         nan.bbox.center[1] = f64::NAN;
         let mut neg = car_at(40.0, car, 1.0);
         neg.bbox.size[0] = -1.0;
         let unknown = car_at(50.0, 99, 1.0);
-        t.step(&frame(1, vec![nan, neg, unknown], vec![Detection2D::new(Box2D::new(1.0, 1.0, 0.0, 5.0), ped, 1.0)]));
+        t.step(&frame(
+            1,
+            vec![nan, neg, unknown],
+            vec![Detection2D::new(Box2D::new(1.0, 1.0, 0.0, 5.0), ped, 1.0)],
+        ));
         assert_eq!(t.stats().rejected_detections, 4);
     }
 
@@ -585,7 +619,11 @@ mod tests {
     fn real_time_step_is_used_for_prediction() {
         let (mut t, car, _) = tracker();
         for f in 0..5 {
-            t.step(&frame(f, vec![car_at(10.0 + f64::from(f), car, 4.0)], vec![]));
+            t.step(&frame(
+                f,
+                vec![car_at(10.0 + f64::from(f), car, 4.0)],
+                vec![],
+            ));
         }
         // A frame dropped: the next one is 0.2 s later and 2 m further; still the same track.
         let id = t.tracks()[0].id;
@@ -595,6 +633,10 @@ mod tests {
             ..frame(6, vec![], vec![])
         });
         assert_eq!(out[0].id, id);
-        assert!((out[0].world.center[0] - 16.0).abs() < 0.05, "{:?}", out[0].world);
+        assert!(
+            (out[0].world.center[0] - 16.0).abs() < 0.05,
+            "{:?}",
+            out[0].world
+        );
     }
 }

@@ -89,7 +89,11 @@ impl Pose {
     pub fn to_matrix(&self) -> nalgebra::Matrix4<f64> {
         let [w, x, y, z] = self.rotation;
         let q = nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(w, x, y, z));
-        let t = nalgebra::Translation3::new(self.translation[0], self.translation[1], self.translation[2]);
+        let t = nalgebra::Translation3::new(
+            self.translation[0],
+            self.translation[1],
+            self.translation[2],
+        );
         nalgebra::Isometry3::from_parts(t, q).to_homogeneous()
     }
 
@@ -236,6 +240,17 @@ pub struct TrackFrame {
     pub tracks: Vec<TrackMsg>,
 }
 
+/// One track's recent history: answered on `<prefix>/<site>/tracks/<id>`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TrackHistory {
+    pub version: u32,
+    pub site: String,
+    pub id: u64,
+    /// `(capture_ns, track)` for each recent frame the track was reported in, oldest first.
+    pub entries: Vec<(u64, TrackMsg)>,
+}
+
 /// One camera as the tracker sees it.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -311,7 +326,9 @@ fn check_pose(p: &Pose) -> Result<(), DecodeError> {
     finite(&p.rotation, "ego_pose.rotation")?;
     let n: f64 = p.rotation.iter().map(|x| x * x).sum::<f64>().sqrt();
     if (n - 1.0).abs() > 1e-3 {
-        return Err(DecodeError::Invalid(format!("ego_pose.rotation is not a unit quaternion (norm {n})")));
+        return Err(DecodeError::Invalid(format!(
+            "ego_pose.rotation is not a unit quaternion (norm {n})"
+        )));
     }
     Ok(())
 }
@@ -321,10 +338,16 @@ fn check_box3d(b: &Box3DMsg, l: &Limits) -> Result<(), DecodeError> {
     finite(&b.size, "boxes.size")?;
     finite(&[b.yaw, b.score], "boxes.yaw/score")?;
     if b.size.iter().any(|s| *s <= 0.0 || *s > l.max_size_m) {
-        return Err(DecodeError::Invalid(format!("box size {:?} outside (0, {}] m", b.size, l.max_size_m)));
+        return Err(DecodeError::Invalid(format!(
+            "box size {:?} outside (0, {}] m",
+            b.size, l.max_size_m
+        )));
     }
     if b.center.iter().any(|c| c.abs() > l.max_range_m) {
-        return Err(DecodeError::Invalid(format!("box centre {:?} beyond {} m", b.center, l.max_range_m)));
+        return Err(DecodeError::Invalid(format!(
+            "box centre {:?} beyond {} m",
+            b.center, l.max_range_m
+        )));
     }
     Ok(())
 }
@@ -353,7 +376,10 @@ impl Message for Boxes2DBatch {
             finite(&[b.score], "boxes.score")?;
             let [x1, y1, x2, y2] = b.bbox;
             if x2 <= x1 || y2 <= y1 || x1.abs().max(x2.abs()).max(y1.abs()).max(y2.abs()) > 1e6 {
-                return Err(DecodeError::Invalid(format!("2D box {:?} is empty, inverted or absurd", b.bbox)));
+                return Err(DecodeError::Invalid(format!(
+                    "2D box {:?} is empty, inverted or absurd",
+                    b.bbox
+                )));
             }
         }
         Ok(())
@@ -369,7 +395,10 @@ impl Message for CameraCalib {
         finite(&self.projection, "projection")?;
         finite(&self.cam_from_ego, "cam_from_ego")?;
         if self.width == 0 || self.height == 0 || self.width > 100_000 || self.height > 100_000 {
-            return Err(DecodeError::Invalid(format!("image size {}×{}", self.width, self.height)));
+            return Err(DecodeError::Invalid(format!(
+                "image size {}×{}",
+                self.width, self.height
+            )));
         }
         Ok(())
     }
@@ -389,6 +418,16 @@ impl Message for TrackFrame {
             finite(&[t.yaw, t.score], "tracks.yaw/score")?;
         }
         check_pose(&self.ego_pose)
+    }
+}
+
+impl Message for TrackHistory {
+    const NAME: &'static str = "track_history";
+    fn version(&self) -> u32 {
+        self.version
+    }
+    fn validate(&self, l: &Limits) -> Result<(), DecodeError> {
+        count(self.entries.len(), l)
     }
 }
 
@@ -460,7 +499,10 @@ mod tests {
     fn round_trip() {
         let b = batch();
         let bytes = encode(&b);
-        assert_eq!(decode::<Boxes3DBatch>(&bytes, &Limits::default()).unwrap(), b);
+        assert_eq!(
+            decode::<Boxes3DBatch>(&bytes, &Limits::default()).unwrap(),
+            b
+        );
     }
 
     #[test]
@@ -493,7 +535,12 @@ mod tests {
         many.boxes = vec![many.boxes[0].clone(); 10_001];
         assert_eq!(kind(&encode(&many)), "too_many_items");
         let small = Limits { max_bytes: 10, ..l };
-        assert_eq!(decode::<Boxes3DBatch>(&encode(&batch()), &small).unwrap_err().kind(), "too_large");
+        assert_eq!(
+            decode::<Boxes3DBatch>(&encode(&batch()), &small)
+                .unwrap_err()
+                .kind(),
+            "too_large"
+        );
         // A 2D batch is not a 3D batch.
         let b2 = Boxes2DBatch {
             version: 1,

@@ -1,0 +1,113 @@
+//! Zenoh's usual command-line flags, shared by every node (flattened into each binary's
+//! arguments), and the session they open.
+
+use std::path::PathBuf;
+
+/// `--mode`, `--connect`, `--listen`, `--config`, `--no-multicast-scouting`, `--cfg KEY:VALUE`,
+/// `--prefix`, `--site`.
+#[derive(Debug, Clone, clap::Args)]
+pub struct ZenohArgs {
+    /// Zenoh mode: peer, client or router.
+    #[arg(long, default_value = "peer", value_parser = ["peer", "client", "router"])]
+    pub mode: String,
+    /// Endpoints to connect to, e.g. tcp/127.0.0.1:7447 (repeatable).
+    #[arg(short = 'e', long)]
+    pub connect: Vec<String>,
+    /// Endpoints to listen on, e.g. tcp/127.0.0.1:7447 (repeatable).
+    #[arg(short = 'l', long)]
+    pub listen: Vec<String>,
+    /// A Zenoh configuration file (JSON5); the flags above override it.
+    #[arg(short = 'c', long)]
+    pub config: Option<PathBuf>,
+    /// Disable multicast scouting (use explicit endpoints only).
+    #[arg(long)]
+    pub no_multicast_scouting: bool,
+    /// Any Zenoh configuration value, `KEY:VALUE` with VALUE in JSON5 (repeatable).
+    #[arg(long = "cfg")]
+    pub cfg: Vec<String>,
+    /// Key expression prefix.
+    #[arg(long, default_value = "eagermot")]
+    pub prefix: String,
+    /// Site name (a vehicle, a roadside unit); `*` for every site where it makes sense.
+    #[arg(long, default_value = "site")]
+    pub site: String,
+}
+
+impl Default for ZenohArgs {
+    fn default() -> Self {
+        Self {
+            mode: "peer".into(),
+            connect: Vec::new(),
+            listen: Vec::new(),
+            config: None,
+            no_multicast_scouting: false,
+            cfg: Vec::new(),
+            prefix: "eagermot".into(),
+            site: "site".into(),
+        }
+    }
+}
+
+impl ZenohArgs {
+    /// Peers on loopback: listen on / connect to the given endpoints, no multicast scouting.
+    pub fn loopback(site: &str, listen: Vec<String>, connect: Vec<String>) -> Self {
+        Self {
+            listen,
+            connect,
+            no_multicast_scouting: true,
+            site: site.into(),
+            ..Self::default()
+        }
+    }
+
+    /// The Zenoh configuration these flags describe.
+    pub fn zenoh_config(&self) -> anyhow::Result<zenoh::Config> {
+        let mut c = match &self.config {
+            Some(p) => {
+                zenoh::Config::from_file(p).map_err(|e| anyhow::anyhow!("{}: {e}", p.display()))?
+            }
+            None => zenoh::Config::default(),
+        };
+        let set = |c: &mut zenoh::Config, k: &str, v: String| {
+            c.insert_json5(k, &v)
+                .map_err(|e| anyhow::anyhow!("zenoh config {k}={v}: {e}"))
+        };
+        set(&mut c, "mode", format!("{:?}", self.mode))?;
+        if !self.connect.is_empty() {
+            set(
+                &mut c,
+                "connect/endpoints",
+                serde_json::to_string(&self.connect)?,
+            )?;
+        }
+        if !self.listen.is_empty() {
+            set(
+                &mut c,
+                "listen/endpoints",
+                serde_json::to_string(&self.listen)?,
+            )?;
+        }
+        if self.no_multicast_scouting {
+            set(&mut c, "scouting/multicast/enabled", "false".into())?;
+        }
+        for kv in &self.cfg {
+            let (k, v) = kv
+                .split_once(':')
+                .ok_or_else(|| anyhow::anyhow!("--cfg expects KEY:VALUE, got {kv:?}"))?;
+            set(&mut c, k, v.to_string())?;
+        }
+        Ok(c)
+    }
+
+    /// Opens the session.
+    pub async fn open(&self) -> anyhow::Result<zenoh::Session> {
+        let c = self.zenoh_config()?;
+        zenoh::open(c)
+            .await
+            .map_err(|e| anyhow::anyhow!("opening the zenoh session: {e}"))
+    }
+
+    pub fn keys(&self) -> super::keys::Keys {
+        super::keys::Keys::new(self.prefix.clone(), self.site.clone())
+    }
+}

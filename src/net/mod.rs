@@ -1,0 +1,11 @@
+//! The Zenoh runtime pieces: key expressions, command-line flags, the tracker service, replay
+//! nodes, publishers for users' own detectors, monitors and queries.
+
+pub mod args;
+pub mod keys;
+pub mod query;
+pub mod ratelog;
+pub mod service;
+
+pub use args::ZenohArgs;
+pub use keys::Keys;
