@@ -41,7 +41,11 @@ fn main() {
             .map(|f| f.dets3d.len() + f.dets2d.iter().map(Vec::len).sum::<usize>())
             .sum();
         let mut times: Vec<Duration> = (0..repeat)
-            .map(|_| seqs.iter().map(|s| track_sequence(s, &cfg).tracker_time).sum())
+            .map(|_| {
+                seqs.iter()
+                    .map(|s| track_sequence(s, &cfg).tracker_time)
+                    .sum()
+            })
             .collect();
         times.sort();
         let fps = |d: Duration| frames as f64 / d.as_secs_f64();

@@ -11,7 +11,11 @@ use eagermot::offline::{TrackOptions, track_kitti};
 use std::path::PathBuf;
 
 #[derive(Parser)]
-#[command(name = "eagermot", version, about = "EagerMOT 3D multi-object tracking: offline runs, evaluation, demo")]
+#[command(
+    name = "eagermot",
+    version,
+    about = "EagerMOT 3D multi-object tracking: offline runs, evaluation, demo"
+)]
 struct Cli {
     #[command(subcommand)]
     cmd: Cmd,
@@ -70,10 +74,16 @@ fn eval(dataset: &str, a: EvalArgs) -> Result<()> {
         eprintln!("warning: no result file for sequence {m}: counted as an empty tracker output");
     }
     if report.skipped_unknown_type_lines > 0 {
-        eprintln!("warning: {} lines with an unknown type skipped", report.skipped_unknown_type_lines);
+        eprintln!(
+            "warning: {} lines with an unknown type skipped",
+            report.skipped_unknown_type_lines
+        );
     }
     print!("{}", report.table());
-    eprintln!("evaluated {} sequences in {secs:.2} s", report.sequences.len());
+    eprintln!(
+        "evaluated {} sequences in {secs:.2} s",
+        report.sequences.len()
+    );
     if let Some(p) = &a.json {
         std::fs::write(p, report.to_json()?).with_context(|| format!("writing {}", p.display()))?;
     }

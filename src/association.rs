@@ -120,7 +120,11 @@ mod tests {
 
     #[test]
     fn inadmissible_pairs_are_never_matched() {
-        let a = Affinity::build(3, 2, |i, j| if i == 2 && j == 1 { Some(-1.0) } else { None });
+        let a = Affinity::build(
+            3,
+            2,
+            |i, j| if i == 2 && j == 1 { Some(-1.0) } else { None },
+        );
         assert_eq!(greedy(&a), vec![(2, 1)]);
         assert_eq!(optimal(&a), vec![(2, 1)]);
         let e = Affinity::build(0, 4, |_, _| Some(1.0));

@@ -49,7 +49,8 @@ pub fn fuse(
         if d2.is_empty() || dets3d.is_empty() {
             continue;
         }
-        let projected: Vec<Option<Box2D>> = dets3d.iter().map(|d| cam.project_box(&d.bbox)).collect();
+        let projected: Vec<Option<Box2D>> =
+            dets3d.iter().map(|d| cam.project_box(&d.bbox)).collect();
         let aff = Affinity::build(dets3d.len(), d2.len(), |i, j| {
             let d3 = &dets3d[i];
             let b = projected[i]?;
@@ -158,12 +159,23 @@ mod tests {
             Detection2D::new(p0, ped, 0.95),
             Detection2D::new(Box2D::new(10.0, 10.0, 20.0, 20.0), car, 0.9),
         ]];
-        let inst = fuse(&d3, &d2, &cams, &cfg.class_params(), Matching::Greedy, MultiCameraFusion::ReturnToPool);
+        let inst = fuse(
+            &d3,
+            &d2,
+            &cams,
+            &cfg.class_params(),
+            Matching::Greedy,
+            MultiCameraFusion::ReturnToPool,
+        );
         assert_eq!(inst.len(), 4);
         assert_eq!(inst[0].det2d, Some((0, 0)));
         assert!(inst[0].is_fused());
         assert_eq!(inst[1].det2d, None);
-        let only2d: Vec<_> = inst.iter().filter(|i| i.det3d.is_none()).map(|i| i.det2d).collect();
+        let only2d: Vec<_> = inst
+            .iter()
+            .filter(|i| i.det3d.is_none())
+            .map(|i| i.det2d)
+            .collect();
         assert_eq!(only2d, vec![Some((0, 1)), Some((0, 2))]);
     }
 
@@ -176,7 +188,14 @@ mod tests {
         let d3 = vec![det3(10.0, 0.0, car), det3(10.0, 0.0, car)];
         let p = cams[0].project_box(&d3[0].bbox).unwrap();
         let d2 = vec![vec![Detection2D::new(p, car, 0.9)]];
-        let inst = fuse(&d3, &d2, &cams, &cfg.class_params(), Matching::Greedy, MultiCameraFusion::ReturnToPool);
+        let inst = fuse(
+            &d3,
+            &d2,
+            &cams,
+            &cfg.class_params(),
+            Matching::Greedy,
+            MultiCameraFusion::ReturnToPool,
+        );
         assert_eq!(inst[0].det2d, Some((0, 0)));
         assert_eq!(inst[1].det2d, None);
         assert_eq!(inst.len(), 2);
@@ -188,20 +207,40 @@ mod tests {
         let car = cfg.class_index("car").unwrap();
         // Front camera (±50° field of view) and one turned 45° to the left: a car 58°–71° to the
         // left is at the front view's edge (clipped) and whole in the left one.
-        let cams = vec![camera("front", 0.0), camera("front_left", std::f64::consts::FRAC_PI_4)];
+        let cams = vec![
+            camera("front", 0.0),
+            camera("front_left", std::f64::consts::FRAC_PI_4),
+        ];
         let d3 = vec![det3(5.0, 8.0, car)];
         let pf = cams[0].project_box(&d3[0].bbox).unwrap();
         let pl = cams[1].project_box(&d3[0].bbox).unwrap();
         assert!(pl.area() > pf.area(), "{pf:?} {pl:?}");
-        let d2 = vec![vec![Detection2D::new(pf, car, 0.9)], vec![Detection2D::new(pl, car, 0.9)]];
+        let d2 = vec![
+            vec![Detection2D::new(pf, car, 0.9)],
+            vec![Detection2D::new(pl, car, 0.9)],
+        ];
         let params = cfg.class_params();
-        let inst = fuse(&d3, &d2, &cams, &params, Matching::Greedy, MultiCameraFusion::ReturnToPool);
+        let inst = fuse(
+            &d3,
+            &d2,
+            &cams,
+            &params,
+            Matching::Greedy,
+            MultiCameraFusion::ReturnToPool,
+        );
         assert_eq!(inst[0].det2d, Some((1, 0)));
         // Ours: the front camera's box goes back to the 2D-only pool ...
         assert_eq!(inst.len(), 2);
         assert_eq!(inst[1].det2d, Some((0, 0)));
         // ... the reference drops it.
-        let inst = fuse(&d3, &d2, &cams, &params, Matching::Greedy, MultiCameraFusion::Drop);
+        let inst = fuse(
+            &d3,
+            &d2,
+            &cams,
+            &params,
+            Matching::Greedy,
+            MultiCameraFusion::Drop,
+        );
         assert_eq!(inst.len(), 1);
     }
 }

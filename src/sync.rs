@@ -188,6 +188,12 @@ impl<L, C> Synchroniser<L, C> {
         }
     }
 
+    /// A LiDAR's liveliness token went away: its sequence numbers start afresh when it
+    /// comes back (a restarted node counts from 0 again).
+    pub fn lidar_gone(&mut self, sensor: &str) {
+        self.lidar_last_seq.remove(sensor);
+    }
+
     fn count(&mut self, d: Drop) {
         *self.drops.entry(d).or_insert(0) += 1;
     }
@@ -300,6 +306,13 @@ impl<L, C> Synchroniser<L, C> {
             },
         );
         self.cam_msgs[cam].insert(pos, s.msg);
+        // Bounded: a camera far ahead of the sweeps cannot pile batches up without limit.
+        let cap = self.cfg.max_pending.max(1) * 4;
+        while self.cams[cam].pending.len() > cap {
+            self.cams[cam].pending.pop_front();
+            self.cam_msgs[cam].pop_front();
+            self.count_cam(cam, Drop::Overflow);
+        }
         Ok(())
     }
 
@@ -408,16 +421,13 @@ impl<L, C> Synchroniser<L, C> {
         if !lidar_silent {
             return None;
         }
-        let (cam0, first) = self
+        let (t, arrival) = self
             .cams
             .iter()
-            .enumerate()
-            .filter_map(|(i, c)| c.pending.front().map(|p| (i, p.capture_ns, p.arrival)))
-            .min_by_key(|x| x.1)
-            .map(|(i, t, a)| (i, (t, a)))?;
-        let (t, arrival) = first;
-        let waiting = (0..self.cams.len()).any(|c| c != cam0 && self.waiting_for(c, t, now));
-        if waiting && now < arrival + deadline {
+            .filter_map(|c| c.pending.front().map(|p| (p.capture_ns, p.arrival)))
+            .min_by_key(|x| x.0)?;
+        // A camera batch waits the whole deadline: a sweep may still be on its way.
+        if now < arrival + deadline {
             return None;
         }
         let mut last = arrival;
@@ -533,7 +543,8 @@ mod tests {
         // LiDAR silent for over 500 ms; camera batches drive camera-only steps.
         let t = t0 + Duration::from_millis(1300);
         s.push_camera(c, st(1, 700, t, 7), WALL).unwrap();
-        let f = s.poll(t).unwrap();
+        assert!(s.poll(t).is_none(), "waits the deadline for a sweep");
+        let f = s.poll(t + Duration::from_millis(100)).unwrap();
         assert!(f.lidar.is_none());
         assert_eq!(f.cameras[0].1.msg, 7);
     }

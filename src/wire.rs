@@ -22,7 +22,7 @@ pub struct Limits {
     pub max_items: usize,
     /// Largest box dimension, metres (an absurd size is an error).
     pub max_size_m: f64,
-    /// Largest distance of a box centre from the sensor, metres.
+    /// Largest distance of a box centre from the ego origin, metres.
     pub max_range_m: f64,
 }
 
@@ -217,7 +217,8 @@ pub struct TrackMsg {
     pub bbox2d: Option<[f64; 4]>,
 }
 
-/// One tracking step's output: `<prefix>/<site>/tracks`.
+/// One tracking step's output: `<prefix>/<site>/tracks`. It holds the tracks reported in this
+/// step (the score rule's: confirmed tracks updated in this step), not every live track.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct TrackFrame {
@@ -232,7 +233,8 @@ pub struct TrackFrame {
     pub lidar_seq: Option<u64>,
     /// Cameras whose batches were fused in this step.
     pub cameras: Vec<String>,
-    /// Always `world`.
+    /// `world` (tracking in a world frame, `ego_pose` maps ego → world), or `ego` when the
+    /// tracker runs without ego-motion compensation (`ego_pose` is then the identity).
     pub frame_id: String,
     /// The ego pose used for this step (ego → world), so that clients can bring the tracks
     /// into the ego frame.
@@ -256,7 +258,7 @@ pub struct TrackHistory {
 #[serde(deny_unknown_fields)]
 pub struct CameraStatus {
     pub sensor: String,
-    /// Sent a batch within the camera timeout (and its liveliness token has not gone).
+    /// Its liveliness token is present, or it sent a batch within the camera timeout.
     pub alive: bool,
     /// Batches accepted.
     pub batches: u64,
@@ -264,7 +266,7 @@ pub struct CameraStatus {
     pub fused: u64,
     /// Batches dropped, by reason (`late`, `unmatched`, `duplicate_seq`, ...).
     pub dropped: BTreeMap<String, u64>,
-    /// Times the camera went away (liveliness token gone or timeout).
+    /// Times the camera's liveliness token went away.
     pub gone: u64,
 }
 
@@ -272,7 +274,7 @@ pub struct CameraStatus {
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct LatencyStatus {
-    /// Steps measured (the most recent ones, at most a few thousand).
+    /// Steps measured (the most recent ones, at most 10 000).
     pub count: u64,
     pub p50_ms: f64,
     pub p99_ms: f64,
@@ -343,7 +345,7 @@ fn check_box3d(b: &Box3DMsg, l: &Limits) -> Result<(), DecodeError> {
             b.size, l.max_size_m
         )));
     }
-    if b.center.iter().any(|c| c.abs() > l.max_range_m) {
+    if b.center.iter().map(|c| c * c).sum::<f64>().sqrt() > l.max_range_m {
         return Err(DecodeError::Invalid(format!(
             "box centre {:?} beyond {} m",
             b.center, l.max_range_m

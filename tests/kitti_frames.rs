@@ -15,7 +15,9 @@ fn median(mut v: Vec<f64>) -> f64 {
 
 #[test]
 fn ground_truth_boxes_project_onto_ground_truth_2d_boxes() {
-    let Some(data) = common::kitti_data() else { return };
+    let Some(data) = common::kitti_data() else {
+        return;
+    };
     let sizes = read_image_sizes(&data.join("image_sizes.txt")).unwrap();
     for seq in ["0001", "0014", "0019"] {
         let calib = Calib::from_file(&data.join(format!("calib/{seq}.txt"))).unwrap();
@@ -23,7 +25,10 @@ fn ground_truth_boxes_project_onto_ground_truth_2d_boxes() {
         let cam = calib.camera(w, h);
         let labels = read_tracking_file(&data.join(format!("label_02/{seq}.txt"))).unwrap();
         let (mut car, mut ped_vertical) = (Vec::new(), Vec::new());
-        for l in labels.iter().filter(|l| l.kind != "DontCare" && l.trunc == 0.0 && l.occ == 0.0) {
+        for l in labels
+            .iter()
+            .filter(|l| l.kind != "DontCare" && l.trunc == 0.0 && l.occ == 0.0)
+        {
             let ego = calib.cam_box_to_ego(l.xyz, l.hwl, l.ry);
             // REP-103: labelled objects are in front (x > 0); size is (l, w, h).
             assert!(ego.center[0] > 0.0, "{seq}: {ego:?}");
@@ -49,13 +54,23 @@ fn ground_truth_boxes_project_onto_ground_truth_2d_boxes() {
         if !car.is_empty() {
             let above = car.iter().filter(|&&v| v > 0.9).count() as f64 / car.len() as f64;
             let m = median(car.clone());
-            eprintln!("{seq}: {} cars, median IoU {m:.4}, {:.1}% above 0.9", car.len(), 100.0 * above);
+            eprintln!(
+                "{seq}: {} cars, median IoU {m:.4}, {:.1}% above 0.9",
+                car.len(),
+                100.0 * above
+            );
             assert!(car.len() > 50, "{seq}: only {} cars", car.len());
-            assert!(m > 0.95 && above > 0.9, "{seq}: median {m}, {above} above 0.9");
+            assert!(
+                m > 0.95 && above > 0.9,
+                "{seq}: median {m}, {above} above 0.9"
+            );
         }
         if !ped_vertical.is_empty() {
             let m = median(ped_vertical.clone());
-            eprintln!("{seq}: {} pedestrians, median vertical IoU {m:.4}", ped_vertical.len());
+            eprintln!(
+                "{seq}: {} pedestrians, median vertical IoU {m:.4}",
+                ped_vertical.len()
+            );
             assert!(m > 0.95, "{seq}: pedestrian vertical IoU {m}");
         }
         assert!(!car.is_empty() || !ped_vertical.is_empty());

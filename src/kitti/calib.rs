@@ -54,9 +54,9 @@ impl Calib {
             let key = key.trim_end_matches(':').to_string();
             let mut v = Vec::new();
             for tok in it {
-                let x: f64 = tok
-                    .parse()
-                    .map_err(|_| ParseError::new(path, i + 1, format!("{key}: not a number: {tok:?}")))?;
+                let x: f64 = tok.parse().map_err(|_| {
+                    ParseError::new(path, i + 1, format!("{key}: not a number: {tok:?}"))
+                })?;
                 if !x.is_finite() {
                     return Err(ParseError::new(path, i + 1, format!("{key}: not finite")));
                 }

@@ -48,7 +48,8 @@ impl Skipped {
     fn add(&mut self, file: &Path, line: usize, why: &str) {
         self.count += 1;
         if self.examples.len() < 5 {
-            self.examples.push(format!("{}:{line}: {why}", file.display()));
+            self.examples
+                .push(format!("{}:{line}: {why}", file.display()));
         }
     }
 
@@ -88,7 +89,13 @@ fn frame_of(s: &str, file: &Path, line: usize) -> std::result::Result<u32, Parse
                 .map(|v| v as u32)
                 .ok_or(())
         })
-        .map_err(|_| ParseError::new(file, line, format!("frame is not a non-negative integer: {s:?}")))
+        .map_err(|_| {
+            ParseError::new(
+                file,
+                line,
+                format!("frame is not a non-negative integer: {s:?}"),
+            )
+        })
 }
 
 /// Why a 3D detection's values are unusable, if they are.
@@ -104,7 +111,10 @@ fn invalid3d(d: &CamDetection3D) -> Option<&'static str> {
 }
 
 /// Parses the text of a 3D detection file (PointRCNN or KITTI label format with a frame).
-pub fn parse_det3d(text: &str, file: &Path) -> std::result::Result<(Vec<CamDetection3D>, Skipped), ParseError> {
+pub fn parse_det3d(
+    text: &str,
+    file: &Path,
+) -> std::result::Result<(Vec<CamDetection3D>, Skipped), ParseError> {
     let mut out = Vec::new();
     let mut skipped = Skipped::default();
     for (i, line) in text.lines().enumerate() {
@@ -139,8 +149,16 @@ pub fn parse_det3d(text: &str, file: &Path) -> std::result::Result<(Vec<CamDetec
                 }
             }
             (comma, n) => {
-                let want = if comma { "15 comma-separated (PointRCNN)" } else { "17 or 18 space-separated (KITTI)" };
-                return Err(ParseError::new(file, ln, format!("expected {want} fields, found {n}")));
+                let want = if comma {
+                    "15 comma-separated (PointRCNN)"
+                } else {
+                    "17 or 18 space-separated (KITTI)"
+                };
+                return Err(ParseError::new(
+                    file,
+                    ln,
+                    format!("expected {want} fields, found {n}"),
+                ));
             }
         };
         match invalid3d(&d) {
@@ -167,7 +185,11 @@ pub fn parse_object_file(
             continue;
         }
         if f.len() != 16 {
-            return Err(ParseError::new(file, ln, format!("expected 16 fields, found {}", f.len())));
+            return Err(ParseError::new(
+                file,
+                ln,
+                format!("expected 16 fields, found {}", f.len()),
+            ));
         }
         let v = nums(&f[1..], file, ln)?;
         let d = CamDetection3D {
@@ -187,7 +209,10 @@ pub fn parse_object_file(
 }
 
 /// Parses a 2D detection file (`frame,x1,y1,x2,y2,score`; extra trailing fields ignored).
-pub fn parse_det2d(text: &str, file: &Path) -> std::result::Result<(Vec<CamDetection2D>, Skipped), ParseError> {
+pub fn parse_det2d(
+    text: &str,
+    file: &Path,
+) -> std::result::Result<(Vec<CamDetection2D>, Skipped), ParseError> {
     let mut out = Vec::new();
     let mut skipped = Skipped::default();
     for (i, line) in text.lines().enumerate() {
@@ -197,7 +222,14 @@ pub fn parse_det2d(text: &str, file: &Path) -> std::result::Result<(Vec<CamDetec
         }
         let f = split(line);
         if f.len() < 6 {
-            return Err(ParseError::new(file, ln, format!("expected `frame,x1,y1,x2,y2,score`, found {} fields", f.len())));
+            return Err(ParseError::new(
+                file,
+                ln,
+                format!(
+                    "expected `frame,x1,y1,x2,y2,score`, found {} fields",
+                    f.len()
+                ),
+            ));
         }
         let v = nums(&f[1..6], file, ln)?;
         let d = CamDetection2D {
@@ -218,7 +250,11 @@ pub fn parse_det2d(text: &str, file: &Path) -> std::result::Result<(Vec<CamDetec
 
 /// Reads one class's 3D detections of a sequence: `<dir>/<class>/<seq>.txt`, or the folder
 /// `<dir>/<class>/<seq>/` of per-frame object files. `Ok(None)` when neither exists.
-pub fn read_det3d(dir: &Path, class: &str, seq: &str) -> Result<Option<(Vec<CamDetection3D>, Skipped)>> {
+pub fn read_det3d(
+    dir: &Path,
+    class: &str,
+    seq: &str,
+) -> Result<Option<(Vec<CamDetection3D>, Skipped)>> {
     let file = dir.join(class).join(format!("{seq}.txt"));
     if file.is_file() {
         let text = crate::error::read_to_string(&file)?;
@@ -248,7 +284,11 @@ pub fn read_det3d(dir: &Path, class: &str, seq: &str) -> Result<Option<(Vec<CamD
 }
 
 /// Reads one class's 2D detections of a sequence, `Ok(None)` when the file does not exist.
-pub fn read_det2d(dir: &Path, class: &str, seq: &str) -> Result<Option<(Vec<CamDetection2D>, Skipped)>> {
+pub fn read_det2d(
+    dir: &Path,
+    class: &str,
+    seq: &str,
+) -> Result<Option<(Vec<CamDetection2D>, Skipped)>> {
     let file = dir.join(class).join(format!("{seq}.txt"));
     if !file.is_file() {
         return Ok(None);
@@ -278,11 +318,13 @@ mod tests {
         assert_eq!(s.count, 0);
         assert_eq!(d[0].hwl, [1.52, 1.68, 4.45]);
         assert_eq!(d[0].score, 12.2);
-        let kitti = "3 Car 0 0 -2.01 786.7 180.1 1241.0 374.0 1.52 1.68 4.45 2.93 1.60 6.42 -1.58 12.2\n";
+        let kitti =
+            "3 Car 0 0 -2.01 786.7 180.1 1241.0 374.0 1.52 1.68 4.45 2.93 1.60 6.42 -1.58 12.2\n";
         let (k, _) = parse_det3d(kitti, p).unwrap();
         assert_eq!(k[0].frame, 3);
         assert_eq!((k[0].xyz, k[0].score), ([2.93, 1.60, 6.42], 12.2));
-        let track = "3 7 Car 0 0 -2.01 786.7 180.1 1241.0 374.0 1.52 1.68 4.45 2.93 1.60 6.42 -1.58 12.2\n";
+        let track =
+            "3 7 Car 0 0 -2.01 786.7 180.1 1241.0 374.0 1.52 1.68 4.45 2.93 1.60 6.42 -1.58 12.2\n";
         assert_eq!(parse_det3d(track, p).unwrap().0, k);
     }
 

@@ -6,4 +6,6 @@ pub mod label;
 pub mod oxts;
 pub mod sequence;
 
-pub use sequence::{Sequence, SequenceResult, Sources, load_sequence, split, track_sequence, write_results};
+pub use sequence::{
+    Sequence, SequenceResult, Sources, load_sequence, split, track_sequence, write_results,
+};

@@ -27,7 +27,12 @@ pub fn read_oxts(path: &Path) -> Result<Vec<Oxts>> {
             continue;
         }
         if f.len() < 6 {
-            return Err(ParseError::new(path, i + 1, format!("expected 30 fields, found {}", f.len())).into());
+            return Err(ParseError::new(
+                path,
+                i + 1,
+                format!("expected 30 fields, found {}", f.len()),
+            )
+            .into());
         }
         let mut v = [0.0; 6];
         for (k, x) in v.iter_mut().enumerate() {
@@ -35,7 +40,13 @@ pub fn read_oxts(path: &Path) -> Result<Vec<Oxts>> {
                 .parse()
                 .ok()
                 .filter(|x: &f64| x.is_finite())
-                .ok_or_else(|| ParseError::new(path, i + 1, format!("field {} is not a finite number", k + 1)))?;
+                .ok_or_else(|| {
+                    ParseError::new(
+                        path,
+                        i + 1,
+                        format!("field {} is not a finite number", k + 1),
+                    )
+                })?;
         }
         out.push(Oxts {
             lat: v[0],
@@ -59,11 +70,13 @@ pub fn imu_poses(oxts: &[Oxts]) -> Vec<Matrix4<f64>> {
     oxts.iter()
         .map(|o| {
             let tx = scale * o.lon.to_radians() * EARTH_RADIUS;
-            let ty = scale * EARTH_RADIUS * ((90.0 + o.lat) * std::f64::consts::PI / 360.0).tan().ln();
+            let ty =
+                scale * EARTH_RADIUS * ((90.0 + o.lat) * std::f64::consts::PI / 360.0).tan().ln();
             let r: Matrix3<f64> = *Rotation3::from_euler_angles(o.roll, o.pitch, o.yaw).matrix();
             let mut m = Matrix4::identity();
             m.fixed_view_mut::<3, 3>(0, 0).copy_from(&r);
-            m.fixed_view_mut::<3, 1>(0, 3).copy_from(&Vector3::new(tx, ty, o.alt));
+            m.fixed_view_mut::<3, 1>(0, 3)
+                .copy_from(&Vector3::new(tx, ty, o.alt));
             m
         })
         .collect()
@@ -77,6 +90,8 @@ pub fn velo_poses(oxts: &[Oxts], tr_imu_velo: &Matrix4<f64>) -> Vec<Matrix4<f64>
     let Some(first) = imu.first() else {
         return Vec::new();
     };
-    let w0 = (first * imu_from_velo).try_inverse().unwrap_or_else(Matrix4::identity);
+    let w0 = (first * imu_from_velo)
+        .try_inverse()
+        .unwrap_or_else(Matrix4::identity);
     imu.iter().map(|t| w0 * t * imu_from_velo).collect()
 }

@@ -7,7 +7,7 @@ use super::oxts::{read_oxts, velo_poses};
 use crate::config::TrackerConfig;
 use crate::detection::{Detection2D, Detection3D};
 use crate::error::{Error, Result};
-use crate::geometry::{Box2D, Camera, wrap_angle};
+use crate::geometry::{Box2D, Box3D, Camera, wrap_angle};
 use crate::tracker::{FrameInput, TrackReport, Tracker, TrackerStats};
 use nalgebra::Matrix4;
 use std::fmt::Write as _;
@@ -60,16 +60,22 @@ pub fn load_sequence(src: &Sources, seq: &str, cfg: &TrackerConfig) -> Result<Se
     let calib = Calib::from_file(&src.data.join("calib").join(format!("{seq}.txt")))?;
     let sizes_path = src.data.join("image_sizes.txt");
     let sizes = read_image_sizes(&sizes_path)?;
-    let &(w, h) = sizes
-        .get(seq)
-        .ok_or_else(|| Error::Invalid(format!("{}: no line for sequence {seq}", sizes_path.display())))?;
+    let &(w, h) = sizes.get(seq).ok_or_else(|| {
+        Error::Invalid(format!(
+            "{}: no line for sequence {seq}",
+            sizes_path.display()
+        ))
+    })?;
     let camera = calib.camera(w, h);
     let mut warnings = Vec::new();
     let oxts_path = src.data.join("oxts").join(format!("{seq}.txt"));
     let poses = if oxts_path.is_file() {
         velo_poses(&read_oxts(&oxts_path)?, &calib.tr_imu_velo)
     } else {
-        warnings.push(format!("{}: missing, no ego-motion compensation", oxts_path.display()));
+        warnings.push(format!(
+            "{}: missing, no ego-motion compensation",
+            oxts_path.display()
+        ));
         Vec::new()
     };
 
@@ -232,34 +238,64 @@ pub fn kitti_type(class: &str) -> String {
     }
 }
 
-/// Formats results as KITTI tracking lines,
-/// `frame id type 0 0 alpha x1 y1 x2 y2 h w l x y z ry score`: the 3D box in that frame's
-/// camera frame, the 2D box the clipped projection of the 3D box into image_02. Tracks that do
-/// not project into the image are not written (KITTI labels only objects in the camera's view).
+/// Appends one KITTI tracking line for an ego-frame box, if it projects into image_02:
+/// `frame id type 0 0 alpha x1 y1 x2 y2 h w l x y z ry score`, the 3D box in that frame's
+/// camera frame, the 2D box the clipped projection of the 3D box. Returns whether it was written
+/// (KITTI labels only objects in the camera's view).
+pub fn push_kitti_line(out: &mut String, seq: &Sequence, frame: u32, id: u64, kitti_type: &str, ego: &Box3D, score: f64) -> bool {
+    let Some(b2) = seq.camera.project_box(ego) else {
+        return false;
+    };
+    let (xyz, hwl, ry) = seq.calib.ego_box_to_cam(ego);
+    let ry = wrap_angle(ry);
+    let alpha = wrap_angle(ry - xyz[0].atan2(xyz[2]));
+    let _ = writeln!(
+        out,
+        "{frame} {id} {kitti_type} 0 0 {alpha:.6} {:.6} {:.6} {:.6} {:.6} {:.6} {:.6} {:.6} {:.6} {:.6} {:.6} {ry:.6} {score:.6}",
+        b2.x1, b2.y1, b2.x2, b2.y2, hwl[0], hwl[1], hwl[2], xyz[0], xyz[1], xyz[2]
+    );
+    true
+}
+
+/// Formats a sequence's results as KITTI tracking lines (see [`push_kitti_line`]).
 pub fn format_results(seq: &Sequence, result: &SequenceResult, class_names: &[String]) -> String {
     let types: Vec<String> = class_names.iter().map(|c| kitti_type(c)).collect();
     let mut s = String::new();
     for (f, tracks) in result.frames.iter().enumerate() {
         for t in tracks {
-            let Some(b2) = seq.camera.project_box(&t.ego) else { continue };
-            let (xyz, hwl, ry) = seq.calib.ego_box_to_cam(&t.ego);
-            let ry = wrap_angle(ry);
-            let alpha = wrap_angle(ry - xyz[0].atan2(xyz[2]));
             let ty = types.get(t.class).map_or("Unknown", String::as_str);
-            let _ = writeln!(
-                s,
-                "{f} {} {ty} 0 0 {alpha:.6} {:.6} {:.6} {:.6} {:.6} {:.6} {:.6} {:.6} {:.6} {:.6} {:.6} {ry:.6} {:.6}",
-                t.id, b2.x1, b2.y1, b2.x2, b2.y2, hwl[0], hwl[1], hwl[2], xyz[0], xyz[1], xyz[2], t.score
-            );
+            push_kitti_line(&mut s, seq, f as u32, t.id, ty, &t.ego, t.score);
+        }
+    }
+    s
+}
+
+/// Formats track frames received over the network as KITTI lines: the frame number is the
+/// LiDAR batch's sequence number (the replay numbers sweeps by frame), the ego-frame box the
+/// world box brought back with the frame's ego pose.
+pub fn format_track_frames(seq: &Sequence, frames: &[crate::wire::TrackFrame]) -> String {
+    let mut s = String::new();
+    for f in frames {
+        let Some(frame) = f.lidar_seq.and_then(|v| u32::try_from(v).ok()) else { continue };
+        let ego_from_world = f.ego_pose.to_matrix().try_inverse().unwrap_or_else(Matrix4::identity);
+        for t in &f.tracks {
+            let world = Box3D::new(t.center, t.size, t.yaw);
+            push_kitti_line(&mut s, seq, frame, t.id, &kitti_type(&t.class), &world.transformed(&ego_from_world), t.score);
         }
     }
     s
 }
 
 /// Writes `<out>/<seq>.txt`.
-pub fn write_results(out: &Path, seq: &Sequence, result: &SequenceResult, class_names: &[String]) -> Result<PathBuf> {
+pub fn write_results(
+    out: &Path,
+    seq: &Sequence,
+    result: &SequenceResult,
+    class_names: &[String],
+) -> Result<PathBuf> {
     std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
     let path = out.join(format!("{}.txt", seq.name));
-    std::fs::write(&path, format_results(seq, result, class_names)).map_err(|e| Error::io(&path, e))?;
+    std::fs::write(&path, format_results(seq, result, class_names))
+        .map_err(|e| Error::io(&path, e))?;
     Ok(path)
 }

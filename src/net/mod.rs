@@ -9,3 +9,7 @@ pub mod service;
 
 pub use args::ZenohArgs;
 pub use keys::Keys;
+pub mod monitor;
+pub mod publish;
+pub mod replay;
+pub mod node;

@@ -25,7 +25,6 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 use tokio::sync::mpsc;
-use zenoh::Wait;
 use zenoh::bytes::Encoding;
 use zenoh::sample::SampleKind;
 
@@ -144,14 +143,14 @@ enum Input {
     Oversize {
         len: usize,
     },
-    Calib {
-        sensor: String,
-        bytes: Vec<u8>,
-    },
-    Alive {
-        sensor: String,
-        present: bool,
-    },
+    }
+
+/// Rare control events, on their own unbounded channel so that none is lost to a full data
+/// queue.
+enum Control {
+    Calib { sensor: String, bytes: Vec<u8> },
+    CameraAlive { sensor: String, present: bool },
+    LidarAlive { sensor: String, present: bool },
 }
 
 /// A decoded sweep.
@@ -258,7 +257,9 @@ struct State {
     t0_ns: Option<u64>,
     last_pose: Matrix4<f64>,
     started: Instant,
-    calib_asked: HashMap<String, Instant>,
+        calib_asked: HashMap<String, Instant>,
+    /// Cameras whose liveliness token is present.
+    tokens: std::collections::HashSet<String>,
     shared: Arc<Mutex<Shared>>,
 }
 
@@ -401,16 +402,24 @@ impl State {
                 debug_assert_eq!(i, j);
                 self.cam_index.insert(sensor.to_string(), i);
                 self.cam_names.push(sensor.to_string());
-                self.gone.push(0);
-                // A camera that answers its calibration query is alive.
-                self.sync.camera_present(i);
+                                self.gone.push(0);
+                if self.tokens.contains(sensor) {
+                    self.sync.camera_present(i);
+                }
                 tracing::info!("camera {sensor} calibrated ({}×{})", c.width, c.height);
             }
         }
     }
 
     /// Returns a sensor whose calibration should be asked for.
-    fn on_alive(&mut self, sensor: &str, present: bool) -> Option<String> {
+        fn on_alive(&mut self, sensor: &str, present: bool) -> Option<String> {
+        if present {
+            if self.tokens.len() < 1000 {
+                self.tokens.insert(sensor.to_string());
+            }
+        } else {
+            self.tokens.remove(sensor);
+        }
         match (self.cam_index.get(sensor).copied(), present) {
             (Some(i), true) => {
                 self.sync.camera_present(i);
@@ -431,7 +440,8 @@ impl State {
     fn step(&mut self, f: crate::sync::SyncedFrame<LidarFrame, Vec<Detection2D>>) -> TrackFrame {
         let t0 = *self.t0_ns.get_or_insert(f.capture_ns);
         let time = (i128::from(f.capture_ns) - i128::from(t0)) as f64 / 1e9;
-        let lidar_seq = f.lidar.as_ref().map(|l| l.seq);
+                let lidar_seq = f.lidar.as_ref().map(|l| l.seq);
+        let world = self.tracker.config().tracker.ego_motion;
         let (pose, dets3d) = match f.lidar {
             Some(l) => (l.msg.ego_pose, l.msg.dets),
             None => {
@@ -463,8 +473,8 @@ impl State {
             capture_ns: f.capture_ns,
             lidar_seq,
             cameras: cams,
-            frame_id: "world".into(),
-            ego_pose: Pose::from_matrix(&pose),
+                        frame_id: if world { "world" } else { "ego" }.into(),
+            ego_pose: if world { Pose::from_matrix(&pose) } else { Pose::IDENTITY },
             tracks: reports
                 .iter()
                 .map(|t| track_msg(t, &self.class_names, &self.cam_names))
@@ -560,7 +570,7 @@ impl TrackerService {
     }
 }
 
-fn ask_calib(session: &zenoh::Session, keys: &Keys, sensor: &str, tx: &mpsc::Sender<Input>) {
+fn ask_calib(session: &zenoh::Session, keys: &Keys, sensor: &str, tx: &mpsc::UnboundedSender<Control>) {
     let session = session.clone();
     let sel = keys.camera_calib(sensor);
     let tx = tx.clone();
@@ -574,7 +584,7 @@ fn ask_calib(session: &zenoh::Session, keys: &Keys, sensor: &str, tx: &mpsc::Sen
                     .unwrap_or("")
                     .to_string();
                 let bytes = sample.payload().to_bytes().into_owned();
-                let _ = tx.send(Input::Calib { sensor, bytes }).await;
+                let _ = tx.send(Control::Calib { sensor, bytes });
             }
         }
     });
@@ -631,24 +641,27 @@ async fn run(
         .callback(mk_cb(true))
         .await
         .map_err(zerr)?;
-    let alive_tx = tx.clone();
-    let _alive_sub = session
-        .liveliness()
-        .declare_subscriber(keys.alive("camera", "*"))
-        .history(true)
-        .callback(move |s: zenoh::sample::Sample| {
-            let sensor = s
-                .key_expr()
-                .as_str()
-                .rsplit('/')
-                .next()
-                .unwrap_or("")
-                .to_string();
-            let present = s.kind() == SampleKind::Put;
-            let _ = alive_tx.try_send(Input::Alive { sensor, present });
-        })
-        .await
-        .map_err(zerr)?;
+    let (ctl_tx, mut ctl_rx) = mpsc::unbounded_channel::<Control>();
+    let mut alive_subs = Vec::new();
+    for role in ["camera", "lidar"] {
+        let ctl = ctl_tx.clone();
+        let sub = session
+            .liveliness()
+            .declare_subscriber(keys.alive(role, "*"))
+            .history(true)
+            .callback(move |s: zenoh::sample::Sample| {
+                let sensor = s.key_expr().as_str().rsplit('/').next().unwrap_or("").to_string();
+                let present = s.kind() == SampleKind::Put;
+                let _ = ctl.send(if role == "camera" {
+                    Control::CameraAlive { sensor, present }
+                } else {
+                    Control::LidarAlive { sensor, present }
+                });
+            })
+            .await
+            .map_err(zerr)?;
+        alive_subs.push(sub);
+    }
     let publisher = session
         .declare_publisher(keys.tracks())
         .encoding(Encoding::APPLICATION_CBOR)
@@ -702,12 +715,10 @@ async fn run(
         last_pose: Matrix4::identity(),
         started: Instant::now(),
         calib_asked: HashMap::new(),
+        tokens: Default::default(),
         shared: shared.clone(),
     };
-    st.log = RateLimitedLog::new(Duration::from_secs_f64(
-        st.cfg.service.log_interval_s.clamp(0.01, 3600.0),
-    ));
-    ask_calib(&session, &keys, "*", &tx);
+    ask_calib(&session, &keys, "*", &ctl_tx);
     tracing::info!("tracker {} serving {}", st.cfg.service.name, keys.tracks());
 
     let mut tick = tokio::time::interval(Duration::from_millis(200));
@@ -721,6 +732,22 @@ async fn run(
             _ = stop.changed() => break,
             _ = tick.tick() => {}
             _ = tokio::time::sleep_until(sleep_until) => {}
+            c = ctl_rx.recv() => {
+                let Some(c) = c else { break };
+                let ask = match c {
+                    Control::Calib { sensor, bytes } => { st.on_calib(&sensor, &bytes); None }
+                    Control::CameraAlive { sensor, present } => st.on_alive(&sensor, present),
+                    Control::LidarAlive { sensor, present } => {
+                        if !present {
+                            st.sync.lidar_gone(&sensor);
+                        }
+                        None
+                    }
+                };
+                if let Some(sensor) = ask {
+                    ask_calib(&session, &keys, &sensor, &ctl_tx);
+                }
+            }
             m = rx.recv() => {
                 let Some(m) = m else { break };
                 let ask = match m {
@@ -730,15 +757,12 @@ async fn run(
                         st.reject("too_large", &format!("{len} bytes"));
                         None
                     }
-                    Input::Calib { sensor, bytes } => { st.on_calib(&sensor, &bytes); None }
-                    Input::Alive { sensor, present } => st.on_alive(&sensor, present),
                 };
                 if let Some(sensor) = ask {
-                    ask_calib(&session, &keys, &sensor, &tx);
+                    ask_calib(&session, &keys, &sensor, &ctl_tx);
                 }
             }
         }
-        let mut stepped = false;
         while let Some(frame) = st.sync.poll(Instant::now()) {
             let last_arrival = frame.last_arrival;
             let tf = st.step(frame);
@@ -757,15 +781,14 @@ async fn run(
             if let Ok(mut sh) = st.shared.lock() {
                 sh.history.push(tf);
             }
-            stepped = true;
         }
-        let _ = stepped;
         let status = st.status(Instant::now());
         if let Ok(mut sh) = st.shared.lock() {
             sh.status = status;
         }
     }
     drop(queryables);
+    drop(alive_subs);
     Ok(())
 }
 
@@ -837,6 +860,10 @@ async fn spawn_queryables(
                 .to_string();
             let ids: Vec<u64> = match last.parse::<u64>() {
                 Ok(id) => vec![id],
+                Err(_) if !last.contains('*') => {
+                    let _ = query.reply_err(format!("not a track id: {last:?}")).await;
+                    continue;
+                }
                 Err(_) => sh
                     .lock()
                     .map(|s| {
@@ -881,7 +908,7 @@ async fn spawn_queryables(
             let _ = query
                 .reply(&key, bytes)
                 .encoding(Encoding::APPLICATION_CBOR)
-                .wait();
+                .await;
         }
     }));
     Ok(Queryables(tasks))

@@ -1,6 +1,8 @@
 //! Shared helpers of the integration tests.
 #![allow(dead_code)]
 
+pub mod net;
+
 use std::path::PathBuf;
 
 /// `../shared/data/kitti` beside the project. Missing: `None` (the test skips), unless `CI` is
@@ -11,7 +13,10 @@ pub fn kitti_data() -> Option<PathBuf> {
         return Some(p);
     }
     if std::env::var_os("CI").is_some() {
-        panic!("CI is set but the KITTI data folder {} is missing", p.display());
+        panic!(
+            "CI is set but the KITTI data folder {} is missing",
+            p.display()
+        );
     }
     eprintln!("skipping: {} not found", p.display());
     None

@@ -1,0 +1,40 @@
+//! `eagermot-camera`: replays one camera's 2D detections (image_02 of a KITTI sequence) on
+//! `<prefix>/<site>/camera/<sensor>/boxes2d` and answers its calibration on `.../calib`.
+
+use clap::Parser;
+use eagermot::net::node::{ReplayArgs, init_logging};
+use eagermot::net::{ZenohArgs, replay};
+use std::path::PathBuf;
+
+#[derive(Parser)]
+#[command(name = "eagermot-camera", version, about = "Camera node: replays 2D detections, answers its calibration")]
+struct Args {
+    #[command(flatten)]
+    zenoh: ZenohArgs,
+    #[command(flatten)]
+    replay: ReplayArgs,
+    /// 2D detections laid out as `<class>/NNNN.txt` (default `<data>/detections/rrc`).
+    #[arg(long)]
+    det2d: Option<PathBuf>,
+    /// Capture times offset from the LiDAR's, ms.
+    #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
+    offset_ms: f64,
+    /// Uniform jitter of the capture times, ± ms.
+    #[arg(long, default_value_t = 0.0)]
+    jitter_ms: f64,
+}
+
+#[tokio::main(flavor = "multi_thread", worker_threads = 2)]
+async fn main() -> anyhow::Result<()> {
+    init_logging();
+    let a = Args::parse();
+    let (cfg, seq) = a.replay.load(None, a.det2d.clone(), true)?;
+    let session = a.zenoh.open().await?;
+    let mut o = a.replay.options("image_02");
+    o.offset_ms = a.offset_ms;
+    o.jitter_ms = a.jitter_ms;
+    let s = replay::replay_camera(&session, &a.zenoh.keys(), &seq, &cfg.class_names(), &o).await?;
+    tracing::info!("published {} batches, {} boxes", s.frames, s.boxes);
+    session.close().await.map_err(|e| anyhow::anyhow!("{e}"))?;
+    Ok(())
+}

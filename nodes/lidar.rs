@@ -1,0 +1,36 @@
+//! `eagermot-lidar`: replays a KITTI sequence's 3D detections (PointRCNN or KITTI label format)
+//! with its ego poses on `<prefix>/<site>/lidar/<sensor>/boxes3d`.
+
+use clap::Parser;
+use eagermot::net::node::{ReplayArgs, init_logging};
+use eagermot::net::{ZenohArgs, replay};
+use std::path::PathBuf;
+
+#[derive(Parser)]
+#[command(name = "eagermot-lidar", version, about = "LiDAR node: replays 3D detections")]
+struct Args {
+    #[command(flatten)]
+    zenoh: ZenohArgs,
+    #[command(flatten)]
+    replay: ReplayArgs,
+    /// 3D detections laid out as `<class>/NNNN.txt` (default `<data>/detections/pointrcnn`).
+    #[arg(long)]
+    det3d: Option<PathBuf>,
+    /// Before frame 0, wait until the tracker sees this many live cameras.
+    #[arg(long, default_value_t = 0)]
+    wait_cameras: usize,
+}
+
+#[tokio::main(flavor = "multi_thread", worker_threads = 2)]
+async fn main() -> anyhow::Result<()> {
+    init_logging();
+    let a = Args::parse();
+    let (cfg, seq) = a.replay.load(a.det3d.clone(), None, false)?;
+    let session = a.zenoh.open().await?;
+    let mut o = a.replay.options("velodyne");
+    o.wait_cameras = a.wait_cameras;
+    let s = replay::replay_lidar(&session, &a.zenoh.keys(), &seq, &cfg.class_names(), &o).await?;
+    tracing::info!("published {} sweeps, {} boxes", s.frames, s.boxes);
+    session.close().await.map_err(|e| anyhow::anyhow!("{e}"))?;
+    Ok(())
+}

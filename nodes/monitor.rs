@@ -1,0 +1,85 @@
+//! `eagermot-monitor`: watches or queries the tracks and status of one site or all
+//! (`--site '*'`).
+
+use clap::Parser;
+use eagermot::net::ZenohArgs;
+use eagermot::net::monitor::{Recorder, format_status, format_tracks, query_status, query_tracks};
+use eagermot::net::node::init_logging;
+use std::time::{Duration, Instant};
+
+#[derive(Parser)]
+#[command(name = "eagermot-monitor", version, about = "Monitor: live table of tracks, or one query for scripts")]
+struct Args {
+    #[command(flatten)]
+    zenoh: ZenohArgs,
+    /// Answer once (a query) and exit.
+    #[arg(long)]
+    once: bool,
+    /// Print JSON instead of a table.
+    #[arg(long)]
+    json: bool,
+    /// Ask the status instead of the tracks.
+    #[arg(long)]
+    status: bool,
+    /// Selector parameters of the tracks query, e.g. `class=car;confirmed=true;near=10,0,20`.
+    #[arg(long, default_value = "")]
+    query: String,
+    /// Query timeout, seconds.
+    #[arg(long, default_value_t = 2.0)]
+    timeout_s: f64,
+    /// Live mode: stop after this many seconds.
+    #[arg(long)]
+    duration_s: Option<f64>,
+}
+
+#[tokio::main(flavor = "multi_thread", worker_threads = 2)]
+async fn main() -> anyhow::Result<()> {
+    init_logging();
+    let a = Args::parse();
+    let session = a.zenoh.open().await?;
+    let keys = a.zenoh.keys();
+    let timeout = Duration::from_secs_f64(a.timeout_s.clamp(0.05, 3600.0));
+    if a.once {
+        if a.status {
+            let st = query_status(&session, &keys, timeout).await?;
+            if a.json {
+                println!("{}", serde_json::to_string_pretty(&st)?);
+            } else {
+                print!("{}", format_status(&st));
+            }
+        } else {
+            let frames = query_tracks(&session, &keys, &a.query, timeout).await?;
+            if a.json {
+                println!("{}", serde_json::to_string_pretty(&frames)?);
+            } else {
+                print!("{}", format_tracks(&frames));
+            }
+        }
+    } else {
+        let rec = Recorder::start(&session, &keys).await?;
+        let t0 = Instant::now();
+        let mut shown = 0;
+        loop {
+            tokio::time::sleep(Duration::from_millis(500)).await;
+            let frames = rec.frames();
+            if frames.len() > shown {
+                shown = frames.len();
+                // The latest frame of each site.
+                let mut latest: Vec<_> = Vec::new();
+                for f in frames.iter().rev() {
+                    if !latest.iter().any(|l: &&eagermot::wire::TrackFrame| l.site == f.site) {
+                        latest.push(f);
+                    }
+                }
+                let latest: Vec<_> = latest.into_iter().cloned().collect();
+                print!("\x1b[2J\x1b[H{}", format_tracks(&latest));
+                println!("{shown} track frames received");
+            }
+            if a.duration_s.is_some_and(|d| t0.elapsed().as_secs_f64() >= d) {
+                break;
+            }
+        }
+    }
+    session.close().await.map_err(|e| anyhow::anyhow!("{e}"))?;
+    Ok(())
+}

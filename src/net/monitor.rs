@@ -1,0 +1,156 @@
+//! Monitors: query or watch the tracks and the status of one site or all (`site = "*"`).
+
+use super::keys::Keys;
+use crate::wire::{self, Limits, Status, TrackFrame};
+use anyhow::{Result, anyhow};
+use std::fmt::Write as _;
+use std::time::Duration;
+
+/// Asks `<prefix>/<site>/tracks?<params>`; every answering site replies (one frame each, or
+/// every frame of the window for `since=`/`until=`).
+pub async fn query_tracks(session: &zenoh::Session, keys: &Keys, params: &str, timeout: Duration) -> Result<Vec<TrackFrame>> {
+    let sel = if params.is_empty() {
+        keys.tracks()
+    } else {
+        format!("{}?{params}", keys.tracks())
+    };
+    // Every frame of a window is answered on the same key: keep them all.
+    let replies = session
+        .get(&sel)
+        .consolidation(zenoh::query::ConsolidationMode::None)
+        .timeout(timeout)
+        .await
+        .map_err(|e| anyhow!("{e}"))?;
+    let mut out = Vec::new();
+    let limits = Limits::default();
+    while let Ok(r) = replies.recv_async().await {
+        match r.result() {
+            Ok(s) => match wire::decode::<TrackFrame>(&s.payload().to_bytes(), &limits) {
+                Ok(f) => out.push(f),
+                Err(e) => tracing::warn!("bad track frame from {}: {e}", s.key_expr()),
+            },
+            Err(e) => {
+                let msg = e.payload().try_to_string().map(|s| s.into_owned()).unwrap_or_default();
+                return Err(anyhow!("query {sel}: {msg}"));
+            }
+        }
+    }
+    out.sort_by(|a, b| (a.site.as_str(), a.capture_ns).cmp(&(b.site.as_str(), b.capture_ns)));
+    Ok(out)
+}
+
+/// Asks `<prefix>/<site>/status`.
+pub async fn query_status(session: &zenoh::Session, keys: &Keys, timeout: Duration) -> Result<Vec<Status>> {
+    let replies = session.get(keys.status()).timeout(timeout).await.map_err(|e| anyhow!("{e}"))?;
+    let mut out = Vec::new();
+    while let Ok(r) = replies.recv_async().await {
+        if let Ok(s) = r.result() {
+            match wire::decode::<Status>(&s.payload().to_bytes(), &Limits::default()) {
+                Ok(st) => out.push(st),
+                Err(e) => tracing::warn!("bad status from {}: {e}", s.key_expr()),
+            }
+        }
+    }
+    out.sort_by(|a, b| a.site.cmp(&b.site));
+    Ok(out)
+}
+
+/// A readable table of track frames: one row per track.
+pub fn format_tracks(frames: &[TrackFrame]) -> String {
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "{:<12} {:>6} {:>20} {:<11} {:>7} {:>9} {:>9} {:>6} {:>6} {:<9} {}",
+        "site", "step", "id", "class", "score", "x", "y", "yaw", "m/s", "update", "camera"
+    );
+    for f in frames {
+        for t in &f.tracks {
+            let speed = (t.velocity[0].powi(2) + t.velocity[1].powi(2)).sqrt();
+            let _ = writeln!(
+                s,
+                "{:<12} {:>6} {:>20} {:<11} {:>7.2} {:>9.2} {:>9.2} {:>6.2} {:>6.1} {:<9} {}",
+                f.site,
+                f.step,
+                t.id,
+                t.class,
+                t.score,
+                t.center[0],
+                t.center[1],
+                t.yaw,
+                speed,
+                serde_json::to_value(t.update)
+                    .ok()
+                    .and_then(|v| v.as_str().map(str::to_string))
+                    .unwrap_or_default(),
+                t.camera.as_deref().unwrap_or("-")
+            );
+        }
+    }
+    s
+}
+
+/// A readable summary of statuses.
+pub fn format_status(st: &[Status]) -> String {
+    let mut s = String::new();
+    for x in st {
+        let _ = writeln!(
+            s,
+            "site {}: up {:.1} s, {} steps ({} camera-only), {} active tracks, {} LiDAR batches, latency p50 {:.2} ms p99 {:.2} ms",
+            x.site, x.uptime_s, x.steps, x.camera_only_steps, x.tracks_active, x.lidar_batches, x.latency.p50_ms, x.latency.p99_ms
+        );
+        for c in &x.cameras {
+            let _ = writeln!(
+                s,
+                "  camera {}: {}, {} batches, {} fused, dropped {:?}, gone {} times",
+                c.sensor,
+                if c.alive { "alive" } else { "gone" },
+                c.batches,
+                c.fused,
+                c.dropped,
+                c.gone
+            );
+        }
+        if !x.rejected.is_empty() {
+            let _ = writeln!(s, "  rejected: {:?}", x.rejected);
+        }
+    }
+    s
+}
+
+/// Collects the track frames published on `<prefix>/<site>/tracks` while it lives.
+pub struct Recorder {
+    frames: std::sync::Arc<std::sync::Mutex<Vec<TrackFrame>>>,
+    _sub: zenoh::pubsub::Subscriber<()>,
+}
+
+impl Recorder {
+    pub async fn start(session: &zenoh::Session, keys: &Keys) -> Result<Self> {
+        let frames = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
+        let f2 = frames.clone();
+        let sub = session
+            .declare_subscriber(keys.tracks())
+            .callback(move |s: zenoh::sample::Sample| {
+                if let Ok(f) = wire::decode::<TrackFrame>(&s.payload().to_bytes(), &Limits::default()) {
+                    if let Ok(mut v) = f2.lock() {
+                        v.push(f);
+                    }
+                }
+            })
+            .await
+            .map_err(|e| anyhow!("{e}"))?;
+        Ok(Self { frames, _sub: sub })
+    }
+
+    /// The frames received so far.
+    pub fn frames(&self) -> Vec<TrackFrame> {
+        self.frames.lock().map(|v| v.clone()).unwrap_or_default()
+    }
+
+    pub fn len(&self) -> usize {
+        self.frames.lock().map(|v| v.len()).unwrap_or(0)
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+}

@@ -1,0 +1,86 @@
+//! What every node binary does first: logging, and the shared replay arguments.
+
+use crate::config::TrackerConfig;
+use crate::kitti::{Sequence, Sources, load_sequence};
+use std::path::PathBuf;
+use std::time::Duration;
+
+/// Logs to stderr; `RUST_LOG` sets the level (default `info`, zenoh at `warn`).
+pub fn init_logging() {
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info,zenoh=warn,zenoh_transport=warn"));
+    let _ = tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr).try_init();
+}
+
+/// The arguments of a replay node.
+#[derive(Debug, Clone, clap::Args)]
+pub struct ReplayArgs {
+    /// Folder laid out like `data/kitti`.
+    #[arg(long)]
+    pub data: PathBuf,
+    /// Sequence number, e.g. 0001.
+    #[arg(long)]
+    pub seq: String,
+    /// Tracker parameters (only the class names are used here); default config/kitti.toml.
+    #[arg(long)]
+    pub params: Option<PathBuf>,
+    /// Sensor name (default: velodyne for a LiDAR, image_02 for a camera).
+    #[arg(long)]
+    pub sensor: Option<String>,
+    /// Frames per second in real time.
+    #[arg(long, default_value_t = 10.0)]
+    pub rate: f64,
+    /// Next frame only after the tracks of the previous one are out.
+    #[arg(long)]
+    pub lockstep: bool,
+    /// Capture time of frame 0, ns since the Unix epoch (share it between the replays of one run).
+    #[arg(long)]
+    pub epoch_ns: Option<u64>,
+    /// A random delay in [0, this] ms before each publication.
+    #[arg(long, default_value_t = 0.0)]
+    pub publish_delay_ms: f64,
+    /// Seed of the jitter and delays.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Give up waiting for the tracker after this many seconds.
+    #[arg(long, default_value_t = 20.0)]
+    pub timeout_s: f64,
+}
+
+impl ReplayArgs {
+    /// The tracker parameters and the loaded sequence (3D, 2D or both detections).
+    pub fn load(&self, det3d: Option<PathBuf>, det2d: Option<PathBuf>, with_2d: bool) -> anyhow::Result<(TrackerConfig, Sequence)> {
+        let cfg = match &self.params {
+            Some(p) => TrackerConfig::from_file(p)?,
+            None => TrackerConfig::kitti(),
+        };
+        let mut src = Sources::kitti(&self.data);
+        if let Some(d) = det3d {
+            src.det3d = d;
+        }
+        if let Some(d) = det2d {
+            src.det2d = Some(d);
+        }
+        if !with_2d {
+            src.det2d = None;
+        }
+        let seq = load_sequence(&src, &self.seq, &cfg)?;
+        for w in &seq.warnings {
+            tracing::warn!("{w}");
+        }
+        Ok((cfg, seq))
+    }
+
+    pub fn options(&self, default_sensor: &str) -> super::replay::ReplayOptions {
+        super::replay::ReplayOptions {
+            sensor: self.sensor.clone().unwrap_or_else(|| default_sensor.to_string()),
+            rate_hz: self.rate,
+            lockstep: self.lockstep,
+            epoch_ns: self.epoch_ns,
+            publish_delay_ms: self.publish_delay_ms,
+            seed: self.seed,
+            timeout: Duration::from_secs_f64(self.timeout_s.clamp(0.1, 86_400.0)),
+            ..Default::default()
+        }
+    }
+}

@@ -1,0 +1,287 @@
+//! Replay nodes: a KITTI sequence's 3D detections (with its ego poses) or one camera's 2D
+//! detections, published as a LiDAR or camera node would, paced in real time or in lock-step
+//! with the tracker (the next frame only after the tracks of the previous one are out), so that
+//! a networked run is exactly reproducible.
+
+use super::keys::Keys;
+use super::monitor::query_status;
+use super::publish::{CameraPublisher, LidarPublisher};
+use crate::kitti::Sequence;
+use crate::wire::{self, Box2DMsg, Box3DMsg, Limits, Pose, TrackFrame};
+use anyhow::{Result, anyhow, bail};
+use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+use tokio::sync::mpsc;
+
+/// How a replay is paced.
+#[derive(Debug, Clone)]
+pub struct ReplayOptions {
+    pub sensor: String,
+    /// Frames per second in real time.
+    pub rate_hz: f64,
+    /// Lock-step: frame N+1 only after the track frame of sweep N.
+    pub lockstep: bool,
+    /// Capture time of frame 0 (ns since the Unix epoch); shared by the LiDAR and camera
+    /// replays of one run. Default: in lock-step a fixed time in the past
+    /// ([`LOCKSTEP_EPOCH_NS`], so that runs are reproducible and never "in the future"); in
+    /// real time the next whole second at least 1 s from now.
+    pub epoch_ns: Option<u64>,
+    /// Camera capture times are the LiDAR's plus this offset, ms (may be negative).
+    pub offset_ms: f64,
+    /// Plus a uniform jitter in ±this, ms.
+    pub jitter_ms: f64,
+    /// A random delay in [0, this] ms before each publication (mixes the arrival order of the
+    /// streams without changing capture times).
+    pub publish_delay_ms: f64,
+    pub seed: u64,
+    /// LiDAR only: wait until the tracker reports this many live cameras before frame 0.
+    pub wait_cameras: usize,
+    /// Give up waiting for the tracker (or a track frame in lock-step) after this.
+    pub timeout: Duration,
+}
+
+impl Default for ReplayOptions {
+    fn default() -> Self {
+        Self {
+            sensor: "velodyne".into(),
+            rate_hz: 10.0,
+            lockstep: false,
+            epoch_ns: None,
+            offset_ms: 0.0,
+            jitter_ms: 0.0,
+            publish_delay_ms: 0.0,
+            seed: 1,
+            wait_cameras: 0,
+            timeout: Duration::from_secs(20),
+        }
+    }
+}
+
+/// The default epoch of lock-step replays: 2020-09-13T12:26:40Z.
+pub const LOCKSTEP_EPOCH_NS: u64 = 1_600_000_000_000_000_000;
+
+fn epoch(o: &ReplayOptions) -> u64 {
+    o.epoch_ns.unwrap_or_else(|| {
+        if o.lockstep {
+            LOCKSTEP_EPOCH_NS
+        } else {
+            (wall_ns() / 1_000_000_000 + 2) * 1_000_000_000
+        }
+    })
+}
+
+/// What a replay did.
+#[derive(Debug, Clone, Default)]
+pub struct ReplayStats {
+    pub frames: u64,
+    pub boxes: u64,
+}
+
+fn wall_ns() -> u64 {
+    SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map_or(0, |d| d.as_nanos().min(u128::from(u64::MAX)) as u64)
+}
+
+/// A small deterministic generator (xorshift64*), for jitter.
+struct Rng(u64);
+
+impl Rng {
+    fn new(seed: u64) -> Self {
+        Self(seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1)
+    }
+    /// Uniform in [−1, 1].
+    fn symmetric(&mut self) -> f64 {
+        self.0 ^= self.0 >> 12;
+        self.0 ^= self.0 << 25;
+        self.0 ^= self.0 >> 27;
+        let v = self.0.wrapping_mul(0x2545_F491_4F6C_DD1D) >> 11;
+        (v as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
+    }
+}
+
+/// Waits until a tracker's liveliness token is visible on this site.
+pub async fn wait_for_tracker(session: &zenoh::Session, keys: &Keys, timeout: Duration) -> Result<()> {
+    let t0 = Instant::now();
+    loop {
+        let replies = session
+            .liveliness()
+            .get(keys.alive("tracker", "*"))
+            .timeout(Duration::from_millis(500))
+            .await
+            .map_err(|e| anyhow!("{e}"))?;
+        if let Ok(r) = replies.recv_async().await {
+            if r.result().is_ok() {
+                return Ok(());
+            }
+        }
+        if t0.elapsed() > timeout {
+            bail!("no tracker on {} after {timeout:?}", keys.alive("tracker", "*"));
+        }
+        tokio::time::sleep(Duration::from_millis(100)).await;
+    }
+}
+
+/// Subscribes to the tracks and forwards the LiDAR sequence numbers of the track frames.
+async fn track_seqs(session: &zenoh::Session, keys: &Keys) -> Result<(zenoh::pubsub::Subscriber<()>, mpsc::UnboundedReceiver<Option<u64>>)> {
+    let (tx, rx) = mpsc::unbounded_channel();
+    let sub = session
+        .declare_subscriber(keys.tracks())
+        .callback(move |s: zenoh::sample::Sample| {
+            if let Ok(f) = wire::decode::<TrackFrame>(&s.payload().to_bytes(), &Limits::default()) {
+                let _ = tx.send(f.lidar_seq);
+            }
+        })
+        .await
+        .map_err(|e| anyhow!("{e}"))?;
+    Ok((sub, rx))
+}
+
+async fn wait_track(rx: &mut mpsc::UnboundedReceiver<Option<u64>>, seq: u64, timeout: Duration) -> Result<()> {
+    let until = tokio::time::Instant::now() + timeout;
+    loop {
+        match tokio::time::timeout_at(until, rx.recv()).await {
+            Ok(Some(Some(s))) if s >= seq => return Ok(()),
+            Ok(Some(_)) => {}
+            Ok(None) => bail!("track subscription closed"),
+            Err(_) => bail!("no track frame for sweep {seq} within {timeout:?}"),
+        }
+    }
+}
+
+fn period_ns(rate_hz: f64) -> u64 {
+    (1e9 / rate_hz.clamp(0.01, 10_000.0)).round() as u64
+}
+
+async fn sleep_until_wall(target_ns: u64) {
+    let now = wall_ns();
+    if target_ns > now {
+        tokio::time::sleep(Duration::from_nanos(target_ns - now)).await;
+    }
+}
+
+/// Replays a sequence's 3D detections as a LiDAR node.
+pub async fn replay_lidar(session: &zenoh::Session, keys: &Keys, seq: &Sequence, class_names: &[String], o: &ReplayOptions) -> Result<ReplayStats> {
+    let mut publ = LidarPublisher::new(session, keys, &o.sensor).await?;
+    let (_sub, mut tracks) = track_seqs(session, keys).await?;
+    wait_for_tracker(session, keys, o.timeout).await?;
+    if o.wait_cameras > 0 {
+        let t0 = Instant::now();
+        loop {
+            let st = query_status(session, keys, Duration::from_millis(500)).await?;
+            if st.iter().any(|s| s.cameras.iter().filter(|c| c.alive).count() >= o.wait_cameras) {
+                break;
+            }
+            if t0.elapsed() > o.timeout {
+                bail!("the tracker does not see {} live cameras after {:?}", o.wait_cameras, o.timeout);
+            }
+            tokio::time::sleep(Duration::from_millis(50)).await;
+        }
+    }
+    let epoch = epoch(o);
+    let period = period_ns(o.rate_hz);
+    let mut rng = Rng::new(o.seed ^ 0x11);
+    let mut stats = ReplayStats::default();
+    for (f, frame) in seq.frames.iter().enumerate() {
+        let capture = epoch + f as u64 * period;
+        if !o.lockstep {
+            sleep_until_wall(capture).await;
+        }
+        if o.publish_delay_ms > 0.0 {
+            let d = (rng.symmetric() + 1.0) / 2.0 * o.publish_delay_ms;
+            tokio::time::sleep(Duration::from_secs_f64(d / 1000.0)).await;
+        }
+        let boxes: Vec<Box3DMsg> = frame
+            .dets3d
+            .iter()
+            .map(|d| Box3DMsg {
+                class: class_names.get(d.class).cloned().unwrap_or_default(),
+                score: d.score,
+                center: d.bbox.center,
+                size: d.bbox.size,
+                yaw: d.bbox.yaw,
+            })
+            .collect();
+        stats.boxes += boxes.len() as u64;
+        let pose = frame.ego_pose.map_or(Pose::IDENTITY, |m| Pose::from_matrix(&m));
+        let s = publ.publish(capture, pose, boxes).await?;
+        stats.frames += 1;
+        if o.lockstep {
+            wait_track(&mut tracks, s, o.timeout).await?;
+        }
+    }
+    Ok(stats)
+}
+
+/// Replays camera 0's 2D detections of a sequence as a camera node (answering its
+/// calibration). In lock-step it publishes frame N+1 when the track frame of sweep N is out;
+/// in real time at the LiDAR's capture times plus the offset and jitter, resuming at the
+/// current frame when started late (a restarted camera).
+pub async fn replay_camera(session: &zenoh::Session, keys: &Keys, seq: &Sequence, class_names: &[String], o: &ReplayOptions) -> Result<ReplayStats> {
+    let mut publ = CameraPublisher::new(session, keys, &o.sensor, seq.camera.clone()).await?;
+    let (_sub, mut tracks) = track_seqs(session, keys).await?;
+    wait_for_tracker(session, keys, o.timeout).await?;
+    // Publish only once the tracker has this camera's calibration (else the first batches
+    // would be dropped as from an unknown camera).
+    let t0 = Instant::now();
+    loop {
+        let st = query_status(session, keys, Duration::from_millis(500)).await?;
+        if st.iter().any(|s| s.cameras.iter().any(|c| c.sensor == o.sensor && c.alive)) {
+            break;
+        }
+        if t0.elapsed() > o.timeout {
+            bail!("the tracker did not register camera {} within {:?}", o.sensor, o.timeout);
+        }
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
+    let epoch = epoch(o);
+    let period = period_ns(o.rate_hz);
+    let mut rng = Rng::new(o.seed ^ 0x22);
+    let mut stats = ReplayStats::default();
+    let start = if o.lockstep {
+        0
+    } else {
+        let now = wall_ns();
+        if now > epoch {
+            (now - epoch).div_ceil(period) as usize
+        } else {
+            0
+        }
+    };
+    for (f, frame) in seq.frames.iter().enumerate().skip(start) {
+        let jitter = rng.symmetric() * o.jitter_ms;
+        let delay = (rng.symmetric() + 1.0) / 2.0 * o.publish_delay_ms;
+        let capture = (epoch as i128 + (f as u64 * period) as i128 + ((o.offset_ms + jitter) * 1e6) as i128).max(0) as u64;
+        if o.lockstep {
+            if f > 0 {
+                wait_track(&mut tracks, f as u64 - 1, o.timeout).await?;
+            }
+        } else {
+            sleep_until_wall(capture).await;
+        }
+        if delay > 0.0 {
+            tokio::time::sleep(Duration::from_secs_f64(delay / 1000.0)).await;
+        }
+        let boxes: Vec<Box2DMsg> = frame
+            .dets2d
+            .first()
+            .map(|v| {
+                v.iter()
+                    .map(|d| Box2DMsg {
+                        class: class_names.get(d.class).cloned().unwrap_or_default(),
+                        score: d.score,
+                        bbox: [d.bbox.x1, d.bbox.y1, d.bbox.x2, d.bbox.y2],
+                        mask: d.mask.clone(),
+                    })
+                    .collect()
+            })
+            .unwrap_or_default();
+        stats.boxes += boxes.len() as u64;
+        publ.publish(capture, boxes).await?;
+        stats.frames += 1;
+    }
+    // Stay reachable (calibration) until the last sweep's tracks are out.
+    if let Some(last) = seq.frames.len().checked_sub(1) {
+        let _ = wait_track(&mut tracks, last as u64, o.timeout).await;
+    }
+    Ok(stats)
+}

@@ -1,0 +1,135 @@
+//! Process helpers for the network tests: real binaries on loopback, ports chosen at run time,
+//! no multicast scouting, every wait bounded.
+#![allow(dead_code)]
+
+use std::path::Path;
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+/// A free TCP port on 127.0.0.1 (bound, then released).
+pub fn free_port() -> u16 {
+    let l = std::net::TcpListener::bind("127.0.0.1:0").expect("bind 127.0.0.1:0");
+    l.local_addr().expect("local addr").port()
+}
+
+pub fn endpoint(port: u16) -> String {
+    format!("tcp/127.0.0.1:{port}")
+}
+
+/// A child process killed when dropped.
+pub struct Proc {
+    pub name: String,
+    pub child: Child,
+}
+
+impl Proc {
+    pub fn spawn(bin: &str, args: &[String], log: &Path) -> Proc {
+        let out = std::fs::File::create(log).expect("log file");
+        let child = Command::new(bin)
+            .args(args)
+            .env("RUST_LOG", "info,zenoh=warn")
+            .env_remove("RUST_BACKTRACE")
+            .stdin(Stdio::null())
+            .stdout(Stdio::piped())
+            .stderr(out)
+            .spawn()
+            .unwrap_or_else(|e| panic!("spawn {bin}: {e}"));
+        Proc {
+            name: bin.rsplit('/').next().unwrap_or(bin).to_string(),
+            child,
+        }
+    }
+
+    /// Waits for the process to exit by itself within `timeout`; returns its exit code and
+    /// stdout. Kills it and panics on a time-out.
+    pub fn wait(mut self, timeout: Duration) -> (i32, String) {
+        let t0 = Instant::now();
+        loop {
+            match self.child.try_wait() {
+                Ok(Some(status)) => {
+                    let mut s = String::new();
+                    if let Some(mut o) = self.child.stdout.take() {
+                        use std::io::Read;
+                        let _ = o.read_to_string(&mut s);
+                    }
+                    return (status.code().unwrap_or(-1), s);
+                }
+                Ok(None) if t0.elapsed() < timeout => std::thread::sleep(Duration::from_millis(20)),
+                _ => {
+                    let _ = self.child.kill();
+                    panic!("{} did not finish within {timeout:?}", self.name);
+                }
+            }
+        }
+    }
+
+    pub fn kill(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+impl Drop for Proc {
+    fn drop(&mut self) {
+        self.kill();
+    }
+}
+
+/// Common Zenoh flags: connect to (or listen on) one loopback endpoint, no multicast.
+pub fn zenoh_flags(site: &str, listen: Option<u16>, connect: &[u16]) -> Vec<String> {
+    let mut v = vec!["--no-multicast-scouting".to_string(), "--site".into(), site.into()];
+    if let Some(p) = listen {
+        v.push("--listen".into());
+        v.push(endpoint(p));
+    }
+    for p in connect {
+        v.push("--connect".into());
+        v.push(endpoint(*p));
+    }
+    v
+}
+
+pub fn strings(v: &[&str]) -> Vec<String> {
+    v.iter().map(|s| s.to_string()).collect()
+}
+
+pub const TRACKER: &str = env!("CARGO_BIN_EXE_eagermot-tracker");
+pub const LIDAR: &str = env!("CARGO_BIN_EXE_eagermot-lidar");
+pub const CAMERA: &str = env!("CARGO_BIN_EXE_eagermot-camera");
+pub const MONITOR: &str = env!("CARGO_BIN_EXE_eagermot-monitor");
+
+/// A tokio runtime for the test's own Zenoh session (Zenoh needs the multi-threaded one).
+pub fn runtime() -> tokio::runtime::Runtime {
+    tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+        .expect("runtime")
+}
+
+/// Opens a Zenoh session connected to `port` on loopback.
+pub async fn session(site: &str, port: u16) -> zenoh::Session {
+    let args = eagermot::net::ZenohArgs::loopback(site, vec![], vec![endpoint(port)]);
+    args.open().await.expect("zenoh session")
+}
+
+/// Waits until `cond` holds, polling, for at most `timeout`.
+pub async fn eventually(timeout: Duration, mut cond: impl FnMut() -> bool) -> bool {
+    let t0 = Instant::now();
+    while t0.elapsed() < timeout {
+        if cond() {
+            return true;
+        }
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    }
+    cond()
+}
+
+/// Waits until something listens on 127.0.0.1:`port` (a node that just started), at most 20 s.
+pub fn wait_listening(port: u16) {
+    let t0 = Instant::now();
+    while std::net::TcpStream::connect(("127.0.0.1", port)).is_err() {
+        assert!(t0.elapsed() < Duration::from_secs(20), "nothing listens on port {port}");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}

@@ -1,0 +1,109 @@
+//! The networked system gives the offline numbers: KITTI val sequences replayed through
+//! separate LiDAR, camera and tracker processes on loopback, in lock-step, evaluated with the
+//! project's evaluator, equal the offline `track` run (0.01 on every metric).
+
+mod common;
+
+use common::net::*;
+use eagermot::config::TrackerConfig;
+use eagermot::eval::{Class, Report, evaluate_kitti};
+use eagermot::kitti::sequence::format_track_frames;
+use eagermot::kitti::{Sources, load_sequence, split};
+use eagermot::net::Keys;
+use eagermot::net::monitor::Recorder;
+use eagermot::offline::track_and_evaluate;
+use std::time::Duration;
+
+/// Replays one sequence in lock-step through three processes; returns its track frames.
+fn replay_lockstep(rt: &tokio::runtime::Runtime, data: &std::path::Path, seq: &str, logs: &std::path::Path) -> Vec<eagermot::wire::TrackFrame> {
+    let port = free_port();
+    let site = format!("eq{seq}");
+    let mut targs = zenoh_flags(&site, Some(port), &[]);
+    targs.extend(strings(&["--deadline-ms", "10000", "--first-track-id", "1", "--run-for-s", "120"]));
+    let tracker = Proc::spawn(TRACKER, &targs, &logs.join(format!("{seq}-tracker.log")));
+    wait_listening(port);
+    let rec = rt.block_on(async {
+        let s = session(&site, port).await;
+        let r = Recorder::start(&s, &Keys::new("eagermot", site.clone())).await.expect("recorder");
+        (s, r)
+    });
+    let mut common = zenoh_flags(&site, None, &[port]);
+    common.extend(strings(&["--data", data.to_str().unwrap(), "--seq", seq, "--lockstep", "--timeout-s", "30"]));
+    let camera = Proc::spawn(CAMERA, &common, &logs.join(format!("{seq}-camera.log")));
+    let mut largs = common.clone();
+    largs.extend(strings(&["--wait-cameras", "1"]));
+    let lidar = Proc::spawn(LIDAR, &largs, &logs.join(format!("{seq}-lidar.log")));
+    let (rc, _) = lidar.wait(Duration::from_secs(120));
+    assert_eq!(rc, 0, "lidar replay of {seq} failed, see {}", logs.display());
+    let (rc, _) = camera.wait(Duration::from_secs(30));
+    assert_eq!(rc, 0, "camera replay of {seq} failed, see {}", logs.display());
+    let frames = rec.1.frames();
+    drop(tracker);
+    rt.block_on(async {
+        let _ = rec.0.close().await;
+    });
+    frames
+}
+
+fn close(a: f64, b: f64) -> bool {
+    (a - b).abs() <= 1e-4 || (a.is_nan() && b.is_nan())
+}
+
+/// Every metric of both protocols equal to 0.01 (percent), counts exactly.
+fn assert_same(net: &Report, off: &Report) {
+    for c in Class::ALL {
+        let (n, o) = (net.class(c).unwrap(), off.class(c).unwrap());
+        match (&n.kitti3d, &o.kitti3d) {
+            (Some(n), Some(o)) => {
+                for (name, x, y) in [
+                    ("sAMOTA", n.samota, o.samota),
+                    ("AMOTA", n.amota, o.amota),
+                    ("AMOTP", n.amotp, o.amotp),
+                    ("MOTA", n.mota, o.mota),
+                    ("MOTP", n.motp, o.motp),
+                    ("recall", n.recall, o.recall),
+                    ("precision", n.precision, o.precision),
+                ] {
+                    assert!(close(x, y), "{c} {name}: network {x} vs offline {y}");
+                }
+                assert_eq!((n.ids, n.frag, n.fp, n.fn_), (o.ids, o.frag, o.fp, o.fn_), "{c} counts");
+            }
+            (None, None) => {}
+            _ => panic!("{c}: one run has no 3D result"),
+        }
+        if let (Some(n), Some(o)) = (&n.kitti2d, &o.kitti2d) {
+            for (name, x, y) in [("HOTA", n.hota, o.hota), ("DetA", n.deta, o.deta), ("AssA", n.assa, o.assa), ("MOTA", n.mota, o.mota), ("IDF1", n.idf1, o.idf1)] {
+                assert!(close(x, y), "{c} 2D {name}: network {x} vs offline {y}");
+            }
+            assert_eq!(n.idsw, o.idsw, "{c} IDSW");
+        }
+    }
+}
+
+#[test]
+fn lockstep_replay_of_val_equals_offline() {
+    let Some(data) = common::kitti_data() else { return };
+    let out = common::temp_dir("net-eq");
+    let logs = out.join("logs");
+    std::fs::create_dir_all(&logs).unwrap();
+    let results = out.join("results");
+    std::fs::create_dir_all(&results).unwrap();
+    let cfg = TrackerConfig::kitti();
+    let seqs = split("val").unwrap();
+    let rt = runtime();
+    let src = Sources::kitti(&data);
+    for seq in &seqs {
+        let frames = replay_lockstep(&rt, &data, seq, &logs);
+        let s = load_sequence(&src, seq, &cfg).unwrap();
+        assert_eq!(frames.len(), s.frames.len(), "{seq}: one track frame per sweep");
+        for (i, f) in frames.iter().enumerate() {
+            assert_eq!(f.lidar_seq, Some(i as u64), "{seq}: frames in order");
+            assert_eq!(f.cameras, vec!["image_02".to_string()], "{seq} step {i}: camera fused");
+        }
+        std::fs::write(results.join(format!("{seq}.txt")), format_track_frames(&s, &frames)).unwrap();
+    }
+    let net = evaluate_kitti(&data, &results, &seqs, &Class::ALL).unwrap();
+    let (off, _) = track_and_evaluate(&src, &seqs, &cfg).unwrap();
+    eprintln!("network:\n{}\noffline:\n{}", net.table(), off.table());
+    assert_same(&net, &off);
+}
