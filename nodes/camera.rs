@@ -7,7 +7,11 @@ use eagermot::net::{ZenohArgs, replay};
 use std::path::PathBuf;
 
 #[derive(Parser)]
-#[command(name = "eagermot-camera", version, about = "Camera node: replays 2D detections, answers its calibration")]
+#[command(
+    name = "eagermot-camera",
+    version,
+    about = "Camera node: replays 2D detections, answers its calibration"
+)]
 struct Args {
     #[command(flatten)]
     zenoh: ZenohArgs,

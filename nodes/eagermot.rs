@@ -30,6 +30,22 @@ enum Cmd {
         #[command(flatten)]
         args: TrackArgs,
     },
+    /// The networked system on this host: LiDAR, camera, tracker and monitor as Zenoh peers on
+    /// loopback, replaying the bundled KITTI sequence; ends with the evaluation table.
+    Demo {
+        /// Lock-step (reproducible, as fast as possible) instead of 10 Hz real time.
+        #[arg(long)]
+        lockstep: bool,
+        /// Real-time rate, Hz.
+        #[arg(long, default_value_t = 10.0)]
+        rate: f64,
+        /// Use this data folder (laid out like data/kitti) instead of the bundled sequence ...
+        #[arg(long, requires = "seq")]
+        data: Option<PathBuf>,
+        /// ... and this sequence of it.
+        #[arg(long)]
+        seq: Option<String>,
+    },
     /// Evaluate KITTI tracking result files against the ground truth (3D MOT and 2D HOTA).
     Eval {
         /// Dataset: only `kitti`.
@@ -163,10 +179,44 @@ fn track(dataset: &str, a: TrackArgs) -> Result<()> {
     Ok(())
 }
 
+fn demo(lockstep: bool, rate: f64, data: Option<(PathBuf, String)>) -> Result<()> {
+    eagermot::net::node::init_logging_quiet();
+    let work = std::env::temp_dir().join(format!("eagermot-demo-{}", std::process::id()));
+    std::fs::create_dir_all(&work).with_context(|| format!("creating {}", work.display()))?;
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()?;
+    let opts = eagermot::net::demo::DemoOptions {
+        lockstep,
+        rate_hz: rate,
+        data,
+        progress: true,
+    };
+    println!(
+        "eagermot demo: LiDAR, camera, tracker and monitor nodes as Zenoh peers on 127.0.0.1, {}",
+        if lockstep {
+            "lock-step".to_string()
+        } else {
+            format!("{rate} Hz real time")
+        }
+    );
+    let r = rt.block_on(eagermot::net::demo::run_demo(&opts, &work));
+    let _ = std::fs::remove_dir_all(&work);
+    eagermot::net::demo::print_report(&r?);
+    Ok(())
+}
+
 fn main() -> Result<()> {
     let cli = Cli::parse();
     match cli.cmd {
         Cmd::Track { dataset, args } => track(&dataset, args),
         Cmd::Eval { dataset, args } => eval(&dataset, args),
+        Cmd::Demo {
+            lockstep,
+            rate,
+            data,
+            seq,
+        } => demo(lockstep, rate, data.zip(seq)),
     }
 }

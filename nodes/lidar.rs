@@ -7,7 +7,11 @@ use eagermot::net::{ZenohArgs, replay};
 use std::path::PathBuf;
 
 #[derive(Parser)]
-#[command(name = "eagermot-lidar", version, about = "LiDAR node: replays 3D detections")]
+#[command(
+    name = "eagermot-lidar",
+    version,
+    about = "LiDAR node: replays 3D detections"
+)]
 struct Args {
     #[command(flatten)]
     zenoh: ZenohArgs,

@@ -8,7 +8,11 @@ use eagermot::net::node::init_logging;
 use std::time::{Duration, Instant};
 
 #[derive(Parser)]
-#[command(name = "eagermot-monitor", version, about = "Monitor: live table of tracks, or one query for scripts")]
+#[command(
+    name = "eagermot-monitor",
+    version,
+    about = "Monitor: live table of tracks, or one query for scripts"
+)]
 struct Args {
     #[command(flatten)]
     zenoh: ZenohArgs,
@@ -67,7 +71,10 @@ async fn main() -> anyhow::Result<()> {
                 // The latest frame of each site.
                 let mut latest: Vec<_> = Vec::new();
                 for f in frames.iter().rev() {
-                    if !latest.iter().any(|l: &&eagermot::wire::TrackFrame| l.site == f.site) {
+                    if !latest
+                        .iter()
+                        .any(|l: &&eagermot::wire::TrackFrame| l.site == f.site)
+                    {
                         latest.push(f);
                     }
                 }
@@ -75,7 +82,9 @@ async fn main() -> anyhow::Result<()> {
                 print!("\x1b[2J\x1b[H{}", format_tracks(&latest));
                 println!("{shown} track frames received");
             }
-            if a.duration_s.is_some_and(|d| t0.elapsed().as_secs_f64() >= d) {
+            if a.duration_s
+                .is_some_and(|d| t0.elapsed().as_secs_f64() >= d)
+            {
                 break;
             }
         }

@@ -7,7 +7,11 @@ use eagermot::net::service::{ServiceConfig, TrackerService};
 use std::path::PathBuf;
 
 #[derive(Parser)]
-#[command(name = "eagermot-tracker", version, about = "Tracker node: sync, fuse, track, publish and answer queries")]
+#[command(
+    name = "eagermot-tracker",
+    version,
+    about = "Tracker node: sync, fuse, track, publish and answer queries"
+)]
 struct Args {
     #[command(flatten)]
     zenoh: ZenohArgs,

@@ -15,28 +15,60 @@ use eagermot::offline::track_and_evaluate;
 use std::time::Duration;
 
 /// Replays one sequence in lock-step through three processes; returns its track frames.
-fn replay_lockstep(rt: &tokio::runtime::Runtime, data: &std::path::Path, seq: &str, logs: &std::path::Path) -> Vec<eagermot::wire::TrackFrame> {
+fn replay_lockstep(
+    rt: &tokio::runtime::Runtime,
+    data: &std::path::Path,
+    seq: &str,
+    logs: &std::path::Path,
+) -> Vec<eagermot::wire::TrackFrame> {
     let port = free_port();
     let site = format!("eq{seq}");
     let mut targs = zenoh_flags(&site, Some(port), &[]);
-    targs.extend(strings(&["--deadline-ms", "10000", "--first-track-id", "1", "--run-for-s", "120"]));
+    targs.extend(strings(&[
+        "--deadline-ms",
+        "10000",
+        "--first-track-id",
+        "1",
+        "--run-for-s",
+        "120",
+    ]));
     let tracker = Proc::spawn(TRACKER, &targs, &logs.join(format!("{seq}-tracker.log")));
     wait_listening(port);
     let rec = rt.block_on(async {
         let s = session(&site, port).await;
-        let r = Recorder::start(&s, &Keys::new("eagermot", site.clone())).await.expect("recorder");
+        let r = Recorder::start(&s, &Keys::new("eagermot", site.clone()))
+            .await
+            .expect("recorder");
         (s, r)
     });
     let mut common = zenoh_flags(&site, None, &[port]);
-    common.extend(strings(&["--data", data.to_str().unwrap(), "--seq", seq, "--lockstep", "--timeout-s", "30"]));
+    common.extend(strings(&[
+        "--data",
+        data.to_str().unwrap(),
+        "--seq",
+        seq,
+        "--lockstep",
+        "--timeout-s",
+        "30",
+    ]));
     let camera = Proc::spawn(CAMERA, &common, &logs.join(format!("{seq}-camera.log")));
     let mut largs = common.clone();
     largs.extend(strings(&["--wait-cameras", "1"]));
     let lidar = Proc::spawn(LIDAR, &largs, &logs.join(format!("{seq}-lidar.log")));
     let (rc, _) = lidar.wait(Duration::from_secs(120));
-    assert_eq!(rc, 0, "lidar replay of {seq} failed, see {}", logs.display());
+    assert_eq!(
+        rc,
+        0,
+        "lidar replay of {seq} failed, see {}",
+        logs.display()
+    );
     let (rc, _) = camera.wait(Duration::from_secs(30));
-    assert_eq!(rc, 0, "camera replay of {seq} failed, see {}", logs.display());
+    assert_eq!(
+        rc,
+        0,
+        "camera replay of {seq} failed, see {}",
+        logs.display()
+    );
     let frames = rec.1.frames();
     drop(tracker);
     rt.block_on(async {
@@ -66,13 +98,23 @@ fn assert_same(net: &Report, off: &Report) {
                 ] {
                     assert!(close(x, y), "{c} {name}: network {x} vs offline {y}");
                 }
-                assert_eq!((n.ids, n.frag, n.fp, n.fn_), (o.ids, o.frag, o.fp, o.fn_), "{c} counts");
+                assert_eq!(
+                    (n.ids, n.frag, n.fp, n.fn_),
+                    (o.ids, o.frag, o.fp, o.fn_),
+                    "{c} counts"
+                );
             }
             (None, None) => {}
             _ => panic!("{c}: one run has no 3D result"),
         }
         if let (Some(n), Some(o)) = (&n.kitti2d, &o.kitti2d) {
-            for (name, x, y) in [("HOTA", n.hota, o.hota), ("DetA", n.deta, o.deta), ("AssA", n.assa, o.assa), ("MOTA", n.mota, o.mota), ("IDF1", n.idf1, o.idf1)] {
+            for (name, x, y) in [
+                ("HOTA", n.hota, o.hota),
+                ("DetA", n.deta, o.deta),
+                ("AssA", n.assa, o.assa),
+                ("MOTA", n.mota, o.mota),
+                ("IDF1", n.idf1, o.idf1),
+            ] {
                 assert!(close(x, y), "{c} 2D {name}: network {x} vs offline {y}");
             }
             assert_eq!(n.idsw, o.idsw, "{c} IDSW");
@@ -82,7 +124,9 @@ fn assert_same(net: &Report, off: &Report) {
 
 #[test]
 fn lockstep_replay_of_val_equals_offline() {
-    let Some(data) = common::kitti_data() else { return };
+    let Some(data) = common::kitti_data() else {
+        return;
+    };
     let out = common::temp_dir("net-eq");
     let logs = out.join("logs");
     std::fs::create_dir_all(&logs).unwrap();
@@ -95,12 +139,24 @@ fn lockstep_replay_of_val_equals_offline() {
     for seq in &seqs {
         let frames = replay_lockstep(&rt, &data, seq, &logs);
         let s = load_sequence(&src, seq, &cfg).unwrap();
-        assert_eq!(frames.len(), s.frames.len(), "{seq}: one track frame per sweep");
+        assert_eq!(
+            frames.len(),
+            s.frames.len(),
+            "{seq}: one track frame per sweep"
+        );
         for (i, f) in frames.iter().enumerate() {
             assert_eq!(f.lidar_seq, Some(i as u64), "{seq}: frames in order");
-            assert_eq!(f.cameras, vec!["image_02".to_string()], "{seq} step {i}: camera fused");
+            assert_eq!(
+                f.cameras,
+                vec!["image_02".to_string()],
+                "{seq} step {i}: camera fused"
+            );
         }
-        std::fs::write(results.join(format!("{seq}.txt")), format_track_frames(&s, &frames)).unwrap();
+        std::fs::write(
+            results.join(format!("{seq}.txt")),
+            format_track_frames(&s, &frames),
+        )
+        .unwrap();
     }
     let net = evaluate_kitti(&data, &results, &seqs, &Class::ALL).unwrap();
     let (off, _) = track_and_evaluate(&src, &seqs, &cfg).unwrap();

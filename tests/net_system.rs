@@ -11,31 +11,51 @@ use eagermot::kitti::{Sources, load_sequence};
 use eagermot::net::Keys;
 use eagermot::net::monitor::{Recorder, query_status};
 use eagermot::offline::track_and_evaluate;
-use eagermot::wire::{self, Box2DMsg, Box3DMsg, Boxes2DBatch, Boxes3DBatch, Pose, Status, TrackFrame};
+use eagermot::wire::{
+    self, Box2DMsg, Box3DMsg, Boxes2DBatch, Boxes3DBatch, Pose, Status, TrackFrame,
+};
 use std::path::Path;
 use std::time::{Duration, SystemTime, UNIX_EPOCH};
 
 fn now_ns() -> u64 {
-    SystemTime::now().duration_since(UNIX_EPOCH).unwrap().as_nanos() as u64
+    SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .unwrap()
+        .as_nanos() as u64
 }
 
 fn samota(r: &Report, c: Class) -> f64 {
-    100.0 * r.class(c).and_then(|c| c.kitti3d.as_ref()).map_or(f64::NAN, |a| a.samota)
+    100.0
+        * r.class(c)
+            .and_then(|c| c.kitti3d.as_ref())
+            .map_or(f64::NAN, |a| a.samota)
 }
 
 fn evaluate_frames(data: &Path, seq: &str, frames: &[TrackFrame], dir: &Path) -> Report {
     let cfg = TrackerConfig::kitti();
     let s = load_sequence(&Sources::kitti(data), seq, &cfg).unwrap();
-    std::fs::write(dir.join(format!("{seq}.txt")), format_track_frames(&s, frames)).unwrap();
+    std::fs::write(
+        dir.join(format!("{seq}.txt")),
+        format_track_frames(&s, frames),
+    )
+    .unwrap();
     evaluate_kitti(data, dir, &[seq.to_string()], &Class::ALL).unwrap()
 }
 
 fn offline(data: &Path, seq: &str) -> Report {
-    track_and_evaluate(&Sources::kitti(data), &[seq.to_string()], &TrackerConfig::kitti()).unwrap().0
+    track_and_evaluate(
+        &Sources::kitti(data),
+        &[seq.to_string()],
+        &TrackerConfig::kitti(),
+    )
+    .unwrap()
+    .0
 }
 
 async fn status(s: &zenoh::Session, site: &str) -> Status {
-    let st = query_status(s, &Keys::new("eagermot", site), Duration::from_secs(2)).await.unwrap();
+    let st = query_status(s, &Keys::new("eagermot", site), Duration::from_secs(2))
+        .await
+        .unwrap();
     st.into_iter().next().expect("a status reply")
 }
 
@@ -61,7 +81,14 @@ fn start_tracker(site: &str, logs: &Path, extra: &[&str]) -> Site {
 
 fn replay_args(s: &Site, data: &Path, seq: &str, extra: &[&str]) -> Vec<String> {
     let mut a = zenoh_flags(&s.site, None, &[s.port]);
-    a.extend(strings(&["--data", data.to_str().unwrap(), "--seq", seq, "--timeout-s", "30"]));
+    a.extend(strings(&[
+        "--data",
+        data.to_str().unwrap(),
+        "--seq",
+        seq,
+        "--timeout-s",
+        "30",
+    ]));
     a.extend(strings(extra));
     a
 }
@@ -71,14 +98,18 @@ fn replay_args(s: &Site, data: &Path, seq: &str, extra: &[&str]) -> Vec<String> 
 /// lock-step replay, and one monitor asking `--site '*'` gets both sites' tracks.
 #[test]
 fn real_time_with_offset_jitter_and_two_sites() {
-    let Some(data) = common::kitti_data() else { return };
+    let Some(data) = common::kitti_data() else {
+        return;
+    };
     let out = common::temp_dir("net-rt");
     let rt = runtime();
     let a = start_tracker("rt_a", &out, &[]);
     let b = start_tracker("rt_b", &out, &["--deadline-ms", "10000"]);
     let (sess, rec) = rt.block_on(async {
         let s = session("rt_a", a.port).await;
-        let r = Recorder::start(&s, &Keys::new("eagermot", "rt_a")).await.unwrap();
+        let r = Recorder::start(&s, &Keys::new("eagermot", "rt_a"))
+            .await
+            .unwrap();
         (s, r)
     });
     // Frame 0 well after the nodes are up, even on a loaded machine: a camera that reaches its
@@ -86,14 +117,52 @@ fn real_time_with_offset_jitter_and_two_sites() {
     let epoch = (now_ns() / 1_000_000_000 + 8) * 1_000_000_000;
     let ep = epoch.to_string();
     let seq = "0014";
-    let cam = Proc::spawn(CAMERA, &replay_args(&a, &data, seq, &["--epoch-ns", &ep, "--offset-ms", "30", "--jitter-ms", "10"]), &out.join("a-camera.log"));
-    let lidar = Proc::spawn(LIDAR, &replay_args(&a, &data, seq, &["--epoch-ns", &ep, "--publish-delay-ms", "40", "--wait-cameras", "1"]), &out.join("a-lidar.log"));
+    let cam = Proc::spawn(
+        CAMERA,
+        &replay_args(
+            &a,
+            &data,
+            seq,
+            &["--epoch-ns", &ep, "--offset-ms", "30", "--jitter-ms", "10"],
+        ),
+        &out.join("a-camera.log"),
+    );
+    let lidar = Proc::spawn(
+        LIDAR,
+        &replay_args(
+            &a,
+            &data,
+            seq,
+            &[
+                "--epoch-ns",
+                &ep,
+                "--publish-delay-ms",
+                "40",
+                "--wait-cameras",
+                "1",
+            ],
+        ),
+        &out.join("a-lidar.log"),
+    );
     // Site b, lock-step, at the same time.
-    let cam_b = Proc::spawn(CAMERA, &replay_args(&b, &data, "0012", &["--lockstep"]), &out.join("b-camera.log"));
-    let lidar_b = Proc::spawn(LIDAR, &replay_args(&b, &data, "0012", &["--lockstep", "--wait-cameras", "1"]), &out.join("b-lidar.log"));
+    let cam_b = Proc::spawn(
+        CAMERA,
+        &replay_args(&b, &data, "0012", &["--lockstep"]),
+        &out.join("b-camera.log"),
+    );
+    let lidar_b = Proc::spawn(
+        LIDAR,
+        &replay_args(&b, &data, "0012", &["--lockstep", "--wait-cameras", "1"]),
+        &out.join("b-lidar.log"),
+    );
     assert_eq!(lidar_b.wait(Duration::from_secs(60)).0, 0);
     assert_eq!(cam_b.wait(Duration::from_secs(30)).0, 0);
-    assert_eq!(lidar.wait(Duration::from_secs(60)).0, 0, "see {}", out.display());
+    assert_eq!(
+        lidar.wait(Duration::from_secs(60)).0,
+        0,
+        "see {}",
+        out.display()
+    );
     assert_eq!(cam.wait(Duration::from_secs(30)).0, 0);
     let frames = rec.frames();
     assert_eq!(frames.len(), 106, "one track frame per sweep");
@@ -102,7 +171,8 @@ fn real_time_with_offset_jitter_and_two_sites() {
     // tracker and b's).
     let mut m = zenoh_flags("*", None, &[a.port, b.port]);
     m.extend(strings(&["--once", "--json", "--timeout-s", "3"]));
-    let (rc, json) = Proc::spawn(MONITOR, &m, &out.join("monitor.log")).wait(Duration::from_secs(30));
+    let (rc, json) =
+        Proc::spawn(MONITOR, &m, &out.join("monitor.log")).wait(Duration::from_secs(30));
     assert_eq!(rc, 0);
     let answered: Vec<TrackFrame> = serde_json::from_str(&json).unwrap();
     let mut sites: Vec<&str> = answered.iter().map(|f| f.site.as_str()).collect();
@@ -115,7 +185,10 @@ fn real_time_with_offset_jitter_and_two_sites() {
     assert_eq!(st.steps, 106);
     // Nearly every batch fused; what was not is counted as late or unmatched.
     assert!(c.fused >= 100, "{c:?}");
-    assert_eq!(c.batches, 106, "the camera skipped frames (started late?): {c:?}");
+    assert_eq!(
+        c.batches, 106,
+        "the camera skipped frames (started late?): {c:?}"
+    );
     let dropped: u64 = c.dropped.values().sum();
     assert_eq!(c.fused + dropped, c.batches, "{c:?}");
 
@@ -124,7 +197,10 @@ fn real_time_with_offset_jitter_and_two_sites() {
     for cl in [Class::Car, Class::Pedestrian] {
         let (n, o) = (samota(&net, cl), samota(&off, cl));
         eprintln!("{cl}: real time {n:.2}, offline {o:.2}");
-        assert!((n - o).abs() <= 0.5, "{cl}: real time {n:.2} vs offline {o:.2}");
+        assert!(
+            (n - o).abs() <= 0.5,
+            "{cl}: real time {n:.2} vs offline {o:.2}"
+        );
     }
     rt.block_on(async { sess.close().await.ok() });
 }
@@ -156,24 +232,46 @@ fn car(x: f64) -> Box3DMsg {
 /// stream's tracks are the offline ones.
 #[test]
 fn bad_network_input_is_counted_and_changes_nothing() {
-    let Some(data) = common::kitti_data() else { return };
+    let Some(data) = common::kitti_data() else {
+        return;
+    };
     let out = common::temp_dir("net-bad");
     let rt = runtime();
     // The longest val sequence, so that the flood happens while the good replay runs.
     let seq = "0019";
-    let s = start_tracker("bad", &out, &["--deadline-ms", "10000", "--tracker-config", concat!(env!("CARGO_MANIFEST_DIR"), "/config/tracker.toml")]);
+    let s = start_tracker(
+        "bad",
+        &out,
+        &[
+            "--deadline-ms",
+            "10000",
+            "--tracker-config",
+            concat!(env!("CARGO_MANIFEST_DIR"), "/config/tracker.toml"),
+        ],
+    );
     let keys = Keys::new("eagermot", "bad");
     let (sess, rec) = rt.block_on(async {
         let x = session("bad", s.port).await;
         let r = Recorder::start(&x, &keys).await.unwrap();
         (x, r)
     });
-    let cam = Proc::spawn(CAMERA, &replay_args(&s, &data, seq, &["--lockstep", "--rate", "10"]), &out.join("camera.log"));
-    let mut lidar = Some(Proc::spawn(LIDAR, &replay_args(&s, &data, seq, &["--lockstep", "--wait-cameras", "1"]), &out.join("lidar.log")));
+    let cam = Proc::spawn(
+        CAMERA,
+        &replay_args(&s, &data, seq, &["--lockstep", "--rate", "10"]),
+        &out.join("camera.log"),
+    );
+    let mut lidar = Some(Proc::spawn(
+        LIDAR,
+        &replay_args(&s, &data, seq, &["--lockstep", "--wait-cameras", "1"]),
+        &out.join("lidar.log"),
+    ));
     // Wait for the good stream to be under way, then flood.
     let (lk, ck) = (keys.lidar_boxes("velodyne"), keys.camera_boxes("image_02"));
     let injected = rt.block_on(async {
-        assert!(eventually(Duration::from_secs(30), || rec.len() >= 5).await, "good stream did not start");
+        assert!(
+            eventually(Duration::from_secs(30), || rec.len() >= 5).await,
+            "good stream did not start"
+        );
         let far = now_ns() + 3_600_000_000_000;
         let mut nan = car(5.0);
         nan.center[0] = f64::NAN;
@@ -194,27 +292,59 @@ fn bad_network_input_is_counted_and_changes_nothing() {
             sensor: "ghost".into(),
             seq: 0,
             capture_ns: 0,
-            boxes: vec![Box2DMsg { class: "car".into(), score: 0.9, bbox: [0.0, 0.0, 10.0, 10.0], mask: None }],
+            boxes: vec![Box2DMsg {
+                class: "car".into(),
+                score: 0.9,
+                bbox: [0.0, 0.0, 10.0, 10.0],
+                mask: None,
+            }],
         };
-        let old_cam = Boxes2DBatch { version: 1, sensor: "image_02".into(), seq: 0, capture_ns: 0, boxes: vec![] };
+        let old_cam = Boxes2DBatch {
+            version: 1,
+            sensor: "image_02".into(),
+            seq: 0,
+            capture_ns: 0,
+            boxes: vec![],
+        };
         let payloads: Vec<(String, Vec<u8>)> = vec![
             (lk.clone(), b"not cbor at all".to_vec()),
             (ck.clone(), vec![0xff, 0x00, 0x13]),
             (lk.clone(), wire::encode(&wrong_version)),
-            (lk.clone(), wire::encode(&batch3("velodyne", 1_000_010, 0, vec![nan]))),
-            (lk.clone(), wire::encode(&batch3("velodyne", 1_000_011, 0, vec![inf]))),
-            (lk.clone(), wire::encode(&batch3("velodyne", 1_000_012, 0, vec![neg]))),
-            (lk.clone(), wire::encode(&batch3("velodyne", 1_000_013, 0, vec![absurd]))),
+            (
+                lk.clone(),
+                wire::encode(&batch3("velodyne", 1_000_010, 0, vec![nan])),
+            ),
+            (
+                lk.clone(),
+                wire::encode(&batch3("velodyne", 1_000_011, 0, vec![inf])),
+            ),
+            (
+                lk.clone(),
+                wire::encode(&batch3("velodyne", 1_000_012, 0, vec![neg])),
+            ),
+            (
+                lk.clone(),
+                wire::encode(&batch3("velodyne", 1_000_013, 0, vec![absurd])),
+            ),
             (lk.clone(), huge),
             (lk.clone(), many),
             (lk.clone(), trailing),
             (keys.camera_boxes("ghost"), wire::encode(&ghost)),
             // Duplicate and out-of-order sequence numbers of the good streams.
-            (lk.clone(), wire::encode(&batch3("velodyne", 0, 0, vec![car(5.0)]))),
-            (lk.clone(), wire::encode(&batch3("velodyne", 1, 0, vec![car(5.0)]))),
+            (
+                lk.clone(),
+                wire::encode(&batch3("velodyne", 0, 0, vec![car(5.0)])),
+            ),
+            (
+                lk.clone(),
+                wire::encode(&batch3("velodyne", 1, 0, vec![car(5.0)])),
+            ),
             (ck.clone(), wire::encode(&old_cam)),
             // A capture time an hour in the future, from another LiDAR name.
-            (keys.lidar_boxes("velodyne2"), wire::encode(&batch3("velodyne2", 0, far, vec![car(5.0)]))),
+            (
+                keys.lidar_boxes("velodyne2"),
+                wire::encode(&batch3("velodyne2", 0, far, vec![car(5.0)])),
+            ),
         ];
         let mut n = 0u64;
         for round in 0..40 {
@@ -224,9 +354,21 @@ fn bad_network_input_is_counted_and_changes_nothing() {
             // future makes sure the copy is rejected either way and never taken for the real one.
             let next = rec.frames().last().and_then(|f| f.lidar_seq).unwrap_or(0) + 1;
             let dup_l = batch3("velodyne", next, far, vec![car(5.0)]);
-            let dup_c = Boxes2DBatch { version: 1, sensor: "image_02".into(), seq: next, capture_ns: far, boxes: vec![] };
-            for (k, p) in [(lk.clone(), wire::encode(&dup_l)), (ck.clone(), wire::encode(&dup_c))] {
-                sess.put(k, p).congestion_control(zenoh::qos::CongestionControl::Block).await.unwrap();
+            let dup_c = Boxes2DBatch {
+                version: 1,
+                sensor: "image_02".into(),
+                seq: next,
+                capture_ns: far,
+                boxes: vec![],
+            };
+            for (k, p) in [
+                (lk.clone(), wire::encode(&dup_l)),
+                (ck.clone(), wire::encode(&dup_c)),
+            ] {
+                sess.put(k, p)
+                    .congestion_control(zenoh::qos::CongestionControl::Block)
+                    .await
+                    .unwrap();
                 n += 1;
             }
             for (k, p) in &payloads {
@@ -242,7 +384,10 @@ fn bad_network_input_is_counted_and_changes_nothing() {
             tokio::time::sleep(Duration::from_millis(5)).await;
         }
         // The flood is over while the good stream still runs (else the test proves nothing).
-        assert!(rec.len() < 1059, "the good replay ended before the flood did");
+        assert!(
+            rec.len() < 1059,
+            "the good replay ended before the flood did"
+        );
         n
     });
     let (rc, _) = lidar.take().unwrap().wait(Duration::from_secs(60));
@@ -265,10 +410,18 @@ fn bad_network_input_is_counted_and_changes_nothing() {
         "out_of_order_seq",
         "future",
     ] {
-        assert!(st.rejected.get(kind).copied().unwrap_or(0) >= 1, "{kind} not counted: {:?}", st.rejected);
+        assert!(
+            st.rejected.get(kind).copied().unwrap_or(0) >= 1,
+            "{kind} not counted: {:?}",
+            st.rejected
+        );
     }
     // The good stream: every sweep fused with its camera, and the same numbers as offline.
-    assert!(frames.iter().all(|f| f.cameras == vec!["image_02".to_string()]));
+    assert!(
+        frames
+            .iter()
+            .all(|f| f.cameras == vec!["image_02".to_string()])
+    );
     let net = evaluate_frames(&data, seq, &frames, &out);
     let off = offline(&data, seq);
     for cl in [Class::Car, Class::Pedestrian] {
@@ -277,8 +430,14 @@ fn bad_network_input_is_counted_and_changes_nothing() {
     // Logged at a bounded rate: a line per kind and interval, not per message.
     drop(s);
     let log = std::fs::read_to_string(out.join("bad-tracker.log")).unwrap();
-    let warn_lines = log.lines().filter(|l| l.contains("rejected input") || l.contains("dropped input")).count();
-    assert!(warn_lines >= 5 && warn_lines <= 60, "{warn_lines} log lines for {injected} bad messages");
+    let warn_lines = log
+        .lines()
+        .filter(|l| l.contains("rejected input") || l.contains("dropped input"))
+        .count();
+    assert!(
+        warn_lines >= 5 && warn_lines <= 60,
+        "{warn_lines} log lines for {injected} bad messages"
+    );
     rt.block_on(async { sess.close().await.ok() });
 }
 
@@ -286,7 +445,9 @@ fn bad_network_input_is_counted_and_changes_nothing() {
 /// fuses it again when it restarts.
 #[test]
 fn camera_killed_and_restarted() {
-    let Some(data) = common::kitti_data() else { return };
+    let Some(data) = common::kitti_data() else {
+        return;
+    };
     let out = common::temp_dir("net-kill");
     let rt = runtime();
     let seq = "0014";
@@ -301,7 +462,11 @@ fn camera_killed_and_restarted() {
     let ep = epoch.to_string();
     let cam_args = replay_args(&s, &data, seq, &["--epoch-ns", &ep, "--offset-ms", "20"]);
     let mut cam = Proc::spawn(CAMERA, &cam_args, &out.join("camera1.log"));
-    let lidar = Proc::spawn(LIDAR, &replay_args(&s, &data, seq, &["--epoch-ns", &ep, "--wait-cameras", "1"]), &out.join("lidar.log"));
+    let lidar = Proc::spawn(
+        LIDAR,
+        &replay_args(&s, &data, seq, &["--epoch-ns", &ep, "--wait-cameras", "1"]),
+        &out.join("lidar.log"),
+    );
     rt.block_on(async {
         assert!(eventually(Duration::from_secs(30), || rec.len() >= 30).await);
     });
@@ -321,7 +486,10 @@ fn camera_killed_and_restarted() {
     assert!(gone.cameras[0].gone >= 1);
     rt.block_on(async {
         let n = rec.len();
-        assert!(eventually(Duration::from_secs(10), || rec.len() >= n + 15).await, "tracker goes on without the camera");
+        assert!(
+            eventually(Duration::from_secs(10), || rec.len() >= n + 15).await,
+            "tracker goes on without the camera"
+        );
     });
     let cam2 = Proc::spawn(CAMERA, &cam_args, &out.join("camera2.log"));
     assert_eq!(lidar.wait(Duration::from_secs(60)).0, 0);
@@ -329,12 +497,32 @@ fn camera_killed_and_restarted() {
     let frames = rec.frames();
     assert_eq!(frames.len(), 106);
     let fused: Vec<bool> = frames.iter().map(|f| !f.cameras.is_empty()).collect();
-    let first_gap = fused.iter().position(|f| !f).expect("3D-only steps while the camera was gone");
-    let back = fused[first_gap..].iter().position(|f| *f).map(|p| p + first_gap).expect("fused again after the restart");
-    assert!(first_gap >= 25 && back > first_gap + 10, "gap {first_gap}..{back}");
-    assert!(fused[back..].iter().filter(|f| **f).count() >= 10, "{fused:?}");
+    let first_gap = fused
+        .iter()
+        .position(|f| !f)
+        .expect("3D-only steps while the camera was gone");
+    let back = fused[first_gap..]
+        .iter()
+        .position(|f| *f)
+        .map(|p| p + first_gap)
+        .expect("fused again after the restart");
+    assert!(
+        first_gap >= 25 && back > first_gap + 10,
+        "gap {first_gap}..{back}"
+    );
+    assert!(
+        fused[back..].iter().filter(|f| **f).count() >= 10,
+        "{fused:?}"
+    );
     let st = rt.block_on(status(&sess, "kill"));
-    assert_eq!(st.cameras.len(), 1, "the restarted camera is the same camera");
-    eprintln!("status after restart: {st:?}, 3D-only steps {}..{back}", first_gap);
+    assert_eq!(
+        st.cameras.len(),
+        1,
+        "the restarted camera is the same camera"
+    );
+    eprintln!(
+        "status after restart: {st:?}, 3D-only steps {}..{back}",
+        first_gap
+    );
     rt.block_on(async { sess.close().await.ok() });
 }

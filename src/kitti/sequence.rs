@@ -242,7 +242,15 @@ pub fn kitti_type(class: &str) -> String {
 /// `frame id type 0 0 alpha x1 y1 x2 y2 h w l x y z ry score`, the 3D box in that frame's
 /// camera frame, the 2D box the clipped projection of the 3D box. Returns whether it was written
 /// (KITTI labels only objects in the camera's view).
-pub fn push_kitti_line(out: &mut String, seq: &Sequence, frame: u32, id: u64, kitti_type: &str, ego: &Box3D, score: f64) -> bool {
+pub fn push_kitti_line(
+    out: &mut String,
+    seq: &Sequence,
+    frame: u32,
+    id: u64,
+    kitti_type: &str,
+    ego: &Box3D,
+    score: f64,
+) -> bool {
     let Some(b2) = seq.camera.project_box(ego) else {
         return false;
     };
@@ -276,11 +284,25 @@ pub fn format_results(seq: &Sequence, result: &SequenceResult, class_names: &[St
 pub fn format_track_frames(seq: &Sequence, frames: &[crate::wire::TrackFrame]) -> String {
     let mut s = String::new();
     for f in frames {
-        let Some(frame) = f.lidar_seq.and_then(|v| u32::try_from(v).ok()) else { continue };
-        let ego_from_world = f.ego_pose.to_matrix().try_inverse().unwrap_or_else(Matrix4::identity);
+        let Some(frame) = f.lidar_seq.and_then(|v| u32::try_from(v).ok()) else {
+            continue;
+        };
+        let ego_from_world = f
+            .ego_pose
+            .to_matrix()
+            .try_inverse()
+            .unwrap_or_else(Matrix4::identity);
         for t in &f.tracks {
             let world = Box3D::new(t.center, t.size, t.yaw);
-            push_kitti_line(&mut s, seq, frame, t.id, &kitti_type(&t.class), &world.transformed(&ego_from_world), t.score);
+            push_kitti_line(
+                &mut s,
+                seq,
+                frame,
+                t.id,
+                &kitti_type(&t.class),
+                &world.transformed(&ego_from_world),
+                t.score,
+            );
         }
     }
     s

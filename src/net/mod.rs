@@ -9,7 +9,8 @@ pub mod service;
 
 pub use args::ZenohArgs;
 pub use keys::Keys;
+pub mod demo;
 pub mod monitor;
+pub mod node;
 pub mod publish;
 pub mod replay;
-pub mod node;

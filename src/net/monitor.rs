@@ -8,7 +8,12 @@ use std::time::Duration;
 
 /// Asks `<prefix>/<site>/tracks?<params>`; every answering site replies (one frame each, or
 /// every frame of the window for `since=`/`until=`).
-pub async fn query_tracks(session: &zenoh::Session, keys: &Keys, params: &str, timeout: Duration) -> Result<Vec<TrackFrame>> {
+pub async fn query_tracks(
+    session: &zenoh::Session,
+    keys: &Keys,
+    params: &str,
+    timeout: Duration,
+) -> Result<Vec<TrackFrame>> {
     let sel = if params.is_empty() {
         keys.tracks()
     } else {
@@ -30,7 +35,11 @@ pub async fn query_tracks(session: &zenoh::Session, keys: &Keys, params: &str, t
                 Err(e) => tracing::warn!("bad track frame from {}: {e}", s.key_expr()),
             },
             Err(e) => {
-                let msg = e.payload().try_to_string().map(|s| s.into_owned()).unwrap_or_default();
+                let msg = e
+                    .payload()
+                    .try_to_string()
+                    .map(|s| s.into_owned())
+                    .unwrap_or_default();
                 return Err(anyhow!("query {sel}: {msg}"));
             }
         }
@@ -40,8 +49,16 @@ pub async fn query_tracks(session: &zenoh::Session, keys: &Keys, params: &str, t
 }
 
 /// Asks `<prefix>/<site>/status`.
-pub async fn query_status(session: &zenoh::Session, keys: &Keys, timeout: Duration) -> Result<Vec<Status>> {
-    let replies = session.get(keys.status()).timeout(timeout).await.map_err(|e| anyhow!("{e}"))?;
+pub async fn query_status(
+    session: &zenoh::Session,
+    keys: &Keys,
+    timeout: Duration,
+) -> Result<Vec<Status>> {
+    let replies = session
+        .get(keys.status())
+        .timeout(timeout)
+        .await
+        .map_err(|e| anyhow!("{e}"))?;
     let mut out = Vec::new();
     while let Ok(r) = replies.recv_async().await {
         if let Ok(s) = r.result() {
@@ -96,7 +113,14 @@ pub fn format_status(st: &[Status]) -> String {
         let _ = writeln!(
             s,
             "site {}: up {:.1} s, {} steps ({} camera-only), {} active tracks, {} LiDAR batches, latency p50 {:.2} ms p99 {:.2} ms",
-            x.site, x.uptime_s, x.steps, x.camera_only_steps, x.tracks_active, x.lidar_batches, x.latency.p50_ms, x.latency.p99_ms
+            x.site,
+            x.uptime_s,
+            x.steps,
+            x.camera_only_steps,
+            x.tracks_active,
+            x.lidar_batches,
+            x.latency.p50_ms,
+            x.latency.p99_ms
         );
         for c in &x.cameras {
             let _ = writeln!(
@@ -130,7 +154,9 @@ impl Recorder {
         let sub = session
             .declare_subscriber(keys.tracks())
             .callback(move |s: zenoh::sample::Sample| {
-                if let Ok(f) = wire::decode::<TrackFrame>(&s.payload().to_bytes(), &Limits::default()) {
+                if let Ok(f) =
+                    wire::decode::<TrackFrame>(&s.payload().to_bytes(), &Limits::default())
+                {
                     if let Ok(mut v) = f2.lock() {
                         v.push(f);
                     }

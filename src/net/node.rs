@@ -7,9 +7,23 @@ use std::time::Duration;
 
 /// Logs to stderr; `RUST_LOG` sets the level (default `info`, zenoh at `warn`).
 pub fn init_logging() {
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| {
+        tracing_subscriber::EnvFilter::new("info,zenoh=warn,zenoh_transport=warn")
+    });
+    let _ = tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr)
+        .try_init();
+}
+
+/// Logs warnings and errors only (for the demo, whose output is a report).
+pub fn init_logging_quiet() {
     let filter = tracing_subscriber::EnvFilter::try_from_default_env()
-        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info,zenoh=warn,zenoh_transport=warn"));
-    let _ = tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr).try_init();
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("error"));
+    let _ = tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr)
+        .try_init();
 }
 
 /// The arguments of a replay node.
@@ -49,7 +63,12 @@ pub struct ReplayArgs {
 
 impl ReplayArgs {
     /// The tracker parameters and the loaded sequence (3D, 2D or both detections).
-    pub fn load(&self, det3d: Option<PathBuf>, det2d: Option<PathBuf>, with_2d: bool) -> anyhow::Result<(TrackerConfig, Sequence)> {
+    pub fn load(
+        &self,
+        det3d: Option<PathBuf>,
+        det2d: Option<PathBuf>,
+        with_2d: bool,
+    ) -> anyhow::Result<(TrackerConfig, Sequence)> {
         let cfg = match &self.params {
             Some(p) => TrackerConfig::from_file(p)?,
             None => TrackerConfig::kitti(),
@@ -73,7 +92,10 @@ impl ReplayArgs {
 
     pub fn options(&self, default_sensor: &str) -> super::replay::ReplayOptions {
         super::replay::ReplayOptions {
-            sensor: self.sensor.clone().unwrap_or_else(|| default_sensor.to_string()),
+            sensor: self
+                .sensor
+                .clone()
+                .unwrap_or_else(|| default_sensor.to_string()),
             rate_hz: self.rate,
             lockstep: self.lockstep,
             epoch_ns: self.epoch_ns,

@@ -51,7 +51,12 @@ impl LidarPublisher {
     }
 
     /// Publishes one sweep's boxes (ego frame, REP-103) with the ego pose at capture time.
-    pub async fn publish(&mut self, capture_ns: u64, ego_pose: Pose, boxes: Vec<Box3DMsg>) -> Result<u64> {
+    pub async fn publish(
+        &mut self,
+        capture_ns: u64,
+        ego_pose: Pose,
+        boxes: Vec<Box3DMsg>,
+    ) -> Result<u64> {
         let seq = self.seq;
         let b = Boxes3DBatch {
             version: SCHEMA_VERSION,
@@ -62,7 +67,10 @@ impl LidarPublisher {
             ego_pose,
             boxes,
         };
-        self.publisher.put(wire::encode(&b)).await.map_err(|e| anyhow!("{e}"))?;
+        self.publisher
+            .put(wire::encode(&b))
+            .await
+            .map_err(|e| anyhow!("{e}"))?;
         self.seq += 1;
         Ok(seq)
     }
@@ -79,7 +87,12 @@ pub struct CameraPublisher {
 }
 
 impl CameraPublisher {
-    pub async fn new(session: &zenoh::Session, keys: &Keys, sensor: &str, mut camera: Camera) -> Result<Self> {
+    pub async fn new(
+        session: &zenoh::Session,
+        keys: &Keys,
+        sensor: &str,
+        mut camera: Camera,
+    ) -> Result<Self> {
         camera.name = sensor.to_string();
         let publisher = session
             .declare_publisher(keys.camera_boxes(sensor))
@@ -94,7 +107,10 @@ impl CameraPublisher {
         let bytes = wire::encode(&calib_from_camera(&camera));
         let calib = tokio::spawn(async move {
             while let Ok(query) = q.recv_async().await {
-                let _ = query.reply(&key, bytes.clone()).encoding(Encoding::APPLICATION_CBOR).await;
+                let _ = query
+                    .reply(&key, bytes.clone())
+                    .encoding(Encoding::APPLICATION_CBOR)
+                    .await;
             }
         });
         let token = session
@@ -122,7 +138,10 @@ impl CameraPublisher {
             capture_ns,
             boxes,
         };
-        self.publisher.put(wire::encode(&b)).await.map_err(|e| anyhow!("{e}"))?;
+        self.publisher
+            .put(wire::encode(&b))
+            .await
+            .map_err(|e| anyhow!("{e}"))?;
         self.seq += 1;
         Ok(seq)
     }

@@ -100,7 +100,11 @@ impl Rng {
 }
 
 /// Waits until a tracker's liveliness token is visible on this site.
-pub async fn wait_for_tracker(session: &zenoh::Session, keys: &Keys, timeout: Duration) -> Result<()> {
+pub async fn wait_for_tracker(
+    session: &zenoh::Session,
+    keys: &Keys,
+    timeout: Duration,
+) -> Result<()> {
     let t0 = Instant::now();
     loop {
         let replies = session
@@ -115,14 +119,23 @@ pub async fn wait_for_tracker(session: &zenoh::Session, keys: &Keys, timeout: Du
             }
         }
         if t0.elapsed() > timeout {
-            bail!("no tracker on {} after {timeout:?}", keys.alive("tracker", "*"));
+            bail!(
+                "no tracker on {} after {timeout:?}",
+                keys.alive("tracker", "*")
+            );
         }
         tokio::time::sleep(Duration::from_millis(100)).await;
     }
 }
 
 /// Subscribes to the tracks and forwards the LiDAR sequence numbers of the track frames.
-async fn track_seqs(session: &zenoh::Session, keys: &Keys) -> Result<(zenoh::pubsub::Subscriber<()>, mpsc::UnboundedReceiver<Option<u64>>)> {
+async fn track_seqs(
+    session: &zenoh::Session,
+    keys: &Keys,
+) -> Result<(
+    zenoh::pubsub::Subscriber<()>,
+    mpsc::UnboundedReceiver<Option<u64>>,
+)> {
     let (tx, rx) = mpsc::unbounded_channel();
     let sub = session
         .declare_subscriber(keys.tracks())
@@ -136,7 +149,11 @@ async fn track_seqs(session: &zenoh::Session, keys: &Keys) -> Result<(zenoh::pub
     Ok((sub, rx))
 }
 
-async fn wait_track(rx: &mut mpsc::UnboundedReceiver<Option<u64>>, seq: u64, timeout: Duration) -> Result<()> {
+async fn wait_track(
+    rx: &mut mpsc::UnboundedReceiver<Option<u64>>,
+    seq: u64,
+    timeout: Duration,
+) -> Result<()> {
     let until = tokio::time::Instant::now() + timeout;
     loop {
         match tokio::time::timeout_at(until, rx.recv()).await {
@@ -160,7 +177,13 @@ async fn sleep_until_wall(target_ns: u64) {
 }
 
 /// Replays a sequence's 3D detections as a LiDAR node.
-pub async fn replay_lidar(session: &zenoh::Session, keys: &Keys, seq: &Sequence, class_names: &[String], o: &ReplayOptions) -> Result<ReplayStats> {
+pub async fn replay_lidar(
+    session: &zenoh::Session,
+    keys: &Keys,
+    seq: &Sequence,
+    class_names: &[String],
+    o: &ReplayOptions,
+) -> Result<ReplayStats> {
     let mut publ = LidarPublisher::new(session, keys, &o.sensor).await?;
     let (_sub, mut tracks) = track_seqs(session, keys).await?;
     wait_for_tracker(session, keys, o.timeout).await?;
@@ -168,11 +191,18 @@ pub async fn replay_lidar(session: &zenoh::Session, keys: &Keys, seq: &Sequence,
         let t0 = Instant::now();
         loop {
             let st = query_status(session, keys, Duration::from_millis(500)).await?;
-            if st.iter().any(|s| s.cameras.iter().filter(|c| c.alive).count() >= o.wait_cameras) {
+            if st
+                .iter()
+                .any(|s| s.cameras.iter().filter(|c| c.alive).count() >= o.wait_cameras)
+            {
                 break;
             }
             if t0.elapsed() > o.timeout {
-                bail!("the tracker does not see {} live cameras after {:?}", o.wait_cameras, o.timeout);
+                bail!(
+                    "the tracker does not see {} live cameras after {:?}",
+                    o.wait_cameras,
+                    o.timeout
+                );
             }
             tokio::time::sleep(Duration::from_millis(50)).await;
         }
@@ -202,7 +232,9 @@ pub async fn replay_lidar(session: &zenoh::Session, keys: &Keys, seq: &Sequence,
             })
             .collect();
         stats.boxes += boxes.len() as u64;
-        let pose = frame.ego_pose.map_or(Pose::IDENTITY, |m| Pose::from_matrix(&m));
+        let pose = frame
+            .ego_pose
+            .map_or(Pose::IDENTITY, |m| Pose::from_matrix(&m));
         let s = publ.publish(capture, pose, boxes).await?;
         stats.frames += 1;
         if o.lockstep {
@@ -216,7 +248,13 @@ pub async fn replay_lidar(session: &zenoh::Session, keys: &Keys, seq: &Sequence,
 /// calibration). In lock-step it publishes frame N+1 when the track frame of sweep N is out;
 /// in real time at the LiDAR's capture times plus the offset and jitter, resuming at the
 /// current frame when started late (a restarted camera).
-pub async fn replay_camera(session: &zenoh::Session, keys: &Keys, seq: &Sequence, class_names: &[String], o: &ReplayOptions) -> Result<ReplayStats> {
+pub async fn replay_camera(
+    session: &zenoh::Session,
+    keys: &Keys,
+    seq: &Sequence,
+    class_names: &[String],
+    o: &ReplayOptions,
+) -> Result<ReplayStats> {
     let mut publ = CameraPublisher::new(session, keys, &o.sensor, seq.camera.clone()).await?;
     let (_sub, mut tracks) = track_seqs(session, keys).await?;
     wait_for_tracker(session, keys, o.timeout).await?;
@@ -225,11 +263,18 @@ pub async fn replay_camera(session: &zenoh::Session, keys: &Keys, seq: &Sequence
     let t0 = Instant::now();
     loop {
         let st = query_status(session, keys, Duration::from_millis(500)).await?;
-        if st.iter().any(|s| s.cameras.iter().any(|c| c.sensor == o.sensor && c.alive)) {
+        if st
+            .iter()
+            .any(|s| s.cameras.iter().any(|c| c.sensor == o.sensor && c.alive))
+        {
             break;
         }
         if t0.elapsed() > o.timeout {
-            bail!("the tracker did not register camera {} within {:?}", o.sensor, o.timeout);
+            bail!(
+                "the tracker did not register camera {} within {:?}",
+                o.sensor,
+                o.timeout
+            );
         }
         tokio::time::sleep(Duration::from_millis(50)).await;
     }
@@ -250,7 +295,9 @@ pub async fn replay_camera(session: &zenoh::Session, keys: &Keys, seq: &Sequence
     for (f, frame) in seq.frames.iter().enumerate().skip(start) {
         let jitter = rng.symmetric() * o.jitter_ms;
         let delay = (rng.symmetric() + 1.0) / 2.0 * o.publish_delay_ms;
-        let capture = (epoch as i128 + (f as u64 * period) as i128 + ((o.offset_ms + jitter) * 1e6) as i128).max(0) as u64;
+        let capture =
+            (epoch as i128 + (f as u64 * period) as i128 + ((o.offset_ms + jitter) * 1e6) as i128)
+                .max(0) as u64;
         if o.lockstep {
             if f > 0 {
                 wait_track(&mut tracks, f as u64 - 1, o.timeout).await?;

@@ -143,7 +143,7 @@ enum Input {
     Oversize {
         len: usize,
     },
-    }
+}
 
 /// Rare control events, on their own unbounded channel so that none is lost to a full data
 /// queue.
@@ -257,7 +257,7 @@ struct State {
     t0_ns: Option<u64>,
     last_pose: Matrix4<f64>,
     started: Instant,
-        calib_asked: HashMap<String, Instant>,
+    calib_asked: HashMap<String, Instant>,
     /// Cameras whose liveliness token is present.
     tokens: std::collections::HashSet<String>,
     shared: Arc<Mutex<Shared>>,
@@ -402,7 +402,7 @@ impl State {
                 debug_assert_eq!(i, j);
                 self.cam_index.insert(sensor.to_string(), i);
                 self.cam_names.push(sensor.to_string());
-                                self.gone.push(0);
+                self.gone.push(0);
                 if self.tokens.contains(sensor) {
                     self.sync.camera_present(i);
                 }
@@ -412,7 +412,7 @@ impl State {
     }
 
     /// Returns a sensor whose calibration should be asked for.
-        fn on_alive(&mut self, sensor: &str, present: bool) -> Option<String> {
+    fn on_alive(&mut self, sensor: &str, present: bool) -> Option<String> {
         if present {
             if self.tokens.len() < 1000 {
                 self.tokens.insert(sensor.to_string());
@@ -440,7 +440,7 @@ impl State {
     fn step(&mut self, f: crate::sync::SyncedFrame<LidarFrame, Vec<Detection2D>>) -> TrackFrame {
         let t0 = *self.t0_ns.get_or_insert(f.capture_ns);
         let time = (i128::from(f.capture_ns) - i128::from(t0)) as f64 / 1e9;
-                let lidar_seq = f.lidar.as_ref().map(|l| l.seq);
+        let lidar_seq = f.lidar.as_ref().map(|l| l.seq);
         let world = self.tracker.config().tracker.ego_motion;
         let (pose, dets3d) = match f.lidar {
             Some(l) => (l.msg.ego_pose, l.msg.dets),
@@ -473,8 +473,12 @@ impl State {
             capture_ns: f.capture_ns,
             lidar_seq,
             cameras: cams,
-                        frame_id: if world { "world" } else { "ego" }.into(),
-            ego_pose: if world { Pose::from_matrix(&pose) } else { Pose::IDENTITY },
+            frame_id: if world { "world" } else { "ego" }.into(),
+            ego_pose: if world {
+                Pose::from_matrix(&pose)
+            } else {
+                Pose::IDENTITY
+            },
             tracks: reports
                 .iter()
                 .map(|t| track_msg(t, &self.class_names, &self.cam_names))
@@ -570,7 +574,12 @@ impl TrackerService {
     }
 }
 
-fn ask_calib(session: &zenoh::Session, keys: &Keys, sensor: &str, tx: &mpsc::UnboundedSender<Control>) {
+fn ask_calib(
+    session: &zenoh::Session,
+    keys: &Keys,
+    sensor: &str,
+    tx: &mpsc::UnboundedSender<Control>,
+) {
     let session = session.clone();
     let sel = keys.camera_calib(sensor);
     let tx = tx.clone();
@@ -650,7 +659,13 @@ async fn run(
             .declare_subscriber(keys.alive(role, "*"))
             .history(true)
             .callback(move |s: zenoh::sample::Sample| {
-                let sensor = s.key_expr().as_str().rsplit('/').next().unwrap_or("").to_string();
+                let sensor = s
+                    .key_expr()
+                    .as_str()
+                    .rsplit('/')
+                    .next()
+                    .unwrap_or("")
+                    .to_string();
                 let present = s.kind() == SampleKind::Put;
                 let _ = ctl.send(if role == "camera" {
                     Control::CameraAlive { sensor, present }

@@ -77,7 +77,11 @@ impl Drop for Proc {
 
 /// Common Zenoh flags: connect to (or listen on) one loopback endpoint, no multicast.
 pub fn zenoh_flags(site: &str, listen: Option<u16>, connect: &[u16]) -> Vec<String> {
-    let mut v = vec!["--no-multicast-scouting".to_string(), "--site".into(), site.into()];
+    let mut v = vec![
+        "--no-multicast-scouting".to_string(),
+        "--site".into(),
+        site.into(),
+    ];
     if let Some(p) = listen {
         v.push("--listen".into());
         v.push(endpoint(p));
@@ -129,7 +133,10 @@ pub async fn eventually(timeout: Duration, mut cond: impl FnMut() -> bool) -> bo
 pub fn wait_listening(port: u16) {
     let t0 = Instant::now();
     while std::net::TcpStream::connect(("127.0.0.1", port)).is_err() {
-        assert!(t0.elapsed() < Duration::from_secs(20), "nothing listens on port {port}");
+        assert!(
+            t0.elapsed() < Duration::from_secs(20),
+            "nothing listens on port {port}"
+        );
         std::thread::sleep(Duration::from_millis(20));
     }
 }
