@@ -60,7 +60,10 @@ fn main() {
         if !cfg.tracker.use_2d {
             src.det2d = None;
         }
-        let (rep, _) = track_and_evaluate(&src, &seqs, &cfg).expect("run");
+        // EAGERMOT_MIN_SCORE=car=2,pedestrian=1: output thresholds (for the 2D protocol).
+        let min = std::env::var("EAGERMOT_MIN_SCORE").unwrap_or_default();
+        let min = eagermot::offline::parse_min_score(&min, &cfg).expect("min score");
+        let (rep, _) = track_and_evaluate(&src, &seqs, &cfg, &min).expect("run");
         let mut line = c
             .iter()
             .map(|(k, v)| format!("{k}={v}"))

@@ -129,6 +129,10 @@ struct TrackArgs {
     /// 2D detections laid out as `<class>/NNNN.txt` (default `<data>/detections/rrc`).
     #[arg(long)]
     det2d: Option<PathBuf>,
+    /// Write only tracks scoring at least this, per class: `car=2.5,pedestrian=1` (the 3D
+    /// protocol sweeps scores itself; this matters for the 2D HOTA protocol).
+    #[arg(long, default_value = "")]
+    min_score: String,
     /// No progress bar.
     #[arg(long)]
     quiet: bool,
@@ -155,7 +159,9 @@ fn track(dataset: &str, a: TrackArgs) -> Result<()> {
     if !config.tracker.use_2d {
         sources.det2d = None;
     }
+    let min_score = eagermot::offline::parse_min_score(&a.min_score, &config)?;
     let opts = TrackOptions {
+        min_score,
         sources,
         sequences: split(&a.split)?,
         config,

@@ -108,33 +108,9 @@ mod tests {
     use super::*;
     use crate::config::TrackerConfig;
     use crate::geometry::Box3D;
-    use nalgebra::{Matrix3x4, Matrix4};
 
-    /// A camera at the ego origin rotated by `yaw` about z, looking along its +x.
     fn camera(name: &str, yaw: f64) -> Camera {
-        let (s, c) = yaw.sin_cos();
-        // ego → camera-body (rotate by −yaw), then body (x fwd, y left, z up) → optical.
-        #[rustfmt::skip]
-        let body = Matrix4::new(
-            c, s, 0.0, 0.0,
-            -s, c, 0.0, 0.0,
-            0.0, 0.0, 1.0, 0.0,
-            0.0, 0.0, 0.0, 1.0,
-        );
-        #[rustfmt::skip]
-        let optical = Matrix4::new(
-            0.0, -1.0, 0.0, 0.0,
-            0.0, 0.0, -1.0, 0.0,
-            1.0, 0.0, 0.0, 0.0,
-            0.0, 0.0, 0.0, 1.0,
-        );
-        #[rustfmt::skip]
-        let p = Matrix3x4::new(
-            500.0, 0.0, 600.0, 0.0,
-            0.0, 500.0, 200.0, 0.0,
-            0.0, 0.0, 1.0, 0.0,
-        );
-        Camera::new(name, p, optical * body, 1200.0, 400.0)
+        crate::geometry::test_camera(name, yaw)
     }
 
     fn det3(x: f64, y: f64, class: usize) -> Detection3D {

@@ -297,6 +297,35 @@ impl Camera {
     }
 }
 
+/// A test camera at the ego origin, turned by `yaw` about z and looking along its +x:
+/// focal length 500 px, principal point (600, 200), 1200×400 px (±50° horizontally).
+#[cfg(test)]
+pub(crate) fn test_camera(name: &str, yaw: f64) -> Camera {
+    let (s, c) = yaw.sin_cos();
+    // ego → camera body (rotation by −yaw), then body (x fwd, y left, z up) → optical.
+    #[rustfmt::skip]
+    let body = Matrix4::new(
+        c, s, 0.0, 0.0,
+        -s, c, 0.0, 0.0,
+        0.0, 0.0, 1.0, 0.0,
+        0.0, 0.0, 0.0, 1.0,
+    );
+    #[rustfmt::skip]
+    let optical = Matrix4::new(
+        0.0, -1.0, 0.0, 0.0,
+        0.0, 0.0, -1.0, 0.0,
+        1.0, 0.0, 0.0, 0.0,
+        0.0, 0.0, 0.0, 1.0,
+    );
+    #[rustfmt::skip]
+    let p = Matrix3x4::new(
+        500.0, 0.0, 600.0, 0.0,
+        0.0, 500.0, 200.0, 0.0,
+        0.0, 0.0, 1.0, 0.0,
+    );
+    Camera::new(name, p, optical * body, 1200.0, 400.0)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -374,20 +403,7 @@ mod tests {
     #[test]
     fn projection_depth_check_and_clipping() {
         // Camera looking along +x of the ego frame: cam x = −ego y, cam y = −ego z, cam z = ego x.
-        #[rustfmt::skip]
-        let cam_from_ego = Matrix4::new(
-            0.0, -1.0, 0.0, 0.0,
-            0.0, 0.0, -1.0, 0.0,
-            1.0, 0.0, 0.0, 0.0,
-            0.0, 0.0, 0.0, 1.0,
-        );
-        #[rustfmt::skip]
-        let p = Matrix3x4::new(
-            500.0, 0.0, 600.0, 0.0,
-            0.0, 500.0, 200.0, 0.0,
-            0.0, 0.0, 1.0, 0.0,
-        );
-        let cam = Camera::new("c", p, cam_from_ego, 1200.0, 400.0);
+        let cam = test_camera("c", 0.0);
         let front = Box3D::new([10.0, 0.0, 0.0], [2.0, 2.0, 2.0], 0.0);
         let b = cam.project_box(&front).unwrap();
         // Nearest face at depth 9: ±1 m → ±500/9 px around the principal point.

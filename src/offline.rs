@@ -15,6 +15,39 @@ pub struct TrackOptions {
     pub config: TrackerConfig,
     pub out: PathBuf,
     pub progress: bool,
+    /// Per class index, the lowest score written (empty: everything). The 3D protocol sweeps
+    /// over scores itself; a threshold matters for the 2D HOTA/CLEAR protocol.
+    pub min_score: Vec<f64>,
+}
+
+/// Parses `car=2.5,pedestrian=1` into per-class-index thresholds (unnamed classes: none).
+pub fn parse_min_score(spec: &str, config: &TrackerConfig) -> Result<Vec<f64>> {
+    let mut v = vec![f64::NEG_INFINITY; config.classes.len()];
+    for part in spec.split(',').map(str::trim).filter(|p| !p.is_empty()) {
+        let (name, val) = part.split_once('=').ok_or_else(|| {
+            crate::Error::Invalid(format!("--min-score: expected class=value, got {part:?}"))
+        })?;
+        let i = config
+            .class_index(name.trim())
+            .ok_or_else(|| crate::Error::Invalid(format!("--min-score: unknown class {name:?}")))?;
+        v[i] = val
+            .trim()
+            .parse::<f64>()
+            .ok()
+            .filter(|x| !x.is_nan())
+            .ok_or_else(|| crate::Error::Invalid(format!("--min-score: not a number: {val:?}")))?;
+    }
+    Ok(v)
+}
+
+/// Drops reported tracks below their class's threshold.
+pub fn apply_min_score(r: &mut crate::kitti::SequenceResult, min_score: &[f64]) {
+    if min_score.is_empty() {
+        return;
+    }
+    for f in &mut r.frames {
+        f.retain(|t| t.score >= min_score.get(t.class).copied().unwrap_or(f64::NEG_INFINITY));
+    }
 }
 
 /// What an offline run did.
@@ -51,7 +84,8 @@ pub fn track_kitti(opts: &TrackOptions) -> Result<TrackSummary> {
     for seq in &opts.sequences {
         bar.set_message(seq.clone());
         let s = load_sequence(&opts.sources, seq, &opts.config)?;
-        let r = track_sequence(&s, &opts.config);
+        let mut r = track_sequence(&s, &opts.config);
+        apply_min_score(&mut r, &opts.min_score);
         write_results(&opts.out, &s, &r, &names)?;
         sum.sequences += 1;
         sum.frames += s.frames.len() as u64;
@@ -85,6 +119,7 @@ pub fn track_and_evaluate(
     sources: &Sources,
     sequences: &[String],
     config: &TrackerConfig,
+    min_score: &[f64],
 ) -> Result<(crate::eval::Report, TrackSummary)> {
     use crate::eval::{Class, SequenceInput, evaluate_sequences, parse_eval_lines};
     let names = config.class_names();
@@ -93,7 +128,8 @@ pub fn track_and_evaluate(
     let mut time = Duration::ZERO;
     for seq in sequences {
         let s = load_sequence(sources, seq, config)?;
-        let r = track_sequence(&s, config);
+        let mut r = track_sequence(&s, config);
+        apply_min_score(&mut r, min_score);
         time += r.tracker_time;
         sum.sequences += 1;
         sum.frames += s.frames.len() as u64;

@@ -398,21 +398,8 @@ impl<L, C> Synchroniser<L, C> {
                 return None;
             }
             let sweep = self.sweeps.pop_front()?;
-            let mut last = sweep.arrival;
-            let mut cams = Vec::new();
-            for c in 0..self.cams.len() {
-                if let Some(b) = self.take_camera(c, t) {
-                    last = last.max(b.arrival);
-                    cams.push((c, b));
-                }
-            }
-            self.last_step_ns = Some(t);
-            return Some(SyncedFrame {
-                capture_ns: t,
-                lidar: Some(sweep),
-                cameras: cams,
-                last_arrival: last,
-            });
+            let arrival = sweep.arrival;
+            return Some(self.assemble(t, Some(sweep), arrival));
         }
         // No sweep waiting: camera-only steps while the LiDAR is silent.
         let lidar_silent = self
@@ -430,6 +417,16 @@ impl<L, C> Synchroniser<L, C> {
         if now < arrival + deadline {
             return None;
         }
+        Some(self.assemble(t, None, arrival))
+    }
+
+    /// The frame of a step at `t`: the sweep (if any) and each camera's batch for `t`.
+    fn assemble(
+        &mut self,
+        t: u64,
+        lidar: Option<Stamped<L>>,
+        arrival: Instant,
+    ) -> SyncedFrame<L, C> {
         let mut last = arrival;
         let mut cams = Vec::new();
         for c in 0..self.cams.len() {
@@ -439,12 +436,12 @@ impl<L, C> Synchroniser<L, C> {
             }
         }
         self.last_step_ns = Some(t);
-        Some(SyncedFrame {
+        SyncedFrame {
             capture_ns: t,
-            lidar: None,
+            lidar,
             cameras: cams,
             last_arrival: last,
-        })
+        }
     }
 }
 

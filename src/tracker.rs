@@ -472,24 +472,9 @@ pub fn valid_box2d(b: &Box2D) -> bool {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use nalgebra::Matrix3x4;
 
-    /// A camera at the ego origin looking along +x, 1200×400 px.
     fn camera() -> Camera {
-        #[rustfmt::skip]
-        let cam_from_ego = Matrix4::new(
-            0.0, -1.0, 0.0, 0.0,
-            0.0, 0.0, -1.0, 0.0,
-            1.0, 0.0, 0.0, 0.0,
-            0.0, 0.0, 0.0, 1.0,
-        );
-        #[rustfmt::skip]
-        let p = Matrix3x4::new(
-            500.0, 0.0, 600.0, 0.0,
-            0.0, 500.0, 200.0, 0.0,
-            0.0, 0.0, 1.0, 0.0,
-        );
-        Camera::new("front", p, cam_from_ego, 1200.0, 400.0)
+        crate::geometry::test_camera("front", 0.0)
     }
 
     fn tracker() -> (Tracker, usize, usize) {

@@ -18,7 +18,7 @@ fn run(cfg: &TrackerConfig) -> Option<Report> {
     if !cfg.tracker.use_2d {
         src.det2d = None;
     }
-    let (rep, sum) = track_and_evaluate(&src, &split("val").unwrap(), cfg).unwrap();
+    let (rep, sum) = track_and_evaluate(&src, &split("val").unwrap(), cfg, &[]).unwrap();
     assert_eq!(sum.frames, 3908);
     eprintln!("{}", rep.table());
     Some(rep)

@@ -159,7 +159,7 @@ fn lockstep_replay_of_val_equals_offline() {
         .unwrap();
     }
     let net = evaluate_kitti(&data, &results, &seqs, &Class::ALL).unwrap();
-    let (off, _) = track_and_evaluate(&src, &seqs, &cfg).unwrap();
+    let (off, _) = track_and_evaluate(&src, &seqs, &cfg, &[]).unwrap();
     eprintln!("network:\n{}\noffline:\n{}", net.table(), off.table());
     assert_same(&net, &off);
 }

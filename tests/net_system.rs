@@ -47,6 +47,7 @@ fn offline(data: &Path, seq: &str) -> Report {
         &Sources::kitti(data),
         &[seq.to_string()],
         &TrackerConfig::kitti(),
+        &[],
     )
     .unwrap()
     .0

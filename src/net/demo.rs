@@ -213,7 +213,7 @@ pub async fn run_demo(o: &DemoOptions, work: &Path) -> Result<DemoReport> {
         format_track_frames(&sequence, &frames),
     )?;
     let network = evaluate_kitti(&data, &results, std::slice::from_ref(&seq), &Class::ALL)?;
-    let (offline, _) = track_and_evaluate(&sources, std::slice::from_ref(&seq), &cfg.tracker)?;
+    let (offline, _) = track_and_evaluate(&sources, std::slice::from_ref(&seq), &cfg.tracker, &[])?;
     Ok(DemoReport {
         sequence: seq,
         network,

@@ -1,0 +1,29 @@
+//! The shipped configuration files load.
+
+use std::path::Path;
+
+#[test]
+fn shipped_configs_load() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("config");
+    for f in ["peer-loopback.json5", "client.json5", "router.json5"] {
+        let p = root.join("zenoh").join(f);
+        zenoh::Config::from_file(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
+    }
+    let s = eagermot::net::service::ServiceConfig::from_file(&root.join("tracker.toml")).unwrap();
+    assert_eq!(s.sync.deadline_ms, 100.0);
+    assert_eq!(s.service.history_frames, 600);
+    assert_eq!(s.tracker, eagermot::config::TrackerConfig::kitti());
+    for f in ["kitti.toml", "kitti-tuned.toml"] {
+        eagermot::config::TrackerConfig::from_file(&root.join(f)).unwrap();
+    }
+    // A wrong key is an error that names it.
+    let dir = std::env::temp_dir().join(format!("eagermot-cfg-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let bad = dir.join("bad.toml");
+    std::fs::write(&bad, "[sync]\ndeadline = 3\n").unwrap();
+    let e = eagermot::net::service::ServiceConfig::from_file(&bad)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("deadline"), "{e}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
