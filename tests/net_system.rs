@@ -436,7 +436,7 @@ fn bad_network_input_is_counted_and_changes_nothing() {
         .filter(|l| l.contains("rejected input") || l.contains("dropped input"))
         .count();
     assert!(
-        warn_lines >= 5 && warn_lines <= 60,
+        (5..=60).contains(&warn_lines),
         "{warn_lines} log lines for {injected} bad messages"
     );
     rt.block_on(async { sess.close().await.ok() });

@@ -77,8 +77,8 @@ pub fn format_tracks(frames: &[TrackFrame]) -> String {
     let mut s = String::new();
     let _ = writeln!(
         s,
-        "{:<12} {:>6} {:>20} {:<11} {:>7} {:>9} {:>9} {:>6} {:>6} {:<9} {}",
-        "site", "step", "id", "class", "score", "x", "y", "yaw", "m/s", "update", "camera"
+        "{:<12} {:>6} {:>20} {:<11} {:>7} {:>9} {:>9} {:>6} {:>6} {:<9} camera",
+        "site", "step", "id", "class", "score", "x", "y", "yaw", "m/s", "update"
     );
     for f in frames {
         for t in &f.tracks {
