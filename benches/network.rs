@@ -10,8 +10,13 @@
 #[path = "../tests/common/net.rs"]
 mod net;
 
+use eagermot::config::TrackerConfig;
+use eagermot::eval::{Class, evaluate_kitti};
+use eagermot::kitti::sequence::format_track_frames;
+use eagermot::kitti::{Sources, load_sequence};
 use eagermot::net::Keys;
-use eagermot::net::monitor::query_status;
+use eagermot::net::monitor::{Recorder, query_status};
+use eagermot::offline::track_and_evaluate;
 use net::*;
 use std::path::PathBuf;
 use std::time::{Duration, SystemTime, UNIX_EPOCH};
@@ -31,6 +36,14 @@ fn run(
     }
     let _tracker = Proc::spawn(TRACKER, &t, &logs.join(format!("{seq}-tracker.log")));
     wait_listening(port);
+    let rt = runtime();
+    let (sess, rec) = rt.block_on(async {
+        let s = session(&site, port).await;
+        let r = Recorder::start(&s, &Keys::new("eagermot", site.clone()))
+            .await
+            .expect("recorder");
+        (s, r)
+    });
     let mut c = zenoh_flags(&site, None, &[port]);
     c.extend(strings(&[
         "--data",
@@ -102,10 +115,23 @@ fn main() {
         .split(',')
         .map(str::to_string)
         .collect();
+    let cfg = TrackerConfig::kitti();
+    let src = Sources::kitti(&data);
     for (mode, seqs, realtime) in [("lock-step", &lock, false), ("10 Hz real time", &rts, true)] {
         let (mut steps, mut wsum, mut p99max) = (0u64, 0.0, 0.0f64);
+        let results = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(format!(
+            "target/bench-network-results/{}",
+            if realtime { "realtime" } else { "lockstep" }
+        ));
+        let _ = std::fs::create_dir_all(&results);
         for seq in seqs {
-            let st = run(&data, seq, realtime, &logs);
+            let (st, frames) = run(&data, seq, realtime, &logs);
+            if let Ok(s) = load_sequence(&src, seq, &cfg) {
+                let _ = std::fs::write(
+                    results.join(format!("{seq}.txt")),
+                    format_track_frames(&s, &frames),
+                );
+            }
             let fused: u64 = st.cameras.iter().map(|c| c.fused).sum();
             println!(
                 "{mode:>16} {seq}: {} steps, {fused} camera batches fused, latency p50 {:.3} ms, p99 {:.3} ms, max {:.3} ms, rejected {:?}",

@@ -597,3 +597,102 @@ mod tests {
         }
     }
 }
+
+#[cfg(test)]
+mod robustness {
+    use super::*;
+
+    fn rng(seed: &mut u64) -> u64 {
+        *seed ^= *seed << 13;
+        *seed ^= *seed >> 7;
+        *seed ^= *seed << 17;
+        *seed
+    }
+
+    /// Random bytes and randomly mutated valid messages never panic any decoder; whatever
+    /// decodes passed every check.
+    #[test]
+    fn decoders_never_panic_on_garbage() {
+        let l = Limits::default();
+        let valid: Vec<Vec<u8>> = vec![
+            encode(&Boxes3DBatch {
+                version: SCHEMA_VERSION,
+                sensor: "v".into(),
+                seq: 3,
+                capture_ns: 10,
+                frame_id: "base_link".into(),
+                ego_pose: Pose::IDENTITY,
+                boxes: vec![
+                    Box3DMsg {
+                        class: "car".into(),
+                        score: 1.0,
+                        center: [1.0, 2.0, 0.5],
+                        size: [4.0, 2.0, 1.5],
+                        yaw: 0.3
+                    };
+                    3
+                ],
+            }),
+            encode(&Boxes2DBatch {
+                version: SCHEMA_VERSION,
+                sensor: "c".into(),
+                seq: 1,
+                capture_ns: 5,
+                boxes: vec![Box2DMsg {
+                    class: "car".into(),
+                    score: 0.5,
+                    bbox: [1.0, 2.0, 30.0, 40.0],
+                    mask: Some("abc".into()),
+                }],
+            }),
+        ];
+        let mut seed = 0x1234_5678_9abc_def1u64;
+        let mut decoded = 0;
+        for i in 0..20_000 {
+            let bytes: Vec<u8> = if i % 2 == 0 {
+                let n = (rng(&mut seed) % 200) as usize;
+                (0..n).map(|_| rng(&mut seed) as u8).collect()
+            } else {
+                let mut b = valid[i % valid.len()].clone();
+                for _ in 0..1 + rng(&mut seed) % 4 {
+                    let k = (rng(&mut seed) as usize) % b.len();
+                    b[k] = rng(&mut seed) as u8;
+                }
+                if rng(&mut seed) % 5 == 0 {
+                    let cut = (rng(&mut seed) as usize) % b.len();
+                    b.truncate(cut);
+                }
+                b
+            };
+            decoded += usize::from(decode::<Boxes3DBatch>(&bytes, &l).is_ok());
+            decoded += usize::from(decode::<Boxes2DBatch>(&bytes, &l).is_ok());
+            let _ = decode::<CameraCalib>(&bytes, &l);
+            let _ = decode::<TrackFrame>(&bytes, &l);
+            let _ = decode::<Status>(&bytes, &l);
+        }
+        // Some mutations (of a score digit, say) still decode: the test did reach the checks.
+        assert!(decoded > 0);
+    }
+
+    /// A length prefix claiming a huge array does not make the decoder allocate it.
+    #[test]
+    fn huge_length_prefix_is_an_error_not_an_allocation() {
+        // map(7) { "version": 1, ..., "boxes": array(2^32-1) } truncated.
+        let mut b = encode(&Boxes2DBatch {
+            version: 1,
+            sensor: "c".into(),
+            seq: 0,
+            capture_ns: 0,
+            boxes: vec![],
+        });
+        let n = b.len();
+        b[n - 1] = 0x9b; // array with an 8-byte length follows
+        b.extend_from_slice(&[0xff; 8]);
+        assert_eq!(
+            decode::<Boxes2DBatch>(&b, &Limits::default())
+                .unwrap_err()
+                .kind(),
+            "malformed"
+        );
+    }
+}
