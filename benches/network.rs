@@ -26,7 +26,7 @@ fn run(
     seq: &str,
     realtime: bool,
     logs: &std::path::Path,
-) -> eagermot::wire::Status {
+) -> (eagermot::wire::Status, Vec<eagermot::wire::TrackFrame>) {
     let port = free_port();
     let site = format!("bench{seq}");
     let mut t = zenoh_flags(&site, Some(port), &[]);
@@ -83,18 +83,20 @@ fn run(
         logs.display()
     );
     let _ = camera.wait(Duration::from_secs(60));
-    let rt = runtime();
-    rt.block_on(async {
-        let s = session(&site, port).await;
+    let st = rt.block_on(async {
         let st = query_status(
-            &s,
+            &sess,
             &Keys::new("eagermot", site.clone()),
             Duration::from_secs(3),
         )
         .await;
-        let _ = s.close().await;
         st.ok().and_then(|v| v.into_iter().next()).expect("status")
-    })
+    });
+    let frames = rec.frames();
+    rt.block_on(async {
+        let _ = sess.close().await;
+    });
+    (st, frames)
 }
 
 fn main() {
@@ -147,6 +149,16 @@ fn main() {
                 wsum / steps as f64,
                 p99max
             );
+            // The recorded tracks against the ground truth, beside the offline run.
+            let net = evaluate_kitti(&data, &results, seqs, &Class::ALL);
+            let off = track_and_evaluate(&src, seqs, &cfg, &[]);
+            if let (Ok(net), Ok((off, _))) = (net, off) {
+                println!(
+                    "{mode}, networked:\n{}\n{mode}, offline:\n{}",
+                    net.table(),
+                    off.table()
+                );
+            }
         }
     }
 }

@@ -261,9 +261,22 @@ fn bad_network_input_is_counted_and_changes_nothing() {
         &replay_args(&s, &data, seq, &["--lockstep", "--rate", "10"]),
         &out.join("camera.log"),
     );
+    // Paced to at least 8 ms a sweep (8.5 s for 0019), so that the flood surely happens
+    // while it runs; lock-step results do not depend on the pace.
     let mut lidar = Some(Proc::spawn(
         LIDAR,
-        &replay_args(&s, &data, seq, &["--lockstep", "--wait-cameras", "1"]),
+        &replay_args(
+            &s,
+            &data,
+            seq,
+            &[
+                "--lockstep",
+                "--wait-cameras",
+                "1",
+                "--min-interval-ms",
+                "8",
+            ],
+        ),
         &out.join("lidar.log"),
     ));
     // Wait for the good stream to be under way, then flood.
@@ -348,7 +361,7 @@ fn bad_network_input_is_counted_and_changes_nothing() {
             ),
         ];
         let mut n = 0u64;
-        for round in 0..40 {
+        for round in 0..20 {
             // Duplicates of the good streams' latest sequence numbers. The good LiDAR and
             // camera publish sweep N+1 as soon as the track frame of N is out, so N+1 is the
             // newest seen by the tracker (duplicate) or not seen yet: a capture time in the

@@ -59,6 +59,9 @@ pub struct ReplayArgs {
     /// Give up waiting for the tracker after this many seconds.
     #[arg(long, default_value_t = 20.0)]
     pub timeout_s: f64,
+    /// Lock-step: at least this many ms between two sweeps (the results do not change).
+    #[arg(long, default_value_t = 0.0)]
+    pub min_interval_ms: f64,
 }
 
 impl ReplayArgs {
@@ -102,6 +105,9 @@ impl ReplayArgs {
             publish_delay_ms: self.publish_delay_ms,
             seed: self.seed,
             timeout: Duration::from_secs_f64(self.timeout_s.clamp(0.1, 86_400.0)),
+            min_interval: Duration::from_secs_f64(
+                self.min_interval_ms.clamp(0.0, 60_000.0) / 1000.0,
+            ),
             ..Default::default()
         }
     }

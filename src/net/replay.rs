@@ -37,6 +37,9 @@ pub struct ReplayOptions {
     pub wait_cameras: usize,
     /// Give up waiting for the tracker (or a track frame in lock-step) after this.
     pub timeout: Duration,
+    /// Lock-step: at least this long between two sweeps (slows a replay down, e.g. to keep it
+    /// running while something else happens; the results do not change).
+    pub min_interval: Duration,
 }
 
 impl Default for ReplayOptions {
@@ -52,6 +55,7 @@ impl Default for ReplayOptions {
             seed: 1,
             wait_cameras: 0,
             timeout: Duration::from_secs(20),
+            min_interval: Duration::ZERO,
         }
     }
 }
@@ -235,10 +239,12 @@ pub async fn replay_lidar(
         let pose = frame
             .ego_pose
             .map_or(Pose::IDENTITY, |m| Pose::from_matrix(&m));
+        let t_pub = tokio::time::Instant::now();
         let s = publ.publish(capture, pose, boxes).await?;
         stats.frames += 1;
         if o.lockstep {
             wait_track(&mut tracks, s, o.timeout).await?;
+            tokio::time::sleep_until(t_pub + o.min_interval).await;
         }
     }
     Ok(stats)
