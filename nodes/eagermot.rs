@@ -2,6 +2,7 @@
 //!
 //! - `eagermot track kitti --data DIR --split val --config FILE --out DIR [--no-2d]`
 //! - `eagermot eval kitti --data DIR --results DIR --split val [--classes ..] [--json FILE]`
+//! - `eagermot sim --preset highway --seed 7 --frames 200 --out DIR [--rig FILE]`
 
 use anyhow::{Context, Result, bail};
 use clap::{Parser, Subcommand};
@@ -45,6 +46,11 @@ enum Cmd {
         /// ... and this sequence of it.
         #[arg(long)]
         seq: Option<String>,
+    },
+    /// Simulate a scene (a preset of config/sim/) and write its detections and ground truth.
+    Sim {
+        #[command(flatten)]
+        args: SimArgs,
     },
     /// Evaluate KITTI tracking result files against the ground truth (3D MOT and 2D HOTA).
     Eval {
@@ -185,6 +191,60 @@ fn track(dataset: &str, a: TrackArgs) -> Result<()> {
     Ok(())
 }
 
+#[derive(clap::Args)]
+struct SimArgs {
+    /// A shipped preset (highway, urban-intersection, roadside, crowd) or a TOML file.
+    #[arg(long, default_value = "highway")]
+    preset: String,
+    /// Random seed: the same seed gives the same files, byte for byte.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Number of frames (default: the preset's).
+    #[arg(long)]
+    frames: Option<usize>,
+    /// Sensor rig (TOML); default: the shipped config/rigs/surround.toml.
+    #[arg(long)]
+    rig: Option<PathBuf>,
+    /// Output folder.
+    #[arg(long)]
+    out: PathBuf,
+}
+
+fn sim(a: SimArgs) -> Result<()> {
+    use eagermot::sim::{DatasetWriter, Sim, SimConfig, SimSummary};
+    let config = if a.preset.ends_with(".toml") {
+        SimConfig::from_file(std::path::Path::new(&a.preset))?
+    } else {
+        SimConfig::preset(&a.preset)?
+    };
+    let rig = match &a.rig {
+        Some(p) => eagermot::rig::Rig::from_file(p)?,
+        None => eagermot::rig::Rig::surround(),
+    };
+    let frames = a.frames.unwrap_or(config.frames);
+    let record = format!(
+        "# eagermot sim --preset {} --seed {} --frames {frames}\n{}",
+        a.preset,
+        a.seed,
+        toml::to_string(&config).unwrap_or_default()
+    );
+    let sim = Sim::new(config, rig, a.seed);
+    let mut w = DatasetWriter::create(&a.out, &sim.rig, Some(&record))?;
+    let mut summary = SimSummary::new(&sim.rig, sim.objects.len());
+    for f in sim.frames(frames) {
+        summary.add(&f, sim.config.lidar.range);
+        w.write_frame(&f)?;
+    }
+    w.finish()?;
+    println!(
+        "preset {} on rig {}, seed {}",
+        sim.config.name, sim.rig.name, a.seed
+    );
+    print!("{summary}");
+    println!("written to {}", a.out.display());
+    Ok(())
+}
+
 fn demo(lockstep: bool, rate: f64, data: Option<(PathBuf, String)>) -> Result<()> {
     eagermot::net::node::init_logging_quiet();
     let work = std::env::temp_dir().join(format!("eagermot-demo-{}", std::process::id()));
@@ -218,6 +278,7 @@ fn main() -> Result<()> {
     match cli.cmd {
         Cmd::Track { dataset, args } => track(&dataset, args),
         Cmd::Eval { dataset, args } => eval(&dataset, args),
+        Cmd::Sim { args } => sim(args),
         Cmd::Demo {
             lockstep,
             rate,

@@ -13,6 +13,8 @@ pub mod kalman;
 pub mod kitti;
 pub mod net;
 pub mod offline;
+pub mod rig;
+pub mod sim;
 pub mod sync;
 pub mod tracker;
 pub mod wire;

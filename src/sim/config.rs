@@ -1,0 +1,371 @@
+//! The simulator's scene and sensor-model configuration (`config/sim/*.toml`), checked at load
+//! time with errors that name the field. Every field is documented in `config/sim/highway.toml`.
+
+use crate::error::{Error, Result};
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+/// Object classes of the simulator.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SimClass {
+    Car,
+    Pedestrian,
+    Cyclist,
+    Truck,
+}
+
+impl SimClass {
+    pub const ALL: [SimClass; 4] = [
+        SimClass::Car,
+        SimClass::Pedestrian,
+        SimClass::Cyclist,
+        SimClass::Truck,
+    ];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            SimClass::Car => "car",
+            SimClass::Pedestrian => "pedestrian",
+            SimClass::Cyclist => "cyclist",
+            SimClass::Truck => "truck",
+        }
+    }
+
+    pub fn parse(s: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|c| c.name() == s)
+    }
+
+    /// Class-typical size (l, w, h), metres.
+    pub fn typical_size(self) -> [f64; 3] {
+        match self {
+            SimClass::Car => [4.5, 1.9, 1.6],
+            SimClass::Pedestrian => [0.7, 0.7, 1.75],
+            SimClass::Cyclist => [1.8, 0.7, 1.7],
+            SimClass::Truck => [8.0, 2.6, 3.3],
+        }
+    }
+
+    /// The tracker's class index: the class's own name if configured, else (a truck) `car`.
+    pub fn tracker_class(self, cfg: &crate::config::TrackerConfig) -> Option<usize> {
+        cfg.class_index(self.name()).or(match self {
+            SimClass::Truck => cfg.class_index("car"),
+            _ => None,
+        })
+    }
+}
+
+/// How an object moves.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Motion {
+    /// Does not move.
+    Static,
+    /// Constant speed along its heading.
+    Straight,
+    /// Constant speed and yaw rate (a circle).
+    Turning,
+    /// Straight, then brakes at `decel` from a time in `stop_time` until it stands.
+    Stopping,
+    /// Straight across the world x axis (heading ±90° plus `heading_deg`), e.g. pedestrians
+    /// crossing the road.
+    Crossing,
+}
+
+/// How the platform (the ego vehicle or roadside unit) moves. It starts at the world origin.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EgoConfig {
+    /// m/s along its heading (0: static sensors).
+    #[serde(default)]
+    pub speed: f64,
+    /// rad/s (0: straight).
+    #[serde(default)]
+    pub yaw_rate: f64,
+}
+
+/// A population of objects.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GroupConfig {
+    pub class: SimClass,
+    /// Number of objects.
+    pub count: usize,
+    pub motion: Motion,
+    /// Spawn area in the world frame (the ego's pose at frame 0), metres: x range, y range.
+    pub x: [f64; 2],
+    pub y: [f64; 2],
+    /// Heading range, degrees (world frame; for `crossing`, added to ±90°).
+    #[serde(default)]
+    pub heading_deg: [f64; 2],
+    /// Half of the objects get the heading turned by 180° (two-way traffic).
+    #[serde(default)]
+    pub both_directions: bool,
+    /// Speed range, m/s.
+    #[serde(default)]
+    pub speed: [f64; 2],
+    /// Yaw-rate magnitude range for `turning`, rad/s (the sign is random).
+    #[serde(default)]
+    pub yaw_rate: [f64; 2],
+    /// Time range when `stopping` objects start braking, s.
+    #[serde(default)]
+    pub stop_time: [f64; 2],
+    /// Braking deceleration of `stopping` objects, m/s².
+    #[serde(default = "default_decel")]
+    pub decel: f64,
+    /// Relative size jitter (uniform ±), e.g. 0.1 = ±10 %.
+    #[serde(default = "default_size_jitter")]
+    pub size_jitter: f64,
+    /// Size (l, w, h) instead of the class-typical one.
+    #[serde(default)]
+    pub size: Option<[f64; 3]>,
+}
+
+fn default_decel() -> f64 {
+    3.0
+}
+
+fn default_size_jitter() -> f64 {
+    0.1
+}
+
+/// The LiDAR 3D detector model.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LidarModel {
+    /// Nothing is detected beyond this range (BEV distance from the LiDAR), metres.
+    pub range: f64,
+    /// Detection probability at range 0 and at `range` (linear in between).
+    pub p_near: f64,
+    pub p_far: f64,
+    /// Occluded fraction (BEV angular, seen from the LiDAR) beyond which an object is missed;
+    /// below it the detection probability is multiplied by (1 − fraction).
+    pub max_occlusion: f64,
+    /// Centre noise σ (x, y; z gets half) at range 0, growing to twice this at `range`, metres.
+    pub pos_sigma: f64,
+    /// Relative size noise σ.
+    pub size_sigma: f64,
+    /// Yaw noise σ, radians.
+    pub yaw_sigma: f64,
+    /// Probability that a detection's yaw is off by π.
+    pub flip_prob: f64,
+    /// Mean number of false positives per frame (uniform within `range`).
+    pub false_positives: f64,
+    /// Score of a true positive at range 0 and at `range` (± `score_sigma`), in (0, 1].
+    pub score_near: f64,
+    pub score_far: f64,
+    /// Score of a false positive (± `score_sigma`).
+    pub score_fp: f64,
+    pub score_sigma: f64,
+}
+
+/// The per-camera 2D detector model.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CameraModel {
+    /// Nothing is detected beyond this range (distance from the camera), metres.
+    pub range: f64,
+    /// Detection probability at range 0 and at `range` (linear in between).
+    pub p_near: f64,
+    pub p_far: f64,
+    /// As for the LiDAR, with the occlusion seen from the LiDAR's position.
+    pub max_occlusion: f64,
+    /// Boxes lower than this many pixels (after clipping) are not detected.
+    pub min_height_px: f64,
+    /// Noise σ of each box edge, as a fraction of the box width (x) or height (y).
+    pub box_sigma: f64,
+    /// Mean number of false positives per camera and frame.
+    pub false_positives: f64,
+    /// Scores as for the LiDAR.
+    pub score_near: f64,
+    pub score_far: f64,
+    pub score_fp: f64,
+    pub score_sigma: f64,
+}
+
+/// A whole simulator configuration (one preset).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SimConfig {
+    /// Name of the preset.
+    pub name: String,
+    /// What the preset is for.
+    #[serde(default)]
+    pub description: String,
+    /// Frame period, seconds.
+    pub frame_period: f64,
+    /// Default number of frames.
+    pub frames: usize,
+    pub ego: EgoConfig,
+    pub lidar: LidarModel,
+    pub camera: CameraModel,
+    #[serde(default)]
+    pub groups: Vec<GroupConfig>,
+}
+
+/// The shipped presets: (name, TOML text).
+pub const PRESETS: [(&str, &str); 4] = [
+    ("highway", include_str!("../../config/sim/highway.toml")),
+    (
+        "urban-intersection",
+        include_str!("../../config/sim/urban-intersection.toml"),
+    ),
+    ("roadside", include_str!("../../config/sim/roadside.toml")),
+    ("crowd", include_str!("../../config/sim/crowd.toml")),
+];
+
+impl SimConfig {
+    /// A shipped preset by name (see [`PRESETS`]).
+    pub fn preset(name: &str) -> Result<Self> {
+        let Some((_, text)) = PRESETS.iter().find(|(n, _)| *n == name) else {
+            let names: Vec<&str> = PRESETS.iter().map(|(n, _)| *n).collect();
+            return Err(Error::Config(format!(
+                "unknown simulator preset {name:?}; known: {}",
+                names.join(", ")
+            )));
+        };
+        Self::from_toml(text).map_err(|e| Error::Config(format!("preset {name}: {e}")))
+    }
+
+    /// Reads and checks a TOML file.
+    pub fn from_file(path: &Path) -> Result<Self> {
+        let text = crate::error::read_to_string(path)?;
+        Self::from_toml(&text).map_err(|e| Error::Config(format!("{}: {e}", path.display())))
+    }
+
+    /// Parses and checks TOML text; the error names the field.
+    pub fn from_toml(text: &str) -> std::result::Result<Self, String> {
+        let c: SimConfig = toml::from_str(text).map_err(|e| e.to_string())?;
+        c.validate()?;
+        Ok(c)
+    }
+
+    /// Checks every value; the error names the field.
+    pub fn validate(&self) -> std::result::Result<(), String> {
+        let pos = |f: &str, v: f64| {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(format!("{f} must be positive and finite, is {v}"))
+            }
+        };
+        let nonneg = |f: &str, v: f64| {
+            if v.is_finite() && v >= 0.0 {
+                Ok(())
+            } else {
+                Err(format!("{f} must be ≥ 0 and finite, is {v}"))
+            }
+        };
+        let prob = |f: &str, v: f64| {
+            if (0.0..=1.0).contains(&v) {
+                Ok(())
+            } else {
+                Err(format!("{f} is a probability in [0, 1], is {v}"))
+            }
+        };
+        let finite = |f: &str, v: f64| {
+            if v.is_finite() {
+                Ok(())
+            } else {
+                Err(format!("{f} must be finite, is {v}"))
+            }
+        };
+        let range = |f: &str, r: [f64; 2]| {
+            if r[0].is_finite() && r[1].is_finite() && r[0] <= r[1] {
+                Ok(())
+            } else {
+                Err(format!("{f} must be [min, max] with min ≤ max, is {r:?}"))
+            }
+        };
+        pos("frame_period", self.frame_period)?;
+        finite("ego.speed", self.ego.speed)?;
+        finite("ego.yaw_rate", self.ego.yaw_rate)?;
+        let l = &self.lidar;
+        pos("lidar.range", l.range)?;
+        for (f, v) in [
+            ("lidar.p_near", l.p_near),
+            ("lidar.p_far", l.p_far),
+            ("lidar.max_occlusion", l.max_occlusion),
+            ("lidar.flip_prob", l.flip_prob),
+            ("lidar.score_near", l.score_near),
+            ("lidar.score_far", l.score_far),
+            ("lidar.score_fp", l.score_fp),
+        ] {
+            prob(f, v)?;
+        }
+        for (f, v) in [
+            ("lidar.pos_sigma", l.pos_sigma),
+            ("lidar.size_sigma", l.size_sigma),
+            ("lidar.yaw_sigma", l.yaw_sigma),
+            ("lidar.false_positives", l.false_positives),
+            ("lidar.score_sigma", l.score_sigma),
+        ] {
+            nonneg(f, v)?;
+        }
+        let c = &self.camera;
+        pos("camera.range", c.range)?;
+        for (f, v) in [
+            ("camera.p_near", c.p_near),
+            ("camera.p_far", c.p_far),
+            ("camera.max_occlusion", c.max_occlusion),
+            ("camera.score_near", c.score_near),
+            ("camera.score_far", c.score_far),
+            ("camera.score_fp", c.score_fp),
+        ] {
+            prob(f, v)?;
+        }
+        for (f, v) in [
+            ("camera.min_height_px", c.min_height_px),
+            ("camera.box_sigma", c.box_sigma),
+            ("camera.false_positives", c.false_positives),
+            ("camera.score_sigma", c.score_sigma),
+        ] {
+            nonneg(f, v)?;
+        }
+        for (i, g) in self.groups.iter().enumerate() {
+            let f = |name: &str| format!("groups[{i}].{name}");
+            range(&f("x"), g.x)?;
+            range(&f("y"), g.y)?;
+            range(&f("heading_deg"), g.heading_deg)?;
+            range(&f("speed"), g.speed)?;
+            range(&f("yaw_rate"), g.yaw_rate)?;
+            range(&f("stop_time"), g.stop_time)?;
+            nonneg(&f("speed"), g.speed[0])?;
+            pos(&f("decel"), g.decel)?;
+            if !(0.0..0.9).contains(&g.size_jitter) {
+                return Err(format!("{} must be in [0, 0.9)", f("size_jitter")));
+            }
+            if let Some(s) = g.size {
+                for v in s {
+                    pos(&f("size"), v)?;
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn presets_are_valid_and_errors_name_the_field() {
+        for (name, _) in PRESETS {
+            let c = SimConfig::preset(name).unwrap();
+            assert_eq!(c.name, name);
+            assert!(!c.groups.is_empty());
+        }
+        let crowd = SimConfig::preset("crowd").unwrap();
+        assert!(crowd.groups.iter().map(|g| g.count).sum::<usize>() >= 1000);
+        assert!(SimConfig::preset("nope").is_err());
+        let text = PRESETS[0].1;
+        let e = SimConfig::from_toml(&text.replacen("p_near = ", "p_near = 1.5 #", 1)).unwrap_err();
+        assert!(e.contains("lidar.p_near"), "{e}");
+        let e = SimConfig::from_toml(&text.replacen("flip_prob", "flip_probb", 1)).unwrap_err();
+        assert!(e.contains("flip_probb"), "{e}");
+        let e = SimConfig::from_toml(&text.replacen("class = \"car\"", "class = \"bus\"", 1))
+            .unwrap_err();
+        assert!(e.contains("bus"), "{e}");
+    }
+}
