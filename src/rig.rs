@@ -149,7 +149,8 @@ impl CameraSpec {
 
     /// Horizontal field of view, degrees.
     pub fn hfov_deg(&self) -> f64 {
-        ((self.width - self.cx) / self.fx).atan().to_degrees() + (self.cx / self.fx).atan().to_degrees()
+        ((self.width - self.cx) / self.fx).atan().to_degrees()
+            + (self.cx / self.fx).atan().to_degrees()
     }
 }
 
@@ -332,7 +333,12 @@ mod tests {
             assert_eq!((s.width, s.height), (1600.0, 900.0));
         }
         let cams = rig.cameras();
-        let z = rig.cameras.iter().map(|c| c.pose.translation[2]).sum::<f64>() / 6.0;
+        let z = rig
+            .cameras
+            .iter()
+            .map(|c| c.pose.translation[2])
+            .sum::<f64>()
+            / 6.0;
         for tenth in 0..3600 {
             let a = (f64::from(tenth) / 10.0).to_radians();
             let p = [20.0 * a.cos(), 20.0 * a.sin(), z];
@@ -363,7 +369,7 @@ mod tests {
         let text = include_str!("../config/rigs/surround.toml");
         let e = Rig::from_toml(&text.replacen("width = 1600", "width = -1600", 1)).unwrap_err();
         assert!(e.contains("width"), "{e}");
-        let e = Rig::from_toml(&text.replacen("fx = ", "fxx = ", 1)).unwrap_err();
+        let e = Rig::from_toml(&text.replacen("\nfx = ", "\nfxx = ", 1)).unwrap_err();
         assert!(e.contains("fxx"), "{e}");
         let e = Rig::from_toml(&text.replacen("ground_z = ", "ground_z = nan #", 1)).unwrap_err();
         assert!(e.contains("ground_z"), "{e}");

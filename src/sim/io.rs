@@ -85,13 +85,7 @@ impl DatasetWriter {
         let mut gt = String::new();
         for g in &f.gt {
             let b = &g.world;
-            let _ = writeln!(
-                gt,
-                "{k} {} {} {}",
-                g.id,
-                g.class.name(),
-                box3d_fields(b)
-            );
+            let _ = writeln!(gt, "{k} {} {} {}", g.id, g.class.name(), box3d_fields(b));
         }
         write(&self.dir.join("gt").join(&name), &gt)?;
         for (c, cam) in self.cameras.iter().enumerate() {
@@ -180,10 +174,7 @@ impl Line<'_> {
     fn frame(&self, k: usize) -> std::result::Result<(), ParseError> {
         match self.toks[0].parse::<usize>() {
             Ok(v) if v == k => Ok(()),
-            _ => Err(self.err(format!(
-                "frame: expected {k}, found {:?}",
-                self.toks[0]
-            ))),
+            _ => Err(self.err(format!("frame: expected {k}, found {:?}", self.toks[0]))),
         }
     }
 
@@ -199,8 +190,8 @@ impl Line<'_> {
     fn box3d(&self, i: usize) -> std::result::Result<Box3D, ParseError> {
         let names = ["x", "y", "z", "l", "w", "h", "yaw"];
         let mut v = [0.0; 7];
-        for k in 0..7 {
-            v[k] = self.num(i + k, names[k])?;
+        for (k, (slot, name)) in v.iter_mut().zip(names).enumerate() {
+            *slot = self.num(i + k, name)?;
         }
         if v[3] <= 0.0 || v[4] <= 0.0 || v[5] <= 0.0 {
             return Err(self.err("box size l w h must be positive"));
@@ -303,7 +294,9 @@ pub fn read_dataset(dir: &Path) -> Result<Dataset> {
                 l.frame(k)?;
                 let id = l.toks[1].parse::<u64>().ok();
                 let Some(g) = gt.iter_mut().find(|g| Some(g.id) == id) else {
-                    return Err(l.err(format!("id {:?} not in the frame's gt", l.toks[1])).into());
+                    return Err(l
+                        .err(format!("id {:?} not in the frame's gt", l.toks[1]))
+                        .into());
                 };
                 if l.class(2)? != g.class {
                     return Err(l.err("class differs from the frame's gt").into());

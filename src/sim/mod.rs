@@ -94,7 +94,11 @@ impl SimFrame {
                 .map(|v| {
                     v.iter()
                         .filter_map(|d| {
-                            Some(Detection2D::new(d.bbox, d.class.tracker_class(cfg)?, d.score))
+                            Some(Detection2D::new(
+                                d.bbox,
+                                d.class.tracker_class(cfg)?,
+                                d.score,
+                            ))
                         })
                         .collect()
                 })
@@ -104,7 +108,10 @@ impl SimFrame {
 
     /// The ground-truth box of an object in this frame's ego frame.
     pub fn gt_ego(&self, g: &GtObject) -> Box3D {
-        let inv = self.ego_pose.try_inverse().unwrap_or_else(Matrix4::identity);
+        let inv = self
+            .ego_pose
+            .try_inverse()
+            .unwrap_or_else(Matrix4::identity);
         g.world.transformed(&inv)
     }
 }
@@ -248,7 +255,14 @@ impl Sim {
 
     /// The ego pose at time `t`: the platform starts at the world origin.
     pub fn ego_pose(&self, t: f64) -> Matrix4<f64> {
-        let (x, y, yaw) = arc(0.0, 0.0, 0.0, self.config.ego.speed, self.config.ego.yaw_rate, t);
+        let (x, y, yaw) = arc(
+            0.0,
+            0.0,
+            0.0,
+            self.config.ego.speed,
+            self.config.ego.yaw_rate,
+            t,
+        );
         let (s, c) = yaw.sin_cos();
         #[rustfmt::skip]
         let m = Matrix4::new(
@@ -267,7 +281,10 @@ impl Sim {
         let ego_from_world = ego_pose.try_inverse().unwrap_or_else(Matrix4::identity);
         let ground_z = self.rig.ground_z;
         let world: Vec<Box3D> = objects.iter().map(|o| o.world_box(ground_z)).collect();
-        let ego: Vec<Box3D> = world.iter().map(|b| b.transformed(&ego_from_world)).collect();
+        let ego: Vec<Box3D> = world
+            .iter()
+            .map(|b| b.transformed(&ego_from_world))
+            .collect();
         let gt: Vec<GtObject> = objects
             .iter()
             .zip(&world)
@@ -370,7 +387,12 @@ pub fn occlusion(boxes: &[Box3D], eye: [f64; 2]) -> Vec<f64> {
     let mut order: Vec<(f64, usize)> = boxes
         .iter()
         .enumerate()
-        .map(|(i, b)| (((b.center[0] - eye[0]).powi(2) + (b.center[1] - eye[1]).powi(2)), i))
+        .map(|(i, b)| {
+            (
+                ((b.center[0] - eye[0]).powi(2) + (b.center[1] - eye[1]).powi(2)),
+                i,
+            )
+        })
         .collect();
     order.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
     let mut covered = vec![false; OCC_BINS];
@@ -385,7 +407,7 @@ pub fn occlusion(boxes: &[Box3D], eye: [f64; 2]) -> Vec<f64> {
             lo = lo.min(a);
             hi = hi.max(a);
         }
-        let (lo, hi) = ((c + lo.max(-PI / 2.0)), (c + hi.min(PI / 2.0)));
+        let (lo, hi) = (c + lo.max(-PI / 2.0), c + hi.min(PI / 2.0));
         let first = (lo / bin_width).floor() as i64;
         let last = ((hi / bin_width).ceil() as i64).max(first + 1);
         let (mut n, mut hidden) = (0usize, 0usize);
@@ -548,7 +570,12 @@ fn camera_detections(
         let x = rng.range([0.0, cam.width]);
         let y = rng.range([0.0, cam.height]);
         let score = clamp_score(m.score_fp + rng.gauss(m.score_sigma));
-        if let Some(bbox) = clip(Box2D::new(x - w / 2.0, y - h / 2.0, x + w / 2.0, y + h / 2.0)) {
+        if let Some(bbox) = clip(Box2D::new(
+            x - w / 2.0,
+            y - h / 2.0,
+            x + w / 2.0,
+            y + h / 2.0,
+        )) {
             out.push(SimDet2D { class, score, bbox });
         }
     }
@@ -580,20 +607,18 @@ impl SimSummary {
     pub fn add(&mut self, f: &SimFrame, lidar_range: f64) {
         self.frames += 1;
         self.dets3d += f.dets3d.len();
-        self.gt_in_lidar_range += f
-            .gt
-            .iter()
-            .filter(|g| {
-                let e = f.gt_ego(g);
-                e.center[0].hypot(e.center[1]) <= lidar_range
-            })
-            .count();
-        for (c, slot) in self.cameras.iter_mut().enumerate() {
-            slot.1 += f
-                .gt
-                .iter()
-                .filter(|g| g.boxes2d.get(c).copied().flatten().is_some())
+        self.gt_in_lidar_range +=
+            f.gt.iter()
+                .filter(|g| {
+                    let e = f.gt_ego(g);
+                    e.center[0].hypot(e.center[1]) <= lidar_range
+                })
                 .count();
+        for (c, slot) in self.cameras.iter_mut().enumerate() {
+            slot.1 +=
+                f.gt.iter()
+                    .filter(|g| g.boxes2d.get(c).copied().flatten().is_some())
+                    .count();
             slot.2 += f.dets2d.get(c).map_or(0, Vec::len);
         }
     }

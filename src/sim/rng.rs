@@ -83,12 +83,16 @@ impl Rng {
 
     /// Normal with standard deviation `sigma`.
     pub fn gauss(&mut self, sigma: f64) -> f64 {
-        if sigma > 0.0 { sigma * self.normal() } else { 0.0 }
+        if sigma > 0.0 {
+            sigma * self.normal()
+        } else {
+            0.0
+        }
     }
 
     /// Poisson with mean `lambda` (Knuth's method, chunked for large means).
     pub fn poisson(&mut self, lambda: f64) -> usize {
-        if !(lambda > 0.0) {
+        if lambda.is_nan() || lambda <= 0.0 {
             return 0;
         }
         let mut left = lambda;
@@ -113,17 +117,24 @@ mod tests {
 
     #[test]
     fn same_seed_same_numbers_and_sane_moments() {
-        let a: Vec<u64> = (0..10).map({
-            let mut r = Rng::new(7);
-            move |_| r.next_u64()
-        }).collect();
-        let b: Vec<u64> = (0..10).map({
-            let mut r = Rng::new(7);
-            move |_| r.next_u64()
-        }).collect();
+        let a: Vec<u64> = (0..10)
+            .map({
+                let mut r = Rng::new(7);
+                move |_| r.next_u64()
+            })
+            .collect();
+        let b: Vec<u64> = (0..10)
+            .map({
+                let mut r = Rng::new(7);
+                move |_| r.next_u64()
+            })
+            .collect();
         assert_eq!(a, b);
         assert_ne!(Rng::new(8).next_u64(), a[0]);
-        assert_ne!(Rng::stream(7, 1, 0).next_u64(), Rng::stream(7, 2, 0).next_u64());
+        assert_ne!(
+            Rng::stream(7, 1, 0).next_u64(),
+            Rng::stream(7, 2, 0).next_u64()
+        );
         let mut r = Rng::new(1);
         let n = 20_000;
         let (mut m, mut m2, mut pm) = (0.0, 0.0, 0.0);

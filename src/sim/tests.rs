@@ -82,14 +82,20 @@ fn same_seed_same_bytes_different_seed_different() {
     // The scenes differ, not only the noise.
     assert_ne!(ta[Path::new("gt/0000.txt")], tc[Path::new("gt/0000.txt")]);
     // A shorter run is a prefix of a longer one.
-    let short: Vec<SimFrame> =
-        Sim::new(SimConfig::preset("urban-intersection").unwrap(), Rig::surround(), 7)
-            .frames(10)
-            .collect();
-    let long: Vec<SimFrame> =
-        Sim::new(SimConfig::preset("urban-intersection").unwrap(), Rig::surround(), 7)
-            .frames(30)
-            .collect();
+    let short: Vec<SimFrame> = Sim::new(
+        SimConfig::preset("urban-intersection").unwrap(),
+        Rig::surround(),
+        7,
+    )
+    .frames(10)
+    .collect();
+    let long: Vec<SimFrame> = Sim::new(
+        SimConfig::preset("urban-intersection").unwrap(),
+        Rig::surround(),
+        7,
+    )
+    .frames(30)
+    .collect();
     assert_eq!(short[..], long[..10]);
     for d in [a, b, c] {
         let _ = std::fs::remove_dir_all(d);
@@ -175,7 +181,12 @@ fn range_ladder() -> (Vec<SimObject>, Vec<f64>) {
     for k in 0..15 {
         let r = 8.0 * (k + 1) as f64;
         let a = (10.0 * k as f64 + 5.0).to_radians();
-        objects.push(object(k as u64 + 1, SimClass::Pedestrian, r * a.cos(), r * a.sin()));
+        objects.push(object(
+            k as u64 + 1,
+            SimClass::Pedestrian,
+            r * a.cos(),
+            r * a.sin(),
+        ));
         ranges.push(r);
     }
     (objects, ranges)
@@ -291,18 +302,21 @@ fn presets_make_busy_scenes() {
     let sim = Sim::new(SimConfig::preset("crowd").unwrap(), Rig::surround(), 1);
     assert_eq!(sim.objects.len(), 1000);
     let f = sim.frames(1).next().unwrap();
-    let seen = f
-        .gt
-        .iter()
-        .filter(|g| g.boxes2d.iter().any(Option::is_some))
-        .count();
+    let seen =
+        f.gt.iter()
+            .filter(|g| g.boxes2d.iter().any(Option::is_some))
+            .count();
     assert!(seen >= 950, "{seen} of 1000 in view");
     // Highway: the ego moves 25 m/s.
     let sim = Sim::new(SimConfig::preset("highway").unwrap(), Rig::surround(), 1);
     let f: Vec<SimFrame> = sim.frames(11).collect();
     assert!((f[10].ego_pose[(0, 3)] - 25.0).abs() < 1e-9);
     // The KITTI rig works too: one camera.
-    let sim = Sim::new(SimConfig::preset("urban-intersection").unwrap(), Rig::kitti(), 1);
+    let sim = Sim::new(
+        SimConfig::preset("urban-intersection").unwrap(),
+        Rig::kitti(),
+        1,
+    );
     let f = sim.frames(1).next().unwrap();
     assert_eq!(f.dets2d.len(), 1);
     assert!(f.gt.iter().any(|g| g.boxes2d[0].is_some()));
@@ -334,7 +348,13 @@ fn track_keeps_its_id_across_cameras() {
     let mut gt_bearings = std::collections::BTreeSet::new();
     for f in sim.frames(n) {
         let e = f.gt_ego(&f.gt[0]);
-        gt_bearings.insert((e.center[1].atan2(e.center[0]).to_degrees().rem_euclid(360.0) / 60.0) as u32);
+        gt_bearings.insert(
+            (e.center[1]
+                .atan2(e.center[0])
+                .to_degrees()
+                .rem_euclid(360.0)
+                / 60.0) as u32,
+        );
         let out = tracker.step(&f.to_input(&tcfg));
         // The report nearest the car.
         let Some(t) = out.iter().min_by(|a, b| {
@@ -358,7 +378,11 @@ fn track_keeps_its_id_across_cameras() {
     }
     assert_eq!(gt_bearings.len(), 6, "the car went round: {gt_bearings:?}");
     assert!(reported as f64 > 0.8 * n as f64, "{reported} of {n} frames");
-    let (best, count) = ids.iter().max_by_key(|(_, c)| **c).map(|(i, c)| (*i, *c)).unwrap();
+    let (best, count) = ids
+        .iter()
+        .max_by_key(|(_, c)| **c)
+        .map(|(i, c)| (*i, *c))
+        .unwrap();
     assert_eq!(ids.len(), 1, "the car's track changed id: {ids:?}");
     assert_eq!(count, reported, "track {best}");
     assert!(cams.len() >= 4, "2D matches in cameras {cams:?}");
