@@ -635,7 +635,7 @@ impl std::fmt::Display for SimSummary {
         for (name, gt, det) in &self.cameras {
             writeln!(
                 f,
-                "{name}: {det} detections, {gt} ground-truth boxes in the image"
+                "{name}: {det} detections, {gt} ground-truth boxes in the image (any range)"
             )?;
         }
         Ok(())
