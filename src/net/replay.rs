@@ -132,6 +132,27 @@ pub async fn wait_for_tracker(
     }
 }
 
+/// Polls the tracker's status until `ready` holds for one answering tracker, or `timeout`.
+async fn wait_for_status(
+    session: &zenoh::Session,
+    keys: &Keys,
+    timeout: Duration,
+    what: &str,
+    ready: impl Fn(&crate::wire::Status) -> bool,
+) -> Result<()> {
+    let t0 = Instant::now();
+    loop {
+        let st = query_status(session, keys, Duration::from_millis(500)).await?;
+        if st.iter().any(&ready) {
+            return Ok(());
+        }
+        if t0.elapsed() > timeout {
+            bail!("the tracker did not report {what} within {timeout:?}");
+        }
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
+}
+
 /// Subscribes to the tracks and forwards the LiDAR sequence numbers of the track frames.
 async fn track_seqs(
     session: &zenoh::Session,
@@ -192,24 +213,15 @@ pub async fn replay_lidar(
     let (_sub, mut tracks) = track_seqs(session, keys).await?;
     wait_for_tracker(session, keys, o.timeout).await?;
     if o.wait_cameras > 0 {
-        let t0 = Instant::now();
-        loop {
-            let st = query_status(session, keys, Duration::from_millis(500)).await?;
-            if st
-                .iter()
-                .any(|s| s.cameras.iter().filter(|c| c.alive).count() >= o.wait_cameras)
-            {
-                break;
-            }
-            if t0.elapsed() > o.timeout {
-                bail!(
-                    "the tracker does not see {} live cameras after {:?}",
-                    o.wait_cameras,
-                    o.timeout
-                );
-            }
-            tokio::time::sleep(Duration::from_millis(50)).await;
-        }
+        let n = o.wait_cameras;
+        wait_for_status(
+            session,
+            keys,
+            o.timeout,
+            &format!("{n} live cameras"),
+            |s| s.cameras.iter().filter(|c| c.alive).count() >= n,
+        )
+        .await?;
     }
     let epoch = epoch(o);
     let period = period_ns(o.rate_hz);
@@ -266,24 +278,15 @@ pub async fn replay_camera(
     wait_for_tracker(session, keys, o.timeout).await?;
     // Publish only once the tracker has this camera's calibration (else the first batches
     // would be dropped as from an unknown camera).
-    let t0 = Instant::now();
-    loop {
-        let st = query_status(session, keys, Duration::from_millis(500)).await?;
-        if st
-            .iter()
-            .any(|s| s.cameras.iter().any(|c| c.sensor == o.sensor && c.alive))
-        {
-            break;
-        }
-        if t0.elapsed() > o.timeout {
-            bail!(
-                "the tracker did not register camera {} within {:?}",
-                o.sensor,
-                o.timeout
-            );
-        }
-        tokio::time::sleep(Duration::from_millis(50)).await;
-    }
+    let sensor = o.sensor.clone();
+    wait_for_status(
+        session,
+        keys,
+        o.timeout,
+        &format!("camera {sensor} registered"),
+        |s| s.cameras.iter().any(|c| c.sensor == sensor && c.alive),
+    )
+    .await?;
     let epoch = epoch(o);
     let period = period_ns(o.rate_hz);
     let mut rng = Rng::new(o.seed ^ 0x22);
