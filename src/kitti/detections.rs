@@ -110,6 +110,19 @@ fn invalid3d(d: &CamDetection3D) -> Option<&'static str> {
     None
 }
 
+/// A detection from the 15 numbers of the KITTI object format after the type:
+/// `trunc occ alpha x1 y1 x2 y2 h w l x y z ry score` (callers check the count).
+fn from_object_fields(frame: u32, v: &[f64]) -> CamDetection3D {
+    CamDetection3D {
+        frame,
+        bbox: [v[3], v[4], v[5], v[6]],
+        hwl: [v[7], v[8], v[9]],
+        xyz: [v[10], v[11], v[12]],
+        ry: v[13],
+        score: v[14],
+    }
+}
+
 /// Parses the text of a 3D detection file (PointRCNN or KITTI label format with a frame).
 pub fn parse_det3d(
     text: &str,
@@ -139,14 +152,7 @@ pub fn parse_det3d(
                 // Optional id after the frame.
                 let o = f.len() - 17;
                 let v = nums(&f[2 + o..], file, ln)?;
-                CamDetection3D {
-                    frame: frame_of(f[0], file, ln)?,
-                    bbox: [v[3], v[4], v[5], v[6]],
-                    hwl: [v[7], v[8], v[9]],
-                    xyz: [v[10], v[11], v[12]],
-                    ry: v[13],
-                    score: v[14],
-                }
+                from_object_fields(frame_of(f[0], file, ln)?, &v)
             }
             (comma, n) => {
                 let want = if comma {
@@ -192,14 +198,7 @@ pub fn parse_object_file(
             ));
         }
         let v = nums(&f[1..], file, ln)?;
-        let d = CamDetection3D {
-            frame,
-            bbox: [v[3], v[4], v[5], v[6]],
-            hwl: [v[7], v[8], v[9]],
-            xyz: [v[10], v[11], v[12]],
-            ry: v[13],
-            score: v[14],
-        };
+        let d = from_object_fields(frame, &v);
         match invalid3d(&d) {
             Some(why) => skipped.add(file, ln, why),
             None => out.push(d),
