@@ -2,6 +2,8 @@
 //!
 //! - `eagermot track kitti --data DIR --split val --config FILE --out DIR [--no-2d]`
 //! - `eagermot eval kitti --data DIR --results DIR --split val [--classes ..] [--json FILE]`
+//! - `eagermot track sim --data SIMDIR [--data SIMDIR2 ..] --out DIR [--no-2d]`
+//! - `eagermot eval sim --data SIMDIR [..] --results DIR`
 //! - `eagermot sim --preset highway --seed 7 --frames 200 --out DIR [--rig FILE]`
 
 use anyhow::{Context, Result, bail};
@@ -26,7 +28,7 @@ struct Cli {
 enum Cmd {
     /// Track a dataset offline and write KITTI tracking result files.
     Track {
-        /// Dataset: only `kitti` for now.
+        /// Dataset: `kitti`, or `sim` (folders written by `eagermot sim`).
         dataset: String,
         #[command(flatten)]
         args: TrackArgs,
@@ -54,7 +56,7 @@ enum Cmd {
     },
     /// Evaluate KITTI tracking result files against the ground truth (3D MOT and 2D HOTA).
     Eval {
-        /// Dataset: only `kitti`.
+        /// Dataset: `kitti`, or `sim` (3D MOT over the whole scene, HOTA per camera).
         dataset: String,
         #[command(flatten)]
         args: EvalArgs,
@@ -63,9 +65,10 @@ enum Cmd {
 
 #[derive(clap::Args)]
 struct EvalArgs {
-    /// Folder laid out like `data/kitti` (reads `label_02/`).
-    #[arg(long)]
-    data: PathBuf,
+    /// Folder laid out like `data/kitti` (reads `label_02/`); for `sim`, one or more
+    /// simulated scene folders.
+    #[arg(long, required = true, num_args = 1..)]
+    data: Vec<PathBuf>,
     /// Folder of result files `NNNN.txt` (all classes in one file).
     #[arg(long)]
     results: PathBuf,
@@ -78,19 +81,67 @@ struct EvalArgs {
     /// Also write every number as JSON to this file.
     #[arg(long)]
     json: Option<PathBuf>,
+    /// `sim` only: evaluate within this distance of the LiDAR, metres (farther ground truth
+    /// is ignored, farther tracker boxes dropped).
+    #[arg(long)]
+    max_range: Option<f64>,
+}
+
+/// The scene name of a simulated dataset folder: its last component.
+fn scene_name(dir: &std::path::Path) -> Result<String> {
+    dir.file_name()
+        .and_then(|n| n.to_str())
+        .map(str::to_string)
+        .with_context(|| format!("{}: no folder name to name the scene", dir.display()))
+}
+
+/// Reads simulated dataset folders (distinct names: they name the result files).
+fn read_scenes(dirs: &[PathBuf]) -> Result<Vec<(String, eagermot::sim::Dataset)>> {
+    let mut out: Vec<(String, eagermot::sim::Dataset)> = Vec::new();
+    for d in dirs {
+        let name = scene_name(d)?;
+        if out.iter().any(|(n, _)| *n == name) {
+            bail!("two scene folders named {name:?}: their result files would collide");
+        }
+        out.push((name, eagermot::sim::read_dataset(d)?));
+    }
+    Ok(out)
+}
+
+fn one_data_dir(dataset: &str, data: &[PathBuf]) -> Result<PathBuf> {
+    match data {
+        [d] => Ok(d.clone()),
+        _ => bail!("{dataset}: give exactly one --data folder"),
+    }
 }
 
 fn eval(dataset: &str, a: EvalArgs) -> Result<()> {
-    if dataset != "kitti" {
-        bail!("unknown dataset {dataset:?}: only `kitti` is supported");
-    }
     let classes = a
         .classes
         .split(',')
         .map(eagermot::eval::Class::parse)
         .collect::<eagermot::Result<Vec<_>>>()?;
     let t0 = std::time::Instant::now();
-    let report = eagermot::eval::evaluate_kitti(&a.data, &a.results, &split(&a.split)?, &classes)?;
+    let report = match dataset {
+        "kitti" => eagermot::eval::evaluate_kitti(
+            &one_data_dir(dataset, &a.data)?,
+            &a.results,
+            &split(&a.split)?,
+            &classes,
+        )?,
+        "sim" => {
+            use eagermot::sim::eval::{SimScene, evaluate_scenes, read_tracks, scene_inputs};
+            let scenes = read_scenes(&a.data)?;
+            let mut inputs = Vec::new();
+            for (name, ds) in &scenes {
+                let mut scene = SimScene::new(name.clone(), ds)?;
+                scene.max_range = a.max_range;
+                inputs.push(scene_inputs(&scene, &read_tracks(&a.results, &scene)?)?);
+            }
+            evaluate_scenes(inputs, &classes)?
+        }
+        _ => bail!("unknown dataset {dataset:?}: `kitti` or `sim`"),
+    };
     let secs = t0.elapsed().as_secs_f64();
     for m in &report.missing_results {
         eprintln!("warning: no result file for sequence {m}: counted as an empty tracker output");
@@ -114,9 +165,10 @@ fn eval(dataset: &str, a: EvalArgs) -> Result<()> {
 
 #[derive(clap::Args)]
 struct TrackArgs {
-    /// Folder laid out like `data/kitti` (calib/, oxts/, image_sizes.txt, detections/).
-    #[arg(long)]
-    data: PathBuf,
+    /// Folder laid out like `data/kitti` (calib/, oxts/, image_sizes.txt, detections/); for
+    /// `sim`, one or more simulated scene folders.
+    #[arg(long, required = true, num_args = 1..)]
+    data: Vec<PathBuf>,
     /// `val`, `train`, `all` or a list like `0001,0006`.
     #[arg(long, default_value = "val")]
     split: String,
@@ -145,9 +197,14 @@ struct TrackArgs {
 }
 
 fn track(dataset: &str, a: TrackArgs) -> Result<()> {
-    if dataset != "kitti" {
-        bail!("unknown dataset {dataset:?}: only `kitti` is supported");
+    match dataset {
+        "kitti" => track_kitti_cmd(a),
+        "sim" => track_sim_cmd(a),
+        _ => bail!("unknown dataset {dataset:?}: `kitti` or `sim`"),
     }
+}
+
+fn load_config(a: &TrackArgs) -> Result<TrackerConfig> {
     let mut config = match &a.config {
         Some(p) => TrackerConfig::from_file(p)?,
         None => TrackerConfig::kitti(),
@@ -155,7 +212,44 @@ fn track(dataset: &str, a: TrackArgs) -> Result<()> {
     if a.no_2d {
         config.tracker.use_2d = false;
     }
-    let mut sources = Sources::kitti(&a.data);
+    Ok(config)
+}
+
+fn track_sim_cmd(a: TrackArgs) -> Result<()> {
+    use eagermot::sim::eval::{SimScene, format_tracks, track_scene, write_tracks};
+    let config = load_config(&a)?;
+    let min_score = eagermot::offline::parse_min_score(&a.min_score, &config)?;
+    let names = config.class_names();
+    for (name, ds) in read_scenes(&a.data)? {
+        let scene = SimScene::new(name.clone(), &ds)?;
+        let (frames, s) = track_scene(&scene, &config, &min_score);
+        write_tracks(&a.out, &scene, &format_tracks(&scene, &frames, &names))?;
+        println!(
+            "{name}: {} frames, {} cameras, {} tracks, {} reported track-frames: {} beyond the LiDAR range ({} m); \
+             {} updated by a 2D box only, {} of them beyond the LiDAR range",
+            s.frames,
+            ds.rig.cameras.len(),
+            s.tracks,
+            s.reported_track_frames,
+            s.beyond_lidar,
+            scene.vis.lidar_range,
+            s.from_2d_only,
+            s.from_2d_only_beyond_lidar
+        );
+        println!(
+            "{name}: tracker time {:.3} s, {:.0} frames/s",
+            s.tracker_time.as_secs_f64(),
+            s.frames_per_second()
+        );
+    }
+    println!("results in {}", a.out.display());
+    Ok(())
+}
+
+fn track_kitti_cmd(a: TrackArgs) -> Result<()> {
+    let data = one_data_dir("kitti", &a.data)?;
+    let config = load_config(&a)?;
+    let mut sources = Sources::kitti(&data);
     if let Some(d) = a.det3d {
         sources.det3d = d;
     }

@@ -248,7 +248,17 @@ pub fn evaluate_kitti(
 
 /// Evaluates already loaded sequences (see [`evaluate_kitti`]).
 pub fn evaluate_sequences(inputs: &[SequenceInput], classes: &[Class]) -> Result<Report> {
-    for s in inputs {
+    evaluate_protocols(inputs, inputs, classes)
+}
+
+/// Protocol A on `inputs_3d` and Protocol B on `inputs_2d` (for KITTI both are the same
+/// sequences; a multi-camera rig has one 3D sequence and one 2D sequence per camera).
+pub fn evaluate_protocols(
+    inputs_3d: &[SequenceInput],
+    inputs_2d: &[SequenceInput],
+    classes: &[Class],
+) -> Result<Report> {
+    for s in inputs_3d.iter().chain(inputs_2d) {
         if let Some(l) = s.gt.iter().find(|l| l.line.frame >= MAX_FRAMES) {
             return Err(ParseError::new(
                 &s.gt_path,
@@ -263,9 +273,9 @@ pub fn evaluate_sequences(inputs: &[SequenceInput], classes: &[Class]) -> Result
     }
     let mut out = Vec::new();
     for &class in classes {
-        let (kitti3d, kitti3d_note) = kitti3d::evaluate_class(inputs, class, 0.25)?;
+        let (kitti3d, kitti3d_note) = kitti3d::evaluate_class(inputs_3d, class, 0.25)?;
         let kitti2d = match class {
-            Class::Car | Class::Pedestrian => Some(kitti2d::evaluate_class(inputs, class)?),
+            Class::Car | Class::Pedestrian => Some(kitti2d::evaluate_class(inputs_2d, class)?),
             Class::Cyclist => None,
         };
         out.push(ClassReport {
@@ -275,15 +285,16 @@ pub fn evaluate_sequences(inputs: &[SequenceInput], classes: &[Class]) -> Result
             kitti2d,
         });
     }
+    let same = std::ptr::eq(inputs_3d, inputs_2d);
+    let all = || inputs_3d.iter().chain(inputs_2d.iter().filter(|_| !same));
     Ok(Report {
-        sequences: inputs.iter().map(|s| s.name.clone()).collect(),
+        sequences: all().map(|s| s.name.clone()).collect(),
         classes: out,
-        missing_results: inputs
-            .iter()
+        missing_results: all()
             .filter(|s| s.tracker_missing)
             .map(|s| s.name.clone())
             .collect(),
-        skipped_unknown_type_lines: inputs.iter().map(|s| s.skipped_unknown).sum(),
+        skipped_unknown_type_lines: all().map(|s| s.skipped_unknown).sum(),
     })
 }
 

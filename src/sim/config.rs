@@ -138,7 +138,8 @@ pub struct LidarModel {
     /// Detection probability at range 0 and at `range` (linear in between).
     pub p_near: f64,
     pub p_far: f64,
-    /// Occluded fraction (BEV angular, seen from the LiDAR) beyond which an object is missed;
+    /// Occluded fraction (hidden share of the height per bearing, seen from the LiDAR; see
+    /// [`super::occlusion`]) beyond which an object is missed;
     /// below it the detection probability is multiplied by (1 − fraction).
     pub max_occlusion: f64,
     /// Centre noise σ (x, y; z gets half) at range 0, growing to twice this at `range`, metres.

@@ -5,13 +5,13 @@
 //! <out>/sim.toml                  the simulator configuration and seed (for the record)
 //! <out>/poses.txt                 per frame: the 4×4 ego → world pose, 16 numbers, row-major
 //! <out>/times.txt                 per frame: the capture time, seconds
-//! <out>/gt/NNNN.txt               frame id class x y z l w h yaw      (world frame, REP-103)
+//! <out>/gt/NNNN.txt               frame id class x y z l w h yaw occ  (world frame, REP-103)
 //! <out>/gt2d/<camera>/NNNN.txt    frame id class x1 y1 x2 y2          (projected GT boxes)
 //! <out>/det3d/NNNN.txt            frame class score x y z l w h yaw   (ego frame, REP-103)
 //! <out>/det2d/<camera>/NNNN.txt   frame class score x1 y1 x2 y2       (pixels)
 //! ```
 //! `NNNN` is the frame number (4 digits, more when needed); boxes are centre, size (l, w, h)
-//! and yaw about +z; classes are `car`, `pedestrian`, `cyclist`, `truck`. Numbers are written
+//! and yaw about +z; `occ` is the occluded fraction seen from the LiDAR (0..1); classes are `car`, `pedestrian`, `cyclist`, `truck`. Numbers are written
 //! in Rust's shortest round-trip form, so reading gives back exactly what was written.
 
 use super::{GtObject, SimClass, SimDet2D, SimDet3D, SimFrame};
@@ -85,7 +85,14 @@ impl DatasetWriter {
         let mut gt = String::new();
         for g in &f.gt {
             let b = &g.world;
-            let _ = writeln!(gt, "{k} {} {} {}", g.id, g.class.name(), box3d_fields(b));
+            let _ = writeln!(
+                gt,
+                "{k} {} {} {} {}",
+                g.id,
+                g.class.name(),
+                box3d_fields(b),
+                g.occluded
+            );
         }
         write(&self.dir.join("gt").join(&name), &gt)?;
         for (c, cam) in self.cameras.iter().enumerate() {
@@ -148,6 +155,9 @@ fn box2d_fields(b: &Box2D) -> String {
 #[derive(Debug, Clone, PartialEq)]
 pub struct Dataset {
     pub rig: Rig,
+    /// The simulator configuration from `sim.toml` (the sensor models the evaluation needs);
+    /// `None` when the folder has no `sim.toml`.
+    pub config: Option<super::SimConfig>,
     pub frames: Vec<SimFrame>,
 }
 
@@ -272,7 +282,7 @@ pub fn read_dataset(dir: &Path) -> Result<Dataset> {
         let p = dir.join("gt").join(&name);
         let text = crate::error::read_to_string(&p)?;
         let mut gt = Vec::new();
-        for l in lines(&p, &text, 10)? {
+        for l in lines(&p, &text, 11)? {
             l.frame(k)?;
             let id = l.toks[1]
                 .parse::<u64>()
@@ -285,6 +295,13 @@ pub fn read_dataset(dir: &Path) -> Result<Dataset> {
                 class: l.class(2)?,
                 world: l.box3d(3)?,
                 boxes2d: vec![None; n_cams],
+                occluded: {
+                    let v = l.num(10, "occ")?;
+                    if !(0.0..=1.0).contains(&v) {
+                        return Err(l.err(format!("occ must be in [0, 1], is {v}")).into());
+                    }
+                    v
+                },
             });
         }
         for (c, cam) in rig.cameras.iter().enumerate() {
@@ -339,5 +356,15 @@ pub fn read_dataset(dir: &Path) -> Result<Dataset> {
             gt,
         });
     }
-    Ok(Dataset { rig, frames })
+    let sim_path = dir.join("sim.toml");
+    let config = if sim_path.is_file() {
+        Some(super::SimConfig::from_file(&sim_path)?)
+    } else {
+        None
+    };
+    Ok(Dataset {
+        rig,
+        config,
+        frames,
+    })
 }

@@ -13,6 +13,7 @@
 //! takes them ([`SimFrame::to_input`]).
 
 pub mod config;
+pub mod eval;
 pub mod io;
 pub mod rng;
 
@@ -53,6 +54,9 @@ pub struct GtObject {
     pub world: Box3D,
     /// Its projection into each camera of the rig (`None`: not in the image).
     pub boxes2d: Vec<Option<Box2D>>,
+    /// The fraction of its bird's-eye-view angular extent hidden by nearer objects, seen from
+    /// the LiDAR (see [`occlusion`]); the detector models use it, the evaluation too.
+    pub occluded: f64,
 }
 
 /// One simulated frame.
@@ -285,19 +289,21 @@ impl Sim {
             .iter()
             .map(|b| b.transformed(&ego_from_world))
             .collect();
+        let lidar_t = self.rig.lidar.pose.translation;
+        let occ = occlusion(&ego, lidar_t);
         let gt: Vec<GtObject> = objects
             .iter()
             .zip(&world)
             .zip(&ego)
-            .map(|((o, w), e)| GtObject {
+            .zip(&occ)
+            .map(|(((o, w), e), &occluded)| GtObject {
                 id: o.id,
                 class: o.class,
                 world: *w,
                 boxes2d: self.cameras.iter().map(|c| c.project_box(e)).collect(),
+                occluded,
             })
             .collect();
-        let lidar_t = self.rig.lidar.pose.translation;
-        let occ = occlusion(&ego, [lidar_t[0], lidar_t[1]]);
         let classes = self.fp_classes();
         let seed = self.seed;
         let dets3d = lidar_detections(
@@ -380,10 +386,20 @@ impl Iterator for Frames<'_> {
 /// Angular bins of the occlusion test (0.1°).
 const OCC_BINS: usize = 3600;
 
-/// Each box's occluded fraction, a bird's-eye-view angular test from `eye`: boxes are visited
-/// nearest first; a box's fraction is the share of its angular extent already covered by nearer
-/// boxes (0.1° bins).
-pub fn occlusion(boxes: &[Box3D], eye: [f64; 2]) -> Vec<f64> {
+/// Each box's occluded fraction seen from `eye` (a point in the boxes' frame, z up): boxes are
+/// visited nearest first; in every 0.1° bearing bin a nearer box casts a shadow, the line from
+/// the eye over its top edge (at its nearest corner), and a farther box is hidden in that bin
+/// below the highest shadow. The fraction is the hidden share of the box's height, averaged
+/// over its bins: a truck hides a car behind it, a car hides a pedestrian's legs, not a sensor
+/// mounted above it the far truck behind.
+pub fn occlusion(boxes: &[Box3D], eye: [f64; 3]) -> Vec<f64> {
+    let near = |b: &Box3D| {
+        b.bev_corners()
+            .iter()
+            .map(|p| (p[0] - eye[0]).hypot(p[1] - eye[1]))
+            .fold(f64::INFINITY, f64::min)
+            .max(0.1)
+    };
     let mut order: Vec<(f64, usize)> = boxes
         .iter()
         .enumerate()
@@ -395,7 +411,8 @@ pub fn occlusion(boxes: &[Box3D], eye: [f64; 2]) -> Vec<f64> {
         })
         .collect();
     order.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
-    let mut covered = vec![false; OCC_BINS];
+    // Per bin: the highest shadow slope (height above the eye per metre) cast so far.
+    let mut shadow = vec![f64::NEG_INFINITY; OCC_BINS];
     let mut out = vec![0.0; boxes.len()];
     let bin_width = 2.0 * PI / OCC_BINS as f64;
     for (_, i) in order {
@@ -410,17 +427,22 @@ pub fn occlusion(boxes: &[Box3D], eye: [f64; 2]) -> Vec<f64> {
         let (lo, hi) = (c + lo.max(-PI / 2.0), c + hi.min(PI / 2.0));
         let first = (lo / bin_width).floor() as i64;
         let last = ((hi / bin_width).ceil() as i64).max(first + 1);
-        let (mut n, mut hidden) = (0usize, 0usize);
+        let r = near(b);
+        let h = b.size[2].max(1e-6);
+        let (bottom, top) = (
+            b.center[2] - h / 2.0 - eye[2],
+            b.center[2] + h / 2.0 - eye[2],
+        );
+        let slope = top / r;
+        let (mut n, mut hidden) = (0usize, 0.0f64);
         for k in first..last {
             let idx = k.rem_euclid(OCC_BINS as i64) as usize;
             n += 1;
-            if covered[idx] {
-                hidden += 1;
-            } else {
-                covered[idx] = true;
-            }
+            let line = shadow[idx] * r;
+            hidden += ((line.min(top) - bottom) / h).clamp(0.0, 1.0);
+            shadow[idx] = shadow[idx].max(slope);
         }
-        out[i] = hidden as f64 / n.max(1) as f64;
+        out[i] = hidden / n.max(1) as f64;
     }
     out
 }

@@ -238,20 +238,28 @@ fn cameras_detect_objects_beyond_the_lidar_range() {
 
 #[test]
 fn occlusion_hides_objects_behind_others() {
-    // A truck at 10 m hides a car right behind it at 20 m; a car beside it is free.
+    // A truck at 10 m hides a car right behind it at 20 m; a car beside it is free. A car
+    // at 10 m to the right hides most of a pedestrian behind it, only the lower part of a truck
+    // behind it (the LiDAR sees over the car).
     let mut objects = vec![
         object(1, SimClass::Truck, 10.0, 0.0),
         object(2, SimClass::Car, 20.0, 0.0),
         object(3, SimClass::Car, 0.0, 20.0),
+        object(4, SimClass::Car, 0.0, -10.0),
+        object(5, SimClass::Pedestrian, 0.0, -14.0),
+        object(6, SimClass::Truck, -0.0, -24.0),
     ];
     for o in &mut objects {
         o.yaw = PI / 2.0;
     }
     let boxes: Vec<Box3D> = objects.iter().map(|o| o.world_box(-1.8)).collect();
-    let occ = occlusion(&boxes, [0.0, 0.0]);
+    let occ = occlusion(&boxes, [0.0, 0.0, 0.0]);
     assert_eq!(occ[0], 0.0);
     assert!(occ[1] > 0.9, "{occ:?}");
     assert_eq!(occ[2], 0.0);
+    assert_eq!(occ[3], 0.0);
+    assert!(occ[4] > 0.6 && occ[4] < 1.0, "{occ:?}");
+    assert!(occ[5] > 0.1 && occ[5] < 0.5, "{occ:?}");
     let sim = Sim::from_objects(quiet_config(), Rig::surround(), 5, objects);
     let frames: Vec<SimFrame> = sim.frames(100).collect();
     assert!(lidar_rate(&frames, &[1]) > 0.8);

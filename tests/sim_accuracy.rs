@@ -1,0 +1,128 @@
+//! The tracker on simulated surround-rig scenes (six cameras, LiDAR range 40 m, cameras to
+//! 100 m), scored with the project's evaluator through the KITTI conversion of
+//! `eagermot::sim::eval`.
+//!
+//! - The conversion itself: the ground truth given as tracker output scores 100 on every
+//!   protocol, and a tracker output shifted by a metre is no longer perfect.
+//! - Fusion: with the 2D detections the tracker beats `--no-2d` on MOTA (3D) and HOTA (2D),
+//!   and 2D-only updates keep tracks alive beyond the LiDAR range.
+
+use eagermot::config::TrackerConfig;
+use eagermot::eval::{Class, Report};
+use eagermot::rig::Rig;
+use eagermot::sim::eval::{
+    SimScene, evaluate_scenes, format_gt, scene_inputs, track_and_evaluate_scene,
+};
+use eagermot::sim::{Dataset, Sim, SimConfig};
+use std::path::PathBuf;
+
+fn dataset(preset: &str, seed: u64, frames: usize) -> Dataset {
+    let config = SimConfig::preset(preset).unwrap();
+    let sim = Sim::new(config.clone(), Rig::surround(), seed);
+    Dataset {
+        rig: sim.rig.clone(),
+        config: Some(config),
+        frames: sim.frames(frames).collect(),
+    }
+}
+
+/// The ground truth's lines as tracker lines (score 1), optionally moved along z_cam.
+fn gt_as_results(scene: &SimScene, shift_m: f64) -> Vec<(PathBuf, Option<String>)> {
+    let gt = format_gt(scene);
+    let convert = |text: &str| -> String {
+        text.lines()
+            .map(|l| {
+                let mut t: Vec<String> = l.split(' ').map(String::from).collect();
+                let z: f64 = t[15].parse().unwrap();
+                t[15] = format!("{}", z + shift_m);
+                format!("{} 1.0\n", t.join(" "))
+            })
+            .collect()
+    };
+    let mut v = vec![(PathBuf::from("gt.txt"), Some(convert(&gt.lines_3d)))];
+    v.extend(
+        gt.lines_2d
+            .iter()
+            .map(|t| (PathBuf::from("gt2d.txt"), Some(convert(t)))),
+    );
+    v
+}
+
+fn mota(rep: &Report, c: Class) -> f64 {
+    rep.class(c).unwrap().kitti3d.as_ref().unwrap().mota
+}
+
+fn hota(rep: &Report, c: Class) -> f64 {
+    rep.class(c).unwrap().kitti2d.as_ref().unwrap().hota
+}
+
+#[test]
+fn ground_truth_as_results_is_perfect_and_a_shift_is_not() {
+    let ds = dataset("urban-intersection", 3, 60);
+    let scene = SimScene::new("urban", &ds).unwrap();
+    let perfect = evaluate_scenes(
+        vec![scene_inputs(&scene, &gt_as_results(&scene, 0.0)).unwrap()],
+        &Class::ALL,
+    )
+    .unwrap();
+    for c in Class::ALL {
+        let a = perfect.class(c).unwrap().kitti3d.as_ref().unwrap();
+        assert!(a.tp > 50, "{c}: {} matches", a.tp);
+        assert_eq!((a.fp, a.fn_, a.ids), (0, 0, 0), "{c}");
+        assert!(
+            (a.mota - 1.0).abs() < 1e-9 && (a.samota - 1.0).abs() < 1e-9,
+            "{c}"
+        );
+    }
+    for c in [Class::Car, Class::Pedestrian] {
+        assert!((hota(&perfect, c) - 1.0).abs() < 1e-9, "{c}");
+    }
+    // Moved by a metre in depth: pedestrians no longer overlap, cars overlap less.
+    let shifted = evaluate_scenes(
+        vec![scene_inputs(&scene, &gt_as_results(&scene, 1.0)).unwrap()],
+        &Class::ALL,
+    )
+    .unwrap();
+    assert!(mota(&shifted, Class::Pedestrian) < 0.0);
+    let car = shifted.class(Class::Car).unwrap().kitti3d.as_ref().unwrap();
+    assert!(car.motp < 0.8, "car MOTP {}", car.motp);
+}
+
+#[test]
+fn two_d_detections_beat_no_2d_and_keep_far_tracks() {
+    let mut with = TrackerConfig::kitti();
+    with.tracker.use_2d = true;
+    let mut without = with.clone();
+    without.tracker.use_2d = false;
+    for (preset, seed) in [("urban-intersection", 101), ("highway", 101)] {
+        let ds = dataset(preset, seed, 200);
+        let scene = SimScene::new(preset, &ds).unwrap();
+        let (r2, s2) = track_and_evaluate_scene(&scene, &with, &[]).unwrap();
+        let (r3, s3) = track_and_evaluate_scene(&scene, &without, &[]).unwrap();
+        eprintln!("{preset} with 2D\n{}\n{s2:?}", r2.table());
+        eprintln!("{preset} --no-2d\n{}\n{s3:?}", r3.table());
+        assert!(
+            mota(&r2, Class::Car) > mota(&r3, Class::Car) + 0.03,
+            "{preset}: car MOTA {} vs {}",
+            mota(&r2, Class::Car),
+            mota(&r3, Class::Car)
+        );
+        assert!(
+            hota(&r2, Class::Car) > hota(&r3, Class::Car) + 0.03,
+            "{preset}: car HOTA {} vs {}",
+            hota(&r2, Class::Car),
+            hota(&r3, Class::Car)
+        );
+        // Far objects: reported beyond the LiDAR range through 2D-only updates, never
+        // without them.
+        assert!(s2.from_2d_only_beyond_lidar >= 100, "{preset}: {s2:?}");
+        assert_eq!(s3.from_2d_only, 0);
+        assert!(s3.beyond_lidar * 10 < s2.beyond_lidar, "{preset}: {s3:?}");
+        if preset == "urban-intersection" {
+            // Pedestrians: 2D helps HOTA clearly; their 3D MOTA only by a hair (2D-kept
+            // tracks drift in 3D: false positives), so it is reported, not asserted.
+            assert!(hota(&r2, Class::Pedestrian) > hota(&r3, Class::Pedestrian) + 0.03);
+            assert!(mota(&r2, Class::Cyclist) > mota(&r3, Class::Cyclist) + 0.03);
+        }
+    }
+}
