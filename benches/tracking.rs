@@ -1,32 +1,129 @@
-//! Tracking speed on the KITTI val split: `cargo bench --bench tracking`.
+//! Tracking speed: `cargo bench --bench tracking`.
 //!
-//! Loads the 11 val sequences (PointRCNN + RRC detections) once, then runs a fresh tracker over
-//! all of them `EAGERMOT_BENCH_REPEAT` times (default 20) on one thread, and prints frames per
-//! second of the time inside the tracker (parsing excluded), best and median, with and without
-//! the 2D detections. Data: `../shared/data/kitti` or `EAGERMOT_KITTI`.
+//! KITTI val: loads the 11 val sequences (PointRCNN + RRC detections) once, then runs a fresh
+//! tracker over all of them `EAGERMOT_BENCH_REPEAT` times (default 20) on one thread, and
+//! prints frames per second of the time inside the tracker (parsing excluded), best and
+//! median, with and without the 2D detections. Data: `../shared/data/kitti` or
+//! `EAGERMOT_KITTI` (skipped when absent).
+//!
+//! Crowd: the simulator's `crowd` preset (1000 objects around a roadside pole with six
+//! cameras), `EAGERMOT_BENCH_CROWD_FRAMES` frames (default 100), simulated once, tracked
+//! `EAGERMOT_BENCH_REPEAT / 4` times; then one profiled run of each workload prints where the
+//! time goes, phase by phase.
 
 use eagermot::config::TrackerConfig;
 use eagermot::kitti::sequence::VAL;
 use eagermot::kitti::{Sources, load_sequence, track_sequence};
+use eagermot::tracker::{FrameInput, PhaseTimes, Tracker};
 use std::path::PathBuf;
-use std::time::Duration;
+use std::time::{Duration, Instant};
+
+/// Runs a fresh tracker over the frames; returns the time inside `step` and, when profiled,
+/// where it went.
+fn run(
+    cfg: &TrackerConfig,
+    cams: &[eagermot::geometry::Camera],
+    frames: &[FrameInput],
+    profile: bool,
+) -> (Duration, Option<PhaseTimes>, usize) {
+    let mut t = Tracker::new(cfg.clone(), cams.to_vec());
+    t.set_profiling(profile);
+    let mut out = Vec::new();
+    let mut live = 0;
+    let t0 = Instant::now();
+    for f in frames {
+        t.step_into(f, &mut out);
+        live += t.tracks().len();
+    }
+    (t0.elapsed(), t.phase_times(), live)
+}
+
+fn print_phases(what: &str, p: &PhaseTimes, frames: usize) {
+    let total = p.total().as_secs_f64();
+    let parts: Vec<String> = p
+        .phases()
+        .iter()
+        .map(|(n, d)| {
+            format!(
+                "{n} {:.1} µs ({:.0} %)",
+                d.as_secs_f64() * 1e6 / frames as f64,
+                100.0 * d.as_secs_f64() / total.max(1e-12)
+            )
+        })
+        .collect();
+    println!("  {what}, per frame: {}", parts.join(", "));
+}
+
+fn crowd(repeat: usize) {
+    use eagermot::sim::{Sim, SimConfig};
+    let n: usize = std::env::var("EAGERMOT_BENCH_CROWD_FRAMES")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(100);
+    let config = SimConfig::preset("crowd").unwrap_or_else(|e| panic!("{e}"));
+    let rig = eagermot::rig::Rig::named(config.rig.as_deref().unwrap_or("surround"))
+        .unwrap_or_else(|e| panic!("{e}"));
+    let sim = Sim::new(config, rig, 1);
+    let sim_frames: Vec<_> = sim.frames(n).collect();
+    let cfg = TrackerConfig::kitti();
+    let frames: Vec<FrameInput> = sim_frames.iter().map(|f| f.to_input(&cfg)).collect();
+    let in_view = sim_frames
+        .iter()
+        .map(|f| {
+            f.gt.iter()
+                .filter(|g| g.boxes2d.iter().any(Option::is_some))
+                .count()
+        })
+        .sum::<usize>() as f64
+        / n as f64;
+    let d3 = frames.iter().map(|f| f.dets3d.len()).sum::<usize>() as f64 / n as f64;
+    let d2 = frames
+        .iter()
+        .map(|f| f.dets2d.iter().map(Vec::len).sum::<usize>())
+        .sum::<usize>() as f64
+        / n as f64;
+    let cams = sim.cameras().to_vec();
+    let runs = (repeat / 4).max(3);
+    let mut times: Vec<Duration> = (0..runs)
+        .map(|_| run(&cfg, &cams, &frames, false).0)
+        .collect();
+    times.sort();
+    let (_, phases, live) = run(&cfg, &cams, &frames, true);
+    let fps = |d: Duration| n as f64 / d.as_secs_f64();
+    println!(
+        "tracking crowd ({} objects, {in_view:.0} in some camera's view per frame; {d3:.0} 3D and {d2:.0} 2D detections, {:.0} live tracks per frame), {n} frames, {runs} runs: best {:.0} frames/s, median {:.0} frames/s ({:.2} ms/frame)",
+        sim.objects.len(),
+        live as f64 / n as f64,
+        fps(times[0]),
+        fps(times[times.len() / 2]),
+        times[times.len() / 2].as_secs_f64() * 1e3 / n as f64
+    );
+    if let Some(p) = phases {
+        print_phases("crowd", &p, n);
+    }
+}
 
 fn main() {
-    let data = std::env::var_os("EAGERMOT_KITTI")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/data/kitti"));
-    if !data.is_dir() {
-        eprintln!("no KITTI data at {}: set EAGERMOT_KITTI", data.display());
-        return;
-    }
     let repeat: usize = std::env::var("EAGERMOT_BENCH_REPEAT")
         .ok()
         .and_then(|v| v.parse().ok())
         .unwrap_or(20);
+    let data = std::env::var_os("EAGERMOT_KITTI")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/data/kitti"));
+    if data.is_dir() {
+        kitti(&data, repeat);
+    } else {
+        eprintln!("no KITTI data at {}: set EAGERMOT_KITTI", data.display());
+    }
+    crowd(repeat);
+}
+
+fn kitti(data: &std::path::Path, repeat: usize) {
     for use_2d in [true, false] {
         let mut cfg = TrackerConfig::kitti();
         cfg.tracker.use_2d = use_2d;
-        let mut src = Sources::kitti(&data);
+        let mut src = Sources::kitti(data);
         if !use_2d {
             src.det2d = None;
         }
@@ -56,5 +153,13 @@ fn main() {
             fps(times[times.len() / 2]),
             times[times.len() / 2].as_secs_f64() * 1e6 / frames as f64
         );
+        if use_2d {
+            let mut sum = PhaseTimes::default();
+            for sq in &seqs {
+                let (_, p, _) = run(&cfg, std::slice::from_ref(&sq.camera), &sq.frames, true);
+                sum.add(&p.unwrap_or_default());
+            }
+            print_phases("KITTI val with 2D", &sum, frames);
+        }
     }
 }

@@ -296,7 +296,8 @@ struct SimArgs {
     /// Number of frames (default: the preset's).
     #[arg(long)]
     frames: Option<usize>,
-    /// Sensor rig (TOML); default: the shipped config/rigs/surround.toml.
+    /// Sensor rig (TOML); default: the preset's `rig` (a shipped config/rigs/ file), else
+    /// config/rigs/surround.toml.
     #[arg(long)]
     rig: Option<PathBuf>,
     /// Output folder.
@@ -313,7 +314,7 @@ fn sim(a: SimArgs) -> Result<()> {
     };
     let rig = match &a.rig {
         Some(p) => eagermot::rig::Rig::from_file(p)?,
-        None => eagermot::rig::Rig::surround(),
+        None => eagermot::rig::Rig::named(config.rig.as_deref().unwrap_or("surround"))?,
     };
     let frames = a.frames.unwrap_or(config.frames);
     let record = format!(

@@ -5,28 +5,108 @@
 
 use crate::config::Matching;
 
-/// A dense row-major matrix of admissible affinities.
+/// The admissible affinities of a `rows × cols` matrix, kept sparse: `(row, col, value)` in
+/// row-major order (the order greedy matching breaks ties in).
 #[derive(Debug, Clone)]
 pub struct Affinity {
     pub rows: usize,
     pub cols: usize,
-    pub values: Vec<Option<f64>>,
+    pub pairs: Vec<(usize, usize, f64)>,
 }
 
 impl Affinity {
-    /// Fills the matrix from a function; `f(i, j)` returns `None` for an inadmissible pair.
+    /// Fills the matrix from a function over every pair; `f(i, j)` returns `None` for an
+    /// inadmissible pair.
     pub fn build(rows: usize, cols: usize, mut f: impl FnMut(usize, usize) -> Option<f64>) -> Self {
-        let mut values = Vec::with_capacity(rows * cols);
+        let mut pairs = Vec::new();
         for i in 0..rows {
             for j in 0..cols {
-                values.push(f(i, j).filter(|v| v.is_finite()));
+                if let Some(v) = f(i, j).filter(|v| v.is_finite()) {
+                    pairs.push((i, j, v));
+                }
             }
         }
-        Self { rows, cols, values }
+        Self { rows, cols, pairs }
     }
 
+    /// As [`Affinity::build`], evaluating `f` only on the candidate columns of each row:
+    /// `candidates(i, out)` fills `out` with them (any order; every admissible column must be
+    /// among them), so a spatial index keeps the cost below rows × cols.
+    pub fn build_sparse(
+        rows: usize,
+        cols: usize,
+        mut candidates: impl FnMut(usize, &mut Vec<usize>),
+        mut f: impl FnMut(usize, usize) -> Option<f64>,
+    ) -> Self {
+        let mut pairs = Vec::new();
+        let mut cand = Vec::new();
+        for i in 0..rows {
+            cand.clear();
+            candidates(i, &mut cand);
+            cand.sort_unstable();
+            cand.dedup();
+            for &j in &cand {
+                if j >= cols {
+                    continue;
+                }
+                if let Some(v) = f(i, j).filter(|v| v.is_finite()) {
+                    pairs.push((i, j, v));
+                }
+            }
+        }
+        Self { rows, cols, pairs }
+    }
+
+    /// The affinity of a pair (`None`: inadmissible).
     pub fn get(&self, i: usize, j: usize) -> Option<f64> {
-        self.values[i * self.cols + j]
+        self.pairs
+            .binary_search_by(|&(r, c, _)| (r, c).cmp(&(i, j)))
+            .ok()
+            .map(|k| self.pairs[k].2)
+    }
+}
+
+/// Intervals on a line, indexed for overlap queries: the spatial gate of the associations (a
+/// pair whose boxes do not overlap in x, or whose centres are farther apart in x than a
+/// distance threshold, cannot be admissible).
+#[derive(Debug, Clone, Default)]
+pub struct IntervalIndex {
+    /// `(lo, hi, id)` sorted by `lo`.
+    sorted: Vec<(f64, f64, usize)>,
+    /// The longest interval (bounds how far left of a query an overlapping one can start).
+    max_len: f64,
+}
+
+impl IntervalIndex {
+    /// Indexes `(id, lo, hi)`; intervals with non-finite or reversed bounds are left out.
+    pub fn new(intervals: impl IntoIterator<Item = (usize, f64, f64)>) -> Self {
+        let mut sorted: Vec<(f64, f64, usize)> = intervals
+            .into_iter()
+            .filter(|&(_, lo, hi)| lo.is_finite() && hi.is_finite() && lo <= hi)
+            .map(|(id, lo, hi)| (lo, hi, id))
+            .collect();
+        sorted.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let max_len = sorted
+            .iter()
+            .map(|&(lo, hi, _)| hi - lo)
+            .fold(0.0, f64::max);
+        Self { sorted, max_len }
+    }
+
+    /// Appends the ids of the intervals that intersect `[lo, hi]` (closed) to `out`.
+    pub fn query(&self, lo: f64, hi: f64, out: &mut Vec<usize>) {
+        if !(lo.is_finite() && hi.is_finite()) || lo > hi {
+            return;
+        }
+        let start = self.sorted.partition_point(|e| e.0 < lo - self.max_len);
+        for &(l, h, id) in &self.sorted[start..] {
+            if l > hi {
+                break;
+            }
+            if h >= lo {
+                out.push(id);
+            }
+        }
     }
 }
 
@@ -41,14 +121,7 @@ pub fn match_pairs(method: Matching, a: &Affinity) -> Vec<(usize, usize)> {
 /// Greedy matching: all admissible pairs sorted by affinity, best first (ties: lower row, then
 /// lower column first); a pair is taken when neither side is matched yet.
 pub fn greedy(a: &Affinity) -> Vec<(usize, usize)> {
-    let mut pairs: Vec<(f64, usize, usize)> = Vec::new();
-    for i in 0..a.rows {
-        for j in 0..a.cols {
-            if let Some(v) = a.get(i, j) {
-                pairs.push((v, i, j));
-            }
-        }
-    }
+    let mut pairs: Vec<(f64, usize, usize)> = a.pairs.iter().map(|&(i, j, v)| (v, i, j)).collect();
     // Stable sort on the value only: generation order (row-major) breaks ties.
     pairs.sort_by(|x, y| y.0.total_cmp(&x.0));
     let mut row_used = vec![false; a.rows];
@@ -71,20 +144,18 @@ pub fn optimal(a: &Affinity) -> Vec<(usize, usize)> {
     if a.rows == 0 || a.cols == 0 {
         return Vec::new();
     }
-    let finite: Vec<f64> = a.values.iter().flatten().copied().collect();
-    if finite.is_empty() {
+    if a.pairs.is_empty() {
         return Vec::new();
     }
-    let max = finite.iter().copied().fold(f64::MIN, f64::max);
-    let min = finite.iter().copied().fold(f64::MAX, f64::min);
+    let max = a.pairs.iter().map(|p| p.2).fold(f64::MIN, f64::max);
+    let min = a.pairs.iter().map(|p| p.2).fold(f64::MAX, f64::min);
     // Admissible costs lie in [0, max − min]; an inadmissible one exceeds any sum of those.
     let span = (max - min).max(1.0);
     let big = span * (a.rows.min(a.cols) as f64 + 1.0) * 2.0;
-    let cost: Vec<f64> = a
-        .values
-        .iter()
-        .map(|v| v.map_or(big, |v| max - v))
-        .collect();
+    let mut cost = vec![big; a.rows * a.cols];
+    for &(i, j, v) in &a.pairs {
+        cost[i * a.cols + j] = max - v;
+    }
     // The costs are finite and bounded, so the solver cannot fail; an error means no match.
     crate::assignment::linear_sum_assignment(&cost, a.rows, a.cols)
         .unwrap_or_default()
@@ -116,6 +187,41 @@ mod tests {
         assert_eq!(greedy(&t), vec![(0, 0), (1, 1)]);
         let t = Affinity::build(1, 3, |_, _| Some(0.5));
         assert_eq!(greedy(&t), vec![(0, 0)]);
+    }
+
+    #[test]
+    fn sparse_build_equals_the_full_one() {
+        // Boxes on a line: admissible when the intervals overlap; the index must find every
+        // such pair, in the same order.
+        let rows: Vec<(f64, f64)> = (0..40).map(|i| (i as f64 * 1.7 % 23.0, 2.5)).collect();
+        let cols: Vec<(f64, f64)> = (0..55)
+            .map(|j| (j as f64 * 2.3 % 29.0, 0.5 + (j % 4) as f64))
+            .collect();
+        let f = |i: usize, j: usize| {
+            let (a, b) = (rows[i], cols[j]);
+            let ov = (a.0 + a.1).min(b.0 + b.1) - a.0.max(b.0);
+            (ov >= 0.0).then_some(ov + 0.01 * ((i * 7 + j * 3) % 5) as f64)
+        };
+        let full = Affinity::build(rows.len(), cols.len(), f);
+        let index = IntervalIndex::new(cols.iter().enumerate().map(|(j, c)| (j, c.0, c.0 + c.1)));
+        let sparse = Affinity::build_sparse(
+            rows.len(),
+            cols.len(),
+            |i, out| index.query(rows[i].0, rows[i].0 + rows[i].1, out),
+            f,
+        );
+        assert!(full.pairs.len() > 100);
+        assert_eq!(full.pairs, sparse.pairs);
+        assert_eq!(greedy(&full), greedy(&sparse));
+        assert_eq!(full.get(3, 4), sparse.get(3, 4));
+        // Bad intervals are left out, bad queries find nothing.
+        let bad = IntervalIndex::new([(0, f64::NAN, 1.0), (1, 2.0, 1.0), (2, 0.0, 1.0)]);
+        let mut out = Vec::new();
+        bad.query(-10.0, 10.0, &mut out);
+        assert_eq!(out, vec![2]);
+        out.clear();
+        bad.query(f64::NAN, 10.0, &mut out);
+        assert!(out.is_empty());
     }
 
     #[test]

@@ -2,7 +2,7 @@
 //! image and greedily matched to the 2D detections by IoU ≥ θ_fusion. The result is a list of
 //! instances: fused (3D + 2D), 3D-only and 2D-only.
 
-use crate::association::{Affinity, match_pairs};
+use crate::association::{Affinity, IntervalIndex, match_pairs};
 use crate::config::{ClassParams, Matching, MultiCameraFusion};
 use crate::detection::{Detection2D, Detection3D};
 use crate::geometry::{Box2D, Camera};
@@ -51,16 +51,31 @@ pub fn fuse(
         }
         let projected: Vec<Option<Box2D>> =
             dets3d.iter().map(|d| cam.project_box(&d.bbox)).collect();
-        let aff = Affinity::build(dets3d.len(), d2.len(), |i, j| {
-            let d3 = &dets3d[i];
-            let b = projected[i]?;
-            if d3.class != d2[j].class {
-                return None;
-            }
-            let iou = b.iou(&d2[j].bbox);
-            let theta = params.get(d3.class)?.fusion_iou;
-            (iou >= theta && iou > 0.0).then_some(iou)
-        });
+        // Boxes with a positive IoU overlap in x.
+        let index = IntervalIndex::new(
+            d2.iter()
+                .enumerate()
+                .map(|(j, d)| (j, d.bbox.x1, d.bbox.x2)),
+        );
+        let aff = Affinity::build_sparse(
+            dets3d.len(),
+            d2.len(),
+            |i, out| {
+                if let Some(b) = projected[i] {
+                    index.query(b.x1, b.x2, out);
+                }
+            },
+            |i, j| {
+                let d3 = &dets3d[i];
+                let b = projected[i]?;
+                if d3.class != d2[j].class {
+                    return None;
+                }
+                let iou = b.iou(&d2[j].bbox);
+                let theta = params.get(d3.class)?.fusion_iou;
+                (iou >= theta && iou > 0.0).then_some(iou)
+            },
+        );
         for (i, j) in match_pairs(matching, &aff) {
             let area = projected[i].map_or(0.0, |b| b.area());
             fused_in[i].push((c, j, area));

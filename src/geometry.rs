@@ -257,6 +257,26 @@ impl Camera {
         }
     }
 
+    /// A cheap, conservative frustum test: `false` only when [`Camera::project_box`] is
+    /// certainly `None`, i.e. the box's bounding sphere lies wholly behind the camera or beyond
+    /// one image edge. Each test is a plane of the 3×4 matrix: depth `q₂ > 0`, `u ≥ 0` as
+    /// `q₀ ≥ 0`, `u ≤ W` as `W q₂ − q₀ ≥ 0`, and the same for v; a sphere on the wrong side
+    /// of one of them has every corner either behind the camera or outside that edge.
+    pub fn may_see(&self, b: &Box3D) -> bool {
+        let c = Vector4::new(b.center[0], b.center[1], b.center[2], 1.0);
+        let r = 0.5 * (b.size[0].powi(2) + b.size[1].powi(2) + b.size[2].powi(2)).sqrt();
+        if !r.is_finite() {
+            return true;
+        }
+        let row = |k: usize| self.full.row(k).transpose();
+        let (q0, q1, q2) = (row(0), row(1), row(2));
+        let planes = [q2, q0, q2 * self.width - q0, q1, q2 * self.height - q1];
+        planes.iter().all(|p| {
+            let n = (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt();
+            p.dot(&c) >= -r * n * (1.0 + 1e-9) - 1e-9
+        })
+    }
+
     /// Projects an ego-frame point; `None` when it is not in front of the camera (depth ≤ 0).
     pub fn project_point(&self, p: [f64; 3]) -> Option<[f64; 2]> {
         let q = self.full * Vector4::new(p[0], p[1], p[2], 1.0);
@@ -270,6 +290,14 @@ impl Camera {
     /// of the camera, clipped to the image. Not visible (`None`) with fewer than 4 corners in
     /// front or when the clipped box is empty.
     pub fn project_box(&self, b: &Box3D) -> Option<Box2D> {
+        if !self.may_see(b) {
+            return None;
+        }
+        self.project_corners(b)
+    }
+
+    /// [`Camera::project_box`] without the frustum test.
+    fn project_corners(&self, b: &Box3D) -> Option<Box2D> {
         let (mut x1, mut y1, mut x2, mut y2) = (f64::MAX, f64::MAX, f64::MIN, f64::MIN);
         let mut n = 0;
         for c in b.corners() {
@@ -418,6 +446,38 @@ mod tests {
         // Far to the side: outside the image.
         let side = Box3D::new([10.0, 100.0, 0.0], [2.0, 2.0, 2.0], 0.0);
         assert!(cam.project_box(&side).is_none());
+    }
+
+    /// The frustum test never hides a box that projects, and does hide most that do not.
+    #[test]
+    fn frustum_test_is_conservative() {
+        let mut seed = 0x2545f4914f6cdd1du64;
+        let mut rnd = move || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        for cam in [test_camera("a", 0.0), test_camera("b", 2.0)] {
+            let (mut culled, mut invisible) = (0, 0);
+            for _ in 0..20_000 {
+                let b = Box3D::new(
+                    [rnd() * 80.0 - 40.0, rnd() * 80.0 - 40.0, rnd() * 10.0 - 5.0],
+                    [0.3 + 8.0 * rnd(), 0.3 + 3.0 * rnd(), 0.3 + 3.0 * rnd()],
+                    rnd() * 7.0 - 3.5,
+                );
+                let full = cam.project_corners(&b);
+                if !cam.may_see(&b) {
+                    assert!(full.is_none(), "{b:?} culled but projects to {full:?}");
+                    culled += 1;
+                }
+                invisible += usize::from(full.is_none());
+            }
+            assert!(
+                culled * 10 >= invisible * 8,
+                "{culled} culled of {invisible}"
+            );
+        }
     }
 }
 

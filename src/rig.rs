@@ -211,6 +211,23 @@ impl Rig {
         Self::builtin(include_str!("../config/rigs/surround.toml"), "surround")
     }
 
+    /// The shipped roadside-pole rig (`config/rigs/pole.toml`): LiDAR and six cameras 5 m up.
+    pub fn pole() -> Self {
+        Self::builtin(include_str!("../config/rigs/pole.toml"), "pole")
+    }
+
+    /// A shipped rig by name: `kitti`, `surround` or `pole`.
+    pub fn named(name: &str) -> Result<Self> {
+        match name {
+            "kitti" => Ok(Self::kitti()),
+            "surround" => Ok(Self::surround()),
+            "pole" => Ok(Self::pole()),
+            _ => Err(Error::Config(format!(
+                "unknown rig {name:?}; shipped: kitti, surround, pole"
+            ))),
+        }
+    }
+
     fn builtin(text: &str, name: &str) -> Self {
         match Self::from_toml(text) {
             Ok(r) => r,
@@ -290,7 +307,7 @@ mod tests {
     /// A point 20 m along each camera's optical axis projects onto its principal point.
     #[test]
     fn point_ahead_projects_to_image_centre() {
-        for rig in [Rig::kitti(), Rig::surround()] {
+        for rig in [Rig::kitti(), Rig::surround(), Rig::pole()] {
             assert!(!rig.cameras.is_empty());
             for spec in &rig.cameras {
                 let cam = spec.camera();
@@ -322,32 +339,41 @@ mod tests {
         assert!(close(v, c.cy - c.fy * 0.08 / 9.73, 1e-6), "{v}");
     }
 
-    /// Six cameras of about 65–70° that together see every bearing at 20 m.
+    /// Six cameras of about 65–70° that together see every bearing at 20 m, 1 m above the
+    /// ground (the surround rig on a roof, the pole rig tilted down from 5 m).
     #[test]
-    fn surround_rig_covers_every_bearing() {
-        let rig = Rig::surround();
-        assert_eq!(rig.cameras.len(), 6);
-        for s in &rig.cameras {
-            let fov = s.hfov_deg();
-            assert!((65.0..=70.0).contains(&fov), "{}: {fov}", s.name);
-            assert_eq!((s.width, s.height), (1600.0, 900.0));
+    fn surround_and_pole_rigs_cover_every_bearing() {
+        for rig in [Rig::surround(), Rig::pole()] {
+            assert_eq!(rig.cameras.len(), 6);
+            for s in &rig.cameras {
+                let fov = s.hfov_deg();
+                assert!((65.0..=70.0).contains(&fov), "{}: {fov}", s.name);
+                assert_eq!((s.width, s.height), (1600.0, 900.0));
+            }
+            let cams = rig.cameras();
+            let z = rig.ground_z + 1.0;
+            for tenth in 0..3600 {
+                let a = (f64::from(tenth) / 10.0).to_radians();
+                let p = [20.0 * a.cos(), 20.0 * a.sin(), z];
+                let seen = cams.iter().filter(|c| {
+                    c.project_point(p)
+                        .is_some_and(|[u, v]| u >= 0.0 && u < c.width && v >= 0.0 && v < c.height)
+                });
+                assert!(
+                    seen.count() >= 1,
+                    "{}: bearing {} deg not seen",
+                    rig.name,
+                    a.to_degrees()
+                );
+            }
         }
-        let cams = rig.cameras();
-        let z = rig
-            .cameras
-            .iter()
-            .map(|c| c.pose.translation[2])
-            .sum::<f64>()
-            / 6.0;
-        for tenth in 0..3600 {
-            let a = (f64::from(tenth) / 10.0).to_radians();
-            let p = [20.0 * a.cos(), 20.0 * a.sin(), z];
-            let seen = cams.iter().filter(|c| {
-                c.project_point(p)
-                    .is_some_and(|[u, v]| u >= 0.0 && u < c.width && v >= 0.0 && v < c.height)
-            });
-            assert!(seen.count() >= 1, "bearing {} deg not seen", a.to_degrees());
-        }
+        // The pole's cameras look 8° down: the horizon is fy·tan 8° above the centre.
+        let pole = Rig::pole();
+        let c = &pole.cameras[0];
+        let z = c.pose.translation[2];
+        let [_, v] = c.camera().project_point([1e6, 0.0, z]).unwrap();
+        let expect = c.cy - c.fy * 8f64.to_radians().tan();
+        assert!(close(v, expect, 0.01), "{v} vs {expect}");
     }
 
     #[test]

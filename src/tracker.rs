@@ -2,13 +2,14 @@
 //! lifecycle (algorithm.md §1–§6). No I/O and no networking: the same code runs offline and in
 //! the tracker node.
 
-use crate::association::{Affinity, match_pairs};
+use crate::association::{Affinity, IntervalIndex, match_pairs};
 use crate::config::{ClassParams, FirstStageMetric, ScoreRule, TrackerConfig};
 use crate::detection::{Detection2D, Detection3D};
 use crate::fusion::fuse;
 use crate::geometry::{Box2D, Box3D, Camera, ground_distance, iou_3d, scaled_distance};
 use crate::kalman::{KalmanFilter, KalmanModel};
 use nalgebra::Matrix4;
+use std::time::{Duration, Instant};
 
 /// How a track was updated in the latest frame.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
@@ -87,6 +88,73 @@ pub struct TrackerStats {
     pub rejected_detections: u64,
 }
 
+/// Where a tracker's time goes, summed over frames (see [`Tracker::set_profiling`]).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct PhaseTimes {
+    /// Score filters, checks, detections into the world frame.
+    pub input: Duration,
+    /// Fusion of 3D and 2D detections in every camera.
+    pub fusion: Duration,
+    /// Kalman prediction of every track.
+    pub predict: Duration,
+    /// First-stage association and 3D updates.
+    pub first_stage: Duration,
+    /// Second-stage association (track projections into every camera) and 2D updates.
+    pub second_stage: Duration,
+    /// Death, birth and the report.
+    pub birth_report: Duration,
+}
+
+impl PhaseTimes {
+    pub fn total(&self) -> Duration {
+        self.input
+            + self.fusion
+            + self.predict
+            + self.first_stage
+            + self.second_stage
+            + self.birth_report
+    }
+
+    /// Adds another run's times.
+    pub fn add(&mut self, o: &PhaseTimes) {
+        self.input += o.input;
+        self.fusion += o.fusion;
+        self.predict += o.predict;
+        self.first_stage += o.first_stage;
+        self.second_stage += o.second_stage;
+        self.birth_report += o.birth_report;
+    }
+
+    /// `(name, duration)` of every phase, in step order.
+    pub fn phases(&self) -> [(&'static str, Duration); 6] {
+        [
+            ("input", self.input),
+            ("fusion", self.fusion),
+            ("predict", self.predict),
+            ("first stage", self.first_stage),
+            ("second stage", self.second_stage),
+            ("birth+report", self.birth_report),
+        ]
+    }
+}
+
+/// The running clock of [`PhaseTimes`].
+struct Profile {
+    times: PhaseTimes,
+    last: Instant,
+}
+
+impl Profile {
+    /// Adds the time since the previous lap to the phase `field` selects.
+    fn lap(p: &mut Option<Profile>, field: fn(&mut PhaseTimes) -> &mut Duration) {
+        if let Some(p) = p {
+            let now = Instant::now();
+            *field(&mut p.times) += now - p.last;
+            p.last = now;
+        }
+    }
+}
+
 /// The tracker of one sensor rig.
 pub struct Tracker {
     params: Vec<ClassParams>,
@@ -98,6 +166,7 @@ pub struct Tracker {
     frame_count: u64,
     last_time: Option<f64>,
     stats: TrackerStats,
+    profile: Option<Profile>,
 }
 
 impl Tracker {
@@ -114,7 +183,22 @@ impl Tracker {
             frame_count: 0,
             last_time: None,
             stats: TrackerStats::default(),
+            profile: None,
         }
+    }
+
+    /// Measures where the time of [`Tracker::step`] goes (a clock read between phases), from
+    /// now on; `false` stops and forgets it.
+    pub fn set_profiling(&mut self, on: bool) {
+        self.profile = on.then(|| Profile {
+            times: PhaseTimes::default(),
+            last: Instant::now(),
+        });
+    }
+
+    /// The phase times since profiling was switched on (`None`: it is off).
+    pub fn phase_times(&self) -> Option<PhaseTimes> {
+        self.profile.as_ref().map(|p| p.times)
     }
 
     /// Ids of new tracks start at `first` (a restarted tracker stays unique by passing a base
@@ -169,6 +253,9 @@ impl Tracker {
 
     /// As [`Tracker::step`], writing into `out` (cleared first).
     pub fn step_into(&mut self, input: &FrameInput, out: &mut Vec<TrackReport>) {
+        if let Some(p) = &mut self.profile {
+            p.last = Instant::now();
+        }
         out.clear();
         self.frame_count += 1;
         self.stats.frames += 1;
@@ -225,6 +312,8 @@ impl Tracker {
             .map(|d| d.bbox.transformed(&ego_pose))
             .collect();
 
+        Profile::lap(&mut self.profile, |t| &mut t.input);
+
         // 1. Fusion (in the ego frame, where the cameras are calibrated).
         let instances = fuse(
             &dets3d,
@@ -234,6 +323,7 @@ impl Tracker {
             self.cfg.tracker.matching,
             self.cfg.tracker.multi_camera_fusion,
         );
+        Profile::lap(&mut self.profile, |t| &mut t.fusion);
 
         // Every track predicts to this frame's time, every frame.
         for t in &mut self.tracks {
@@ -245,6 +335,7 @@ impl Tracker {
             t.matched2d = None;
         }
         let predicted: Vec<Box3D> = self.tracks.iter().map(|t| t.kf.state_box()).collect();
+        Profile::lap(&mut self.profile, |t| &mut t.predict);
 
         let mut track_matched = vec![false; self.tracks.len()];
         let mut inst_matched = vec![false; instances.len()];
@@ -260,10 +351,54 @@ impl Tracker {
             let inst3d: Vec<usize> = (0..instances.len())
                 .filter(|&k| instances[k].class == class && instances[k].det3d.is_some())
                 .collect();
-            let aff = Affinity::build(inst3d.len(), trk_idx.len(), |i, j| {
+            let pair = |i: usize, j: usize| {
                 let det = instances[inst3d[i]].det3d.map(|d| &world3d[d])?;
                 first_stage_affinity(metric, det, &predicted[trk_idx[j]], p.first_stage_threshold)
-            });
+            };
+            // The spatial gate: no admissible pair is farther apart in x than this.
+            let theta = p.first_stage_threshold;
+            let aff = match metric {
+                FirstStageMetric::ScaledDistance | FirstStageMetric::GroundDistance
+                    if theta.is_finite() =>
+                {
+                    // Both distances are at least |Δx|.
+                    let index = IntervalIndex::new(trk_idx.iter().enumerate().map(|(j, &k)| {
+                        let x = predicted[k].center[0];
+                        (j, x, x)
+                    }));
+                    Affinity::build_sparse(
+                        inst3d.len(),
+                        trk_idx.len(),
+                        |i, out| {
+                            if let Some(d) = instances[inst3d[i]].det3d {
+                                let x = world3d[d].center[0];
+                                index.query(x - theta, x + theta, out);
+                            }
+                        },
+                        pair,
+                    )
+                }
+                FirstStageMetric::Iou3d => {
+                    // Overlapping footprints are within the sum of their half-diagonals in x.
+                    let reach = |b: &Box3D| 0.5 * b.size[0].hypot(b.size[1]) * (1.0 + 1e-9);
+                    let index = IntervalIndex::new(trk_idx.iter().enumerate().map(|(j, &k)| {
+                        let b = &predicted[k];
+                        (j, b.center[0] - reach(b), b.center[0] + reach(b))
+                    }));
+                    Affinity::build_sparse(
+                        inst3d.len(),
+                        trk_idx.len(),
+                        |i, out| {
+                            if let Some(d) = instances[inst3d[i]].det3d {
+                                let b = &world3d[d];
+                                index.query(b.center[0] - reach(b), b.center[0] + reach(b), out);
+                            }
+                        },
+                        pair,
+                    )
+                }
+                _ => Affinity::build(inst3d.len(), trk_idx.len(), pair),
+            };
             for (i, j) in match_pairs(matching, &aff) {
                 let (ii, tk) = (inst3d[i], trk_idx[j]);
                 inst_matched[ii] = true;
@@ -282,6 +417,8 @@ impl Tracker {
                 }
             }
 
+            Profile::lap(&mut self.profile, |t| &mut t.first_stage);
+
             // 3. Second stage: 2D-only instances ↔ tracks left from the first stage.
             let left: Vec<usize> = trk_idx
                 .iter()
@@ -293,6 +430,10 @@ impl Tracker {
             }
             // Per track, its best (largest-area) camera match: (camera, instance, track box area).
             let mut best: Vec<Option<(usize, usize, f64)>> = vec![None; left.len()];
+            let left_ego: Vec<Box3D> = left
+                .iter()
+                .map(|&k| predicted[k].transformed(&ego_from_world))
+                .collect();
             for (c, cam) in self.cameras.iter().enumerate() {
                 let inst2d: Vec<usize> = (0..instances.len())
                     .filter(|&k| {
@@ -307,17 +448,34 @@ impl Tracker {
                 }
                 let track_boxes: Vec<Option<Box2D>> = left
                     .iter()
-                    .map(|&k| {
-                        let ego = predicted[k].transformed(&ego_from_world);
-                        cam.project_box(&ego)
+                    .zip(&left_ego)
+                    .map(|(&k, ego)| {
+                        cam.project_box(ego)
                             .or(self.tracks[k].boxes2d.get(c).copied().flatten())
                     })
                     .collect();
-                let aff = Affinity::build(inst2d.len(), left.len(), |i, j| {
-                    let (_, jd) = instances[inst2d[i]].det2d?;
-                    let iou = track_boxes[j]?.iou(&dets2d[c][jd].bbox);
-                    (iou >= p.second_stage_iou && iou > 0.0).then_some(iou)
-                });
+                // Boxes with a positive IoU overlap in x.
+                let index = IntervalIndex::new(
+                    track_boxes
+                        .iter()
+                        .enumerate()
+                        .filter_map(|(j, b)| b.map(|b| (j, b.x1, b.x2))),
+                );
+                let aff = Affinity::build_sparse(
+                    inst2d.len(),
+                    left.len(),
+                    |i, out| {
+                        if let Some((_, jd)) = instances[inst2d[i]].det2d {
+                            let b = &dets2d[c][jd].bbox;
+                            index.query(b.x1, b.x2, out);
+                        }
+                    },
+                    |i, j| {
+                        let (_, jd) = instances[inst2d[i]].det2d?;
+                        let iou = track_boxes[j]?.iou(&dets2d[c][jd].bbox);
+                        (iou >= p.second_stage_iou && iou > 0.0).then_some(iou)
+                    },
+                );
                 for (i, j) in match_pairs(matching, &aff) {
                     let area = track_boxes[j].map_or(0.0, |b| b.area());
                     if best[j].is_none_or(|(_, _, a)| area > a) {
@@ -340,6 +498,7 @@ impl Tracker {
                 t.last_update = UpdateKind::TwoD { camera: c };
                 self.stats.updates_2d += 1;
             }
+            Profile::lap(&mut self.profile, |t| &mut t.second_stage);
         }
 
         // Death: time_since_update ≥ Age_max.
@@ -422,6 +581,7 @@ impl Tracker {
                 matched2d: t.matched2d,
             });
         }
+        Profile::lap(&mut self.profile, |t| &mut t.birth_report);
     }
 }
 

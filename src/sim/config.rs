@@ -197,6 +197,10 @@ pub struct SimConfig {
     pub frame_period: f64,
     /// Default number of frames.
     pub frames: usize,
+    /// The shipped rig the scene is made for (`surround`, `pole`, `kitti`; see
+    /// [`crate::rig::Rig::named`]); `eagermot sim --rig FILE` overrides it. Default: surround.
+    #[serde(default)]
+    pub rig: Option<String>,
     pub ego: EgoConfig,
     pub lidar: LidarModel,
     pub camera: CameraModel,
@@ -243,6 +247,9 @@ impl SimConfig {
 
     /// Checks every value; the error names the field.
     pub fn validate(&self) -> std::result::Result<(), String> {
+        if let Some(r) = &self.rig {
+            crate::rig::Rig::named(r).map_err(|e| format!("rig: {e}"))?;
+        }
         let pos = |f: &str, v: f64| {
             if v.is_finite() && v > 0.0 {
                 Ok(())
