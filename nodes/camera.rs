@@ -1,4 +1,5 @@
-//! `eagermot-camera`: replays one camera's 2D detections (image_02 of a KITTI sequence) on
+//! `eagermot-camera`: replays one camera's 2D detections (image_02 of a KITTI sequence, or one
+//! camera of a simulated scene's rig: `--sim DIR --camera NAME`) on
 //! `<prefix>/<site>/camera/<sensor>/boxes2d` and answers its calibration on `.../calib`.
 
 use clap::Parser;
@@ -20,6 +21,9 @@ struct Args {
     /// 2D detections laid out as `<class>/NNNN.txt` (default `<data>/detections/rrc`).
     #[arg(long)]
     det2d: Option<PathBuf>,
+    /// Which camera of the rig (required when it has several; the default sensor name).
+    #[arg(long)]
+    camera: Option<String>,
     /// Capture times offset from the LiDAR's, ms.
     #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
     offset_ms: f64,
@@ -32,12 +36,16 @@ struct Args {
 async fn main() -> anyhow::Result<()> {
     init_logging();
     let a = Args::parse();
-    let (cfg, seq) = a.replay.load(None, a.det2d.clone(), true)?;
+    let r = a.replay.load(None, a.det2d.clone(), true)?;
+    let c = r.camera(a.camera.as_deref())?;
+    let camera = r.cameras[c].clone();
     let session = a.zenoh.open().await?;
-    let mut o = a.replay.options("image_02");
+    let mut o = a.replay.options(&camera.name);
     o.offset_ms = a.offset_ms;
     o.jitter_ms = a.jitter_ms;
-    let s = replay::replay_camera(&session, &a.zenoh.keys(), &seq, &cfg.class_names(), &o).await?;
+    let names = r.config.class_names();
+    let keys = a.zenoh.keys();
+    let s = replay::replay_camera(&session, &keys, &r.frames, c, camera, &names, &o).await?;
     tracing::info!("published {} batches, {} boxes", s.frames, s.boxes);
     session.close().await.map_err(|e| anyhow::anyhow!("{e}"))?;
     Ok(())

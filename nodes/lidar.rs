@@ -1,5 +1,6 @@
 //! `eagermot-lidar`: replays a KITTI sequence's 3D detections (PointRCNN or KITTI label format)
-//! with its ego poses on `<prefix>/<site>/lidar/<sensor>/boxes3d`.
+//! or a simulated scene's (`--sim DIR`) with its ego poses on
+//! `<prefix>/<site>/lidar/<sensor>/boxes3d`.
 
 use clap::Parser;
 use eagermot::net::node::{ReplayArgs, init_logging};
@@ -29,11 +30,12 @@ struct Args {
 async fn main() -> anyhow::Result<()> {
     init_logging();
     let a = Args::parse();
-    let (cfg, seq) = a.replay.load(a.det3d.clone(), None, false)?;
+    let r = a.replay.load(a.det3d.clone(), None, false)?;
     let session = a.zenoh.open().await?;
-    let mut o = a.replay.options("velodyne");
+    let mut o = a.replay.options(&r.lidar);
     o.wait_cameras = a.wait_cameras;
-    let s = replay::replay_lidar(&session, &a.zenoh.keys(), &seq, &cfg.class_names(), &o).await?;
+    let names = r.config.class_names();
+    let s = replay::replay_lidar(&session, &a.zenoh.keys(), &r.frames, &names, &o).await?;
     tracing::info!("published {} sweeps, {} boxes", s.frames, s.boxes);
     session.close().await.map_err(|e| anyhow::anyhow!("{e}"))?;
     Ok(())

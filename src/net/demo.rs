@@ -165,10 +165,13 @@ pub async fn run_demo(o: &DemoOptions, work: &Path) -> Result<DemoReport> {
         names.clone(),
         names.clone(),
     );
-    let cam_task =
-        tokio::spawn(async move { replay_camera(&camera_session, &k1, &s1, &n1, &cam_opts).await });
-    let lidar_task =
-        tokio::spawn(async move { replay_lidar(&lidar_session, &k2, &s2, &n2, &lidar_opts).await });
+    let cam_task = tokio::spawn(async move {
+        let cam = s1.camera.clone();
+        replay_camera(&camera_session, &k1, &s1.frames, 0, cam, &n1, &cam_opts).await
+    });
+    let lidar_task = tokio::spawn(async move {
+        replay_lidar(&lidar_session, &k2, &s2.frames, &n2, &lidar_opts).await
+    });
 
     let bar = if o.progress {
         let b = ProgressBar::new(n as u64);

@@ -1,7 +1,7 @@
 //! What every node binary does first: logging, and the shared replay arguments.
 
 use crate::config::TrackerConfig;
-use crate::kitti::{Sequence, Sources, load_sequence};
+use crate::kitti::{Sources, load_sequence};
 use std::path::PathBuf;
 use std::time::Duration;
 
@@ -29,12 +29,15 @@ pub fn init_logging_quiet() {
 /// The arguments of a replay node.
 #[derive(Debug, Clone, clap::Args)]
 pub struct ReplayArgs {
-    /// Folder laid out like `data/kitti`.
+    /// Folder laid out like `data/kitti` ...
+    #[arg(long, required_unless_present = "sim", requires = "seq")]
+    pub data: Option<PathBuf>,
+    /// ... and its sequence number, e.g. 0001.
     #[arg(long)]
-    pub data: PathBuf,
-    /// Sequence number, e.g. 0001.
-    #[arg(long)]
-    pub seq: String,
+    pub seq: Option<String>,
+    /// Or a simulated scene folder (written by `eagermot sim`).
+    #[arg(long, conflicts_with_all = ["data", "seq"])]
+    pub sim: Option<PathBuf>,
     /// Tracker parameters (only the class names are used here); default config/kitti.toml.
     #[arg(long)]
     pub params: Option<PathBuf>,
@@ -64,19 +67,60 @@ pub struct ReplayArgs {
     pub min_interval_ms: f64,
 }
 
+/// What a replay node publishes: frames with their detections, and the cameras' calibrations
+/// in the order of `FrameInput::dets2d`.
+pub struct Replay {
+    pub config: TrackerConfig,
+    pub frames: Vec<crate::tracker::FrameInput>,
+    pub cameras: Vec<crate::geometry::Camera>,
+    /// The LiDAR's name (the default sensor name of a LiDAR node).
+    pub lidar: String,
+}
+
+impl Replay {
+    /// The index of the camera named `name`, or the only camera when `name` is `None`.
+    pub fn camera(&self, name: Option<&str>) -> anyhow::Result<usize> {
+        let names: Vec<&str> = self.cameras.iter().map(|c| c.name.as_str()).collect();
+        match name {
+            Some(n) => names.iter().position(|c| *c == n).ok_or_else(|| {
+                anyhow::anyhow!("no camera {n:?} in the rig (cameras: {})", names.join(", "))
+            }),
+            None if names.len() == 1 => Ok(0),
+            None => anyhow::bail!(
+                "the rig has {} cameras: choose one with --camera ({})",
+                names.len(),
+                names.join(", ")
+            ),
+        }
+    }
+}
+
 impl ReplayArgs {
-    /// The tracker parameters and the loaded sequence (3D, 2D or both detections).
+    /// The tracker parameters and the frames to publish (3D, 2D or both detections).
     pub fn load(
         &self,
         det3d: Option<PathBuf>,
         det2d: Option<PathBuf>,
         with_2d: bool,
-    ) -> anyhow::Result<(TrackerConfig, Sequence)> {
+    ) -> anyhow::Result<Replay> {
         let cfg = match &self.params {
             Some(p) => TrackerConfig::from_file(p)?,
             None => TrackerConfig::kitti(),
         };
-        let mut src = Sources::kitti(&self.data);
+        if let Some(dir) = &self.sim {
+            let ds = crate::sim::read_dataset(dir)?;
+            let frames = ds.frames.iter().map(|f| f.to_input(&cfg)).collect();
+            return Ok(Replay {
+                frames,
+                cameras: ds.rig.cameras(),
+                lidar: ds.rig.lidar.name.clone(),
+                config: cfg,
+            });
+        }
+        let (Some(data), Some(seq)) = (&self.data, &self.seq) else {
+            anyhow::bail!("give --data and --seq, or --sim");
+        };
+        let mut src = Sources::kitti(data);
         if let Some(d) = det3d {
             src.det3d = d;
         }
@@ -86,11 +130,16 @@ impl ReplayArgs {
         if !with_2d {
             src.det2d = None;
         }
-        let seq = load_sequence(&src, &self.seq, &cfg)?;
+        let seq = load_sequence(&src, seq, &cfg)?;
         for w in &seq.warnings {
             tracing::warn!("{w}");
         }
-        Ok((cfg, seq))
+        Ok(Replay {
+            cameras: vec![seq.camera.clone()],
+            frames: seq.frames,
+            lidar: "velodyne".into(),
+            config: cfg,
+        })
     }
 
     pub fn options(&self, default_sensor: &str) -> super::replay::ReplayOptions {

@@ -1,12 +1,13 @@
-//! Replay nodes: a KITTI sequence's 3D detections (with its ego poses) or one camera's 2D
-//! detections, published as a LiDAR or camera node would, paced in real time or in lock-step
+//! Replay nodes: a recorded or simulated sequence's 3D detections (with its ego poses) or one
+//! camera's 2D detections, published as a LiDAR or camera node would, paced in real time or in lock-step
 //! with the tracker (the next frame only after the tracks of the previous one are out), so that
 //! a networked run is exactly reproducible.
 
 use super::keys::Keys;
 use super::monitor::query_status;
 use super::publish::{CameraPublisher, LidarPublisher};
-use crate::kitti::Sequence;
+use crate::geometry::Camera;
+use crate::tracker::FrameInput;
 use crate::wire::{self, Box2DMsg, Box3DMsg, Limits, Pose, TrackFrame};
 use anyhow::{Result, anyhow, bail};
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
@@ -201,11 +202,12 @@ async fn sleep_until_wall(target_ns: u64) {
     }
 }
 
-/// Replays a sequence's 3D detections as a LiDAR node.
+/// Replays the 3D detections and ego poses of a sequence of frames (a KITTI sequence's or a
+/// simulated scene's) as a LiDAR node; frame `f` is sweep `f`.
 pub async fn replay_lidar(
     session: &zenoh::Session,
     keys: &Keys,
-    seq: &Sequence,
+    frames: &[FrameInput],
     class_names: &[String],
     o: &ReplayOptions,
 ) -> Result<ReplayStats> {
@@ -227,7 +229,7 @@ pub async fn replay_lidar(
     let period = period_ns(o.rate_hz);
     let mut rng = Rng::new(o.seed ^ 0x11);
     let mut stats = ReplayStats::default();
-    for (f, frame) in seq.frames.iter().enumerate() {
+    for (f, frame) in frames.iter().enumerate() {
         let capture = epoch + f as u64 * period;
         if !o.lockstep {
             sleep_until_wall(capture).await;
@@ -262,18 +264,20 @@ pub async fn replay_lidar(
     Ok(stats)
 }
 
-/// Replays camera 0's 2D detections of a sequence as a camera node (answering its
-/// calibration). In lock-step it publishes frame N+1 when the track frame of sweep N is out;
-/// in real time at the LiDAR's capture times plus the offset and jitter, resuming at the
-/// current frame when started late (a restarted camera).
+/// Replays the 2D detections of camera `cam_index` of a sequence of frames as a camera node
+/// with calibration `camera` (which it answers). In lock-step it publishes frame N+1 when the
+/// track frame of sweep N is out; in real time at the LiDAR's capture times plus the offset
+/// and jitter, resuming at the current frame when started late (a restarted camera).
 pub async fn replay_camera(
     session: &zenoh::Session,
     keys: &Keys,
-    seq: &Sequence,
+    frames: &[FrameInput],
+    cam_index: usize,
+    camera: Camera,
     class_names: &[String],
     o: &ReplayOptions,
 ) -> Result<ReplayStats> {
-    let mut publ = CameraPublisher::new(session, keys, &o.sensor, seq.camera.clone()).await?;
+    let mut publ = CameraPublisher::new(session, keys, &o.sensor, camera).await?;
     let (_sub, mut tracks) = track_seqs(session, keys).await?;
     wait_for_tracker(session, keys, o.timeout).await?;
     // Publish only once the tracker has this camera's calibration (else the first batches
@@ -301,7 +305,7 @@ pub async fn replay_camera(
             0
         }
     };
-    for (f, frame) in seq.frames.iter().enumerate().skip(start) {
+    for (f, frame) in frames.iter().enumerate().skip(start) {
         let jitter = rng.symmetric() * o.jitter_ms;
         let delay = (rng.symmetric() + 1.0) / 2.0 * o.publish_delay_ms;
         let capture =
@@ -319,7 +323,7 @@ pub async fn replay_camera(
         }
         let boxes: Vec<Box2DMsg> = frame
             .dets2d
-            .first()
+            .get(cam_index)
             .map(|v| {
                 v.iter()
                     .map(|d| Box2DMsg {
@@ -336,7 +340,7 @@ pub async fn replay_camera(
         stats.frames += 1;
     }
     // Stay reachable (calibration) until the last sweep's tracks are out.
-    if let Some(last) = seq.frames.len().checked_sub(1) {
+    if let Some(last) = frames.len().checked_sub(1) {
         let _ = wait_track(&mut tracks, last as u64, o.timeout).await;
     }
     Ok(stats)

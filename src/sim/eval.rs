@@ -208,35 +208,89 @@ pub fn format_tracks(
     frames: &[Vec<TrackReport>],
     class_names: &[String],
 ) -> SceneText {
-    let n = scene.cameras.len();
     let types: Vec<String> = class_names.iter().map(|c| kitti_type(c)).collect();
+    format_lines(
+        scene,
+        frames.iter().enumerate().flat_map(|(k, tracks)| {
+            let types = &types;
+            tracks.iter().map(move |r| {
+                let ty = types.get(r.class).map_or("Unknown", String::as_str);
+                (k, r.id, ty.to_string(), r.ego, r.score)
+            })
+        }),
+    )
+}
+
+/// Track frames received over the network as KITTI result lines: the frame is the LiDAR
+/// batch's sequence number (a replay numbers sweeps by frame), the ego-frame box the world box
+/// brought back with the frame's ego pose.
+pub fn format_track_frames(scene: &SimScene, frames: &[crate::wire::TrackFrame]) -> SceneText {
+    format_lines(
+        scene,
+        frames.iter().flat_map(|f| {
+            let frame = f.lidar_seq.and_then(|v| usize::try_from(v).ok());
+            let ego_from_world = f
+                .ego_pose
+                .to_matrix()
+                .try_inverse()
+                .unwrap_or_else(nalgebra::Matrix4::identity);
+            f.tracks.iter().filter_map(move |t| {
+                let world = Box3D::new(t.center, t.size, t.yaw);
+                Some((
+                    frame?,
+                    t.id,
+                    kitti_type(&t.class),
+                    world.transformed(&ego_from_world),
+                    t.score,
+                ))
+            })
+        }),
+    )
+}
+
+/// `(frame, id, KITTI type, ego box, score)` as KITTI lines, 3D and per camera.
+fn format_lines(
+    scene: &SimScene,
+    tracks: impl Iterator<Item = (usize, u64, String, Box3D, f64)>,
+) -> SceneText {
     let mut t = SceneText {
         lines_3d: String::new(),
-        lines_2d: vec![String::new(); n],
+        lines_2d: vec![String::new(); scene.cameras.len()],
     };
-    for (k, tracks) in frames.iter().enumerate() {
-        for r in tracks {
-            let h = Head {
-                frame: k,
-                id: r.id,
-                ty: types.get(r.class).map_or("Unknown", String::as_str),
-                occ: 0,
-                score: Some(r.score),
-            };
-            push_line(
-                &mut t.lines_3d,
-                &h,
-                scene.largest_projection(&r.ego),
-                &r.ego,
-            );
-            for (c, cam) in scene.cameras.iter().enumerate() {
-                if let Some(b) = cam.project_box(&r.ego) {
-                    push_line(&mut t.lines_2d[c], &h, Some(b), &r.ego);
-                }
+    for (frame, id, ty, ego, score) in tracks {
+        let h = Head {
+            frame,
+            id,
+            ty: &ty,
+            occ: 0,
+            score: Some(score),
+        };
+        push_line(&mut t.lines_3d, &h, scene.largest_projection(&ego), &ego);
+        for (c, cam) in scene.cameras.iter().enumerate() {
+            if let Some(b) = cam.project_box(&ego) {
+                push_line(&mut t.lines_2d[c], &h, Some(b), &ego);
             }
         }
     }
     t
+}
+
+/// The evaluator's inputs of a scene from formatted tracker text (paths for messages only).
+pub fn text_inputs(scene: &SimScene, text: SceneText) -> Vec<(PathBuf, Option<String>)> {
+    let mut files = vec![(
+        PathBuf::from(format!("<memory>/{}.txt", scene.name)),
+        Some(text.lines_3d),
+    )];
+    for (c, t) in text.lines_2d.into_iter().enumerate() {
+        files.push((
+            PathBuf::from(format!(
+                "<memory>/{}/{}.txt",
+                scene.cameras[c].name, scene.name
+            )),
+            Some(t),
+        ));
+    }
+    files
 }
 
 /// Writes `<out>/<scene>.txt` and `<out>/<camera>/<scene>.txt`.
@@ -419,20 +473,7 @@ pub fn track_and_evaluate_scene(
     min_score: &[f64],
 ) -> Result<(Report, SimTrackSummary)> {
     let (frames, sum) = track_scene(scene, cfg, min_score);
-    let text = format_tracks(scene, &frames, &cfg.class_names());
-    let mut files = vec![(
-        PathBuf::from(format!("<memory>/{}.txt", scene.name)),
-        Some(text.lines_3d),
-    )];
-    for (c, t) in text.lines_2d.into_iter().enumerate() {
-        files.push((
-            PathBuf::from(format!(
-                "<memory>/{}/{}.txt",
-                scene.cameras[c].name, scene.name
-            )),
-            Some(t),
-        ));
-    }
+    let files = text_inputs(scene, format_tracks(scene, &frames, &cfg.class_names()));
     let report = evaluate_scenes(vec![scene_inputs(scene, &files)?], &Class::ALL)?;
     Ok((report, sum))
 }

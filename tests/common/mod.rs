@@ -32,3 +32,48 @@ pub fn temp_dir(name: &str) -> PathBuf {
     std::fs::create_dir_all(&p).expect("create test output folder");
     p
 }
+
+pub fn close(a: f64, b: f64) -> bool {
+    (a - b).abs() <= 1e-4 || (a.is_nan() && b.is_nan())
+}
+
+/// Every metric of both protocols equal to 0.01 (percent), counts exactly.
+pub fn assert_same(net: &eagermot::eval::Report, off: &eagermot::eval::Report) {
+    for c in eagermot::eval::Class::ALL {
+        let (n, o) = (net.class(c).unwrap(), off.class(c).unwrap());
+        match (&n.kitti3d, &o.kitti3d) {
+            (Some(n), Some(o)) => {
+                for (name, x, y) in [
+                    ("sAMOTA", n.samota, o.samota),
+                    ("AMOTA", n.amota, o.amota),
+                    ("AMOTP", n.amotp, o.amotp),
+                    ("MOTA", n.mota, o.mota),
+                    ("MOTP", n.motp, o.motp),
+                    ("recall", n.recall, o.recall),
+                    ("precision", n.precision, o.precision),
+                ] {
+                    assert!(close(x, y), "{c} {name}: network {x} vs offline {y}");
+                }
+                assert_eq!(
+                    (n.ids, n.frag, n.fp, n.fn_),
+                    (o.ids, o.frag, o.fp, o.fn_),
+                    "{c} counts"
+                );
+            }
+            (None, None) => {}
+            _ => panic!("{c}: one run has no 3D result"),
+        }
+        if let (Some(n), Some(o)) = (&n.kitti2d, &o.kitti2d) {
+            for (name, x, y) in [
+                ("HOTA", n.hota, o.hota),
+                ("DetA", n.deta, o.deta),
+                ("AssA", n.assa, o.assa),
+                ("MOTA", n.mota, o.mota),
+                ("IDF1", n.idf1, o.idf1),
+            ] {
+                assert!(close(x, y), "{c} 2D {name}: network {x} vs offline {y}");
+            }
+            assert_eq!(n.idsw, o.idsw, "{c} IDSW");
+        }
+    }
+}
