@@ -2,11 +2,15 @@
 //! SPLIT KEY=VALUE...`, each argument a TOML override of config/kitti.toml such as
 //! `classes.pedestrian.seg_score=0.5`; `|`-separated values (`classes.car.max_age=3|5`) make a
 //! grid. Prints sAMOTA/MOTA (Protocol A) and HOTA (Protocol B) per class for each combination.
-//! Tune on train; report on val.
+//! Tune on train; report on val. SPLIT `sim-train` (seeds 1–3) or `sim-val` (seeds 101–103)
+//! runs the simulator's urban-intersection, highway and roadside presets instead.
 
 use eagermot::config::TrackerConfig;
 use eagermot::kitti::{Sources, split};
 use eagermot::offline::track_and_evaluate;
+use eagermot::rig::Rig;
+use eagermot::sim::eval::{SimScene, track_and_evaluate_scenes};
+use eagermot::sim::{Dataset, Sim, SimConfig};
 use std::path::PathBuf;
 
 fn set(doc: &mut toml::Table, key: &str, value: &str) {
@@ -33,7 +37,39 @@ fn main() {
         return;
     };
     let data = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/data/kitti");
-    let seqs = split(split_name).expect("split");
+    let sim_seeds: Option<[u64; 3]> = match split_name.as_str() {
+        "sim-train" => Some([1, 2, 3]),
+        "sim-val" => Some([101, 102, 103]),
+        _ => None,
+    };
+    let datasets: Vec<(String, Dataset)> = sim_seeds
+        .map(|seeds| {
+            ["urban-intersection", "highway", "roadside"]
+                .iter()
+                .flat_map(|p| seeds.iter().map(move |s| (*p, *s)))
+                .map(|(p, s)| {
+                    let config = SimConfig::preset(p).expect("preset");
+                    let rig = Rig::named(config.rig.as_deref().unwrap_or("surround")).expect("rig");
+                    let sim = Sim::new(config.clone(), rig, s);
+                    let ds = Dataset {
+                        rig: sim.rig.clone(),
+                        config: Some(config.clone()),
+                        frames: sim.frames(config.frames).collect(),
+                    };
+                    (format!("{p}-{s}"), ds)
+                })
+                .collect()
+        })
+        .unwrap_or_default();
+    let scenes: Vec<SimScene> = datasets
+        .iter()
+        .map(|(n, d)| SimScene::new(n.clone(), d).expect("scene"))
+        .collect();
+    let seqs = if sim_seeds.is_some() {
+        Vec::new()
+    } else {
+        split(split_name).expect("split")
+    };
     let base = std::env::var("EAGERMOT_TUNE_BASE").unwrap_or_else(|_| "config/kitti.toml".into());
     let base_text = std::fs::read_to_string(&base).expect("base config");
     let mut combos: Vec<Vec<(String, String)>> = vec![vec![]];
@@ -63,7 +99,11 @@ fn main() {
         // EAGERMOT_MIN_SCORE=car=2,pedestrian=1: output thresholds (for the 2D protocol).
         let min = std::env::var("EAGERMOT_MIN_SCORE").unwrap_or_default();
         let min = eagermot::offline::parse_min_score(&min, &cfg).expect("min score");
-        let (rep, _) = track_and_evaluate(&src, &seqs, &cfg, &min).expect("run");
+        let rep = if scenes.is_empty() {
+            track_and_evaluate(&src, &seqs, &cfg, &min).expect("run").0
+        } else {
+            track_and_evaluate_scenes(&scenes, &cfg, &min).expect("run").0
+        };
         let mut line = c
             .iter()
             .map(|(k, v)| format!("{k}={v}"))

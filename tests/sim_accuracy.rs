@@ -90,7 +90,13 @@ fn ground_truth_as_results_is_perfect_and_a_shift_is_not() {
 
 #[test]
 fn two_d_detections_beat_no_2d_and_keep_far_tracks() {
-    let mut with = TrackerConfig::kitti();
+    // The KITTI-train-tuned parameters (on the simulator's train seeds 1–3 the same
+    // pedestrian values win: `cargo run --release --example tune -- sim-train ...`).
+    let mut with = TrackerConfig::from_file(std::path::Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/config/kitti-tuned.toml"
+    )))
+    .unwrap();
     with.tracker.use_2d = true;
     let mut without = with.clone();
     without.tracker.use_2d = false;
@@ -119,10 +125,15 @@ fn two_d_detections_beat_no_2d_and_keep_far_tracks() {
         assert_eq!(s3.from_2d_only, 0);
         assert!(s3.beyond_lidar * 10 < s2.beyond_lidar, "{preset}: {s3:?}");
         if preset == "urban-intersection" {
-            // Pedestrians: 2D helps HOTA clearly; their 3D MOTA only by a hair (2D-kept
-            // tracks drift in 3D: false positives), so it is reported, not asserted.
+            for c in [Class::Pedestrian, Class::Cyclist] {
+                assert!(
+                    mota(&r2, c) > mota(&r3, c) + 0.03,
+                    "{preset}: {c} MOTA {} vs {}",
+                    mota(&r2, c),
+                    mota(&r3, c)
+                );
+            }
             assert!(hota(&r2, Class::Pedestrian) > hota(&r3, Class::Pedestrian) + 0.03);
-            assert!(mota(&r2, Class::Cyclist) > mota(&r3, Class::Cyclist) + 0.03);
         }
     }
 }

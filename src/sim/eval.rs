@@ -472,8 +472,23 @@ pub fn track_and_evaluate_scene(
     cfg: &TrackerConfig,
     min_score: &[f64],
 ) -> Result<(Report, SimTrackSummary)> {
-    let (frames, sum) = track_scene(scene, cfg, min_score);
-    let files = text_inputs(scene, format_tracks(scene, &frames, &cfg.class_names()));
-    let report = evaluate_scenes(vec![scene_inputs(scene, &files)?], &Class::ALL)?;
-    Ok((report, sum))
+    let (r, mut s) = track_and_evaluate_scenes(std::slice::from_ref(scene), cfg, min_score)?;
+    Ok((r, s.pop().unwrap_or_default()))
+}
+
+/// Tracks several scenes and evaluates them together (pooled like KITTI sequences).
+pub fn track_and_evaluate_scenes(
+    scenes: &[SimScene],
+    cfg: &TrackerConfig,
+    min_score: &[f64],
+) -> Result<(Report, Vec<SimTrackSummary>)> {
+    let mut inputs = Vec::with_capacity(scenes.len());
+    let mut sums = Vec::with_capacity(scenes.len());
+    for scene in scenes {
+        let (frames, sum) = track_scene(scene, cfg, min_score);
+        let files = text_inputs(scene, format_tracks(scene, &frames, &cfg.class_names()));
+        inputs.push(scene_inputs(scene, &files)?);
+        sums.push(sum);
+    }
+    Ok((evaluate_scenes(inputs, &Class::ALL)?, sums))
 }
