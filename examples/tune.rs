@@ -102,7 +102,9 @@ fn main() {
         let rep = if scenes.is_empty() {
             track_and_evaluate(&src, &seqs, &cfg, &min).expect("run").0
         } else {
-            track_and_evaluate_scenes(&scenes, &cfg, &min).expect("run").0
+            track_and_evaluate_scenes(&scenes, &cfg, &min)
+                .expect("run")
+                .0
         };
         let mut line = c
             .iter()

@@ -472,7 +472,7 @@ fn camera_killed_and_restarted() {
         let r = Recorder::start(&x, &keys).await.unwrap();
         (x, r)
     });
-    let epoch = (now_ns() / 1_000_000_000 + 4) * 1_000_000_000;
+    let epoch = (now_ns() / 1_000_000_000 + 8) * 1_000_000_000;
     let ep = epoch.to_string();
     let cam_args = replay_args(&s, &data, seq, &["--epoch-ns", &ep, "--offset-ms", "20"]);
     let mut cam = Proc::spawn(CAMERA, &cam_args, &out.join("camera1.log"));

@@ -191,6 +191,16 @@ async fn wait_track(
     }
 }
 
+/// How many frames of a real-time replay starting at `epoch` are already past.
+fn late_frames(epoch: u64, period: u64) -> usize {
+    let now = wall_ns();
+    if now > epoch {
+        (now - epoch).div_ceil(period.max(1)) as usize
+    } else {
+        0
+    }
+}
+
 fn period_ns(rate_hz: f64) -> u64 {
     (1e9 / rate_hz.clamp(0.01, 10_000.0)).round() as u64
 }
@@ -229,7 +239,22 @@ pub async fn replay_lidar(
     let period = period_ns(o.rate_hz);
     let mut rng = Rng::new(o.seed ^ 0x11);
     let mut stats = ReplayStats::default();
-    for (f, frame) in frames.iter().enumerate() {
+    // In real time a sensor does not publish sweeps whose time has passed: started late (the
+    // tracker or the cameras were slow to come up), it begins at the current frame, as a
+    // camera replay does.
+    let start = if o.lockstep {
+        0
+    } else {
+        let late = late_frames(epoch, period);
+        if late > 0 {
+            tracing::warn!(
+                "started {:.0} ms after the capture time of frame 0: skipping {late} frames",
+                wall_ns().saturating_sub(epoch) as f64 / 1e6
+            );
+        }
+        late
+    };
+    for (f, frame) in frames.iter().enumerate().skip(start) {
         let capture = epoch + f as u64 * period;
         if !o.lockstep {
             sleep_until_wall(capture).await;
@@ -298,12 +323,7 @@ pub async fn replay_camera(
     let start = if o.lockstep {
         0
     } else {
-        let now = wall_ns();
-        if now > epoch {
-            (now - epoch).div_ceil(period) as usize
-        } else {
-            0
-        }
+        late_frames(epoch, period)
     };
     for (f, frame) in frames.iter().enumerate().skip(start) {
         let jitter = rng.symmetric() * o.jitter_ms;
