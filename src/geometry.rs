@@ -325,6 +325,17 @@ impl Camera {
     }
 }
 
+/// A deterministic uniform generator in [0, 1) for tests (xorshift64).
+#[cfg(test)]
+pub(crate) fn test_uniform(mut seed: u64) -> impl FnMut() -> f64 {
+    move || {
+        seed ^= seed << 13;
+        seed ^= seed >> 7;
+        seed ^= seed << 17;
+        (seed >> 11) as f64 / (1u64 << 53) as f64
+    }
+}
+
 /// A test camera at the ego origin, turned by `yaw` about z and looking along its +x:
 /// focal length 500 px, principal point (600, 200), 1200×400 px (±50° horizontally).
 #[cfg(test)]
@@ -451,13 +462,7 @@ mod tests {
     /// The frustum test never hides a box that projects, and does hide most that do not.
     #[test]
     fn frustum_test_is_conservative() {
-        let mut seed = 0x2545f4914f6cdd1du64;
-        let mut rnd = move || {
-            seed ^= seed << 13;
-            seed ^= seed >> 7;
-            seed ^= seed << 17;
-            (seed >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut rnd = test_uniform(0x2545f4914f6cdd1d);
         for cam in [test_camera("a", 0.0), test_camera("b", 2.0)] {
             let (mut culled, mut invisible) = (0, 0);
             for _ in 0..20_000 {
@@ -490,13 +495,7 @@ mod parry_cross_check {
     /// Our clipping agrees with parry's on generic (non-collinear) pairs of boxes.
     #[test]
     fn agrees_with_parry_on_generic_boxes() {
-        let mut seed = 0x9e3779b97f4a7c15u64;
-        let mut rnd = move || {
-            seed ^= seed << 13;
-            seed ^= seed >> 7;
-            seed ^= seed << 17;
-            (seed >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut rnd = test_uniform(0x9e3779b97f4a7c15);
         let mut compared = 0;
         for _ in 0..2000 {
             let a = Box3D::new(

@@ -22,19 +22,8 @@ fn replay_lockstep(
     seq: &str,
     logs: &std::path::Path,
 ) -> Vec<eagermot::wire::TrackFrame> {
-    let port = free_port();
     let site = format!("eq{seq}");
-    let mut targs = zenoh_flags(&site, Some(port), &[]);
-    targs.extend(strings(&[
-        "--deadline-ms",
-        "10000",
-        "--first-track-id",
-        "1",
-        "--run-for-s",
-        "120",
-    ]));
-    let tracker = Proc::spawn(TRACKER, &targs, &logs.join(format!("{seq}-tracker.log")));
-    wait_listening(port);
+    let (tracker, port) = lockstep_tracker(&site, &logs.join(format!("{seq}-tracker.log")));
     let rec = rt.block_on(async {
         let s = session(&site, port).await;
         let r = Recorder::start(&s, &Keys::new("eagermot", site.clone()))

@@ -38,19 +38,8 @@ fn six_camera_nodes_give_the_offline_numbers() {
     assert_eq!(cams.len(), 6);
 
     let rt = runtime();
-    let port = free_port();
     let site = "simnet";
-    let mut targs = zenoh_flags(site, Some(port), &[]);
-    targs.extend(strings(&[
-        "--deadline-ms",
-        "10000",
-        "--first-track-id",
-        "1",
-        "--run-for-s",
-        "120",
-    ]));
-    let tracker = Proc::spawn(TRACKER, &targs, &logs.join("tracker.log"));
-    wait_listening(port);
+    let (tracker, port) = lockstep_tracker(site, &logs.join("tracker.log"));
     let (session, rec) = rt.block_on(async {
         let s = session(site, port).await;
         let r = Recorder::start(&s, &Keys::new("eagermot", site))

@@ -140,3 +140,22 @@ pub fn wait_listening(port: u16) {
         std::thread::sleep(Duration::from_millis(20));
     }
 }
+
+/// A tracker process for lock-step replays on `site` (listening on a fresh port, a long
+/// deadline, ids from 1, stopping by itself after 120 s); returns it and its port once it
+/// listens.
+pub fn lockstep_tracker(site: &str, log: &Path) -> (Proc, u16) {
+    let port = free_port();
+    let mut args = zenoh_flags(site, Some(port), &[]);
+    args.extend(strings(&[
+        "--deadline-ms",
+        "10000",
+        "--first-track-id",
+        "1",
+        "--run-for-s",
+        "120",
+    ]));
+    let p = Proc::spawn(TRACKER, &args, log);
+    wait_listening(port);
+    (p, port)
+}
