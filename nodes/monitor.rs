@@ -34,6 +34,41 @@ struct Args {
     /// Live mode: stop after this many seconds.
     #[arg(long)]
     duration_s: Option<f64>,
+    /// Live mode: stop after this many track frames.
+    #[arg(long)]
+    frames: Option<usize>,
+    /// Live mode, on stopping: write the received track frames of a replayed simulated scene
+    /// (this folder) as result files for `eagermot eval sim` into `--out`.
+    #[arg(long, requires = "out")]
+    write_sim: Option<std::path::PathBuf>,
+    /// Where `--write-sim` writes.
+    #[arg(long)]
+    out: Option<std::path::PathBuf>,
+    /// Live mode: no table (for scripts).
+    #[arg(long)]
+    quiet: bool,
+}
+
+/// Writes the track frames of a replayed simulated scene as result files.
+fn write_sim(
+    scene_dir: &std::path::Path,
+    out: &std::path::Path,
+    frames: &[eagermot::wire::TrackFrame],
+) -> anyhow::Result<()> {
+    use eagermot::sim::eval::{SimScene, format_track_frames, write_tracks};
+    let ds = eagermot::sim::read_dataset(scene_dir)?;
+    let name = scene_dir
+        .file_name()
+        .and_then(|n| n.to_str())
+        .ok_or_else(|| anyhow::anyhow!("{}: no folder name", scene_dir.display()))?;
+    let scene = SimScene::new(name, &ds)?;
+    write_tracks(out, &scene, &format_track_frames(&scene, frames))?;
+    println!(
+        "{} track frames of scene {name} written to {}",
+        frames.len(),
+        out.display()
+    );
+    Ok(())
 }
 
 #[tokio::main(flavor = "multi_thread", worker_threads = 2)]
@@ -66,7 +101,7 @@ async fn main() -> anyhow::Result<()> {
         loop {
             tokio::time::sleep(Duration::from_millis(500)).await;
             let frames = rec.frames();
-            if frames.len() > shown {
+            if frames.len() > shown && !a.quiet {
                 shown = frames.len();
                 // The latest frame of each site.
                 let mut latest: Vec<_> = Vec::new();
@@ -84,9 +119,13 @@ async fn main() -> anyhow::Result<()> {
             }
             if a.duration_s
                 .is_some_and(|d| t0.elapsed().as_secs_f64() >= d)
+                || a.frames.is_some_and(|n| frames.len() >= n)
             {
                 break;
             }
+        }
+        if let (Some(dir), Some(out)) = (&a.write_sim, &a.out) {
+            write_sim(dir, out, &rec.frames())?;
         }
     }
     session.close().await.map_err(|e| anyhow::anyhow!("{e}"))?;

@@ -45,7 +45,7 @@ pub struct Track {
 }
 
 /// One frame of input. Boxes are in the ego frame; `ego_pose` maps ego → world.
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone, Default, PartialEq)]
 pub struct FrameInput {
     /// Capture time of the frame, seconds.
     pub time: f64,

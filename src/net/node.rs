@@ -30,7 +30,7 @@ pub fn init_logging_quiet() {
 #[derive(Debug, Clone, clap::Args)]
 pub struct ReplayArgs {
     /// Folder laid out like `data/kitti` ...
-    #[arg(long, required_unless_present = "sim", requires = "seq")]
+    #[arg(long, required_unless_present_any = ["sim", "sim_preset"], requires = "seq")]
     pub data: Option<PathBuf>,
     /// ... and its sequence number, e.g. 0001.
     #[arg(long)]
@@ -38,6 +38,19 @@ pub struct ReplayArgs {
     /// Or a simulated scene folder (written by `eagermot sim`).
     #[arg(long, conflicts_with_all = ["data", "seq"])]
     pub sim: Option<PathBuf>,
+    /// Or simulate live: a preset of config/sim/ (or a TOML file). Every node of a run
+    /// simulates the same scene from the same seed and publishes its own sensor's part.
+    #[arg(long, conflicts_with_all = ["data", "seq", "sim"])]
+    pub sim_preset: Option<String>,
+    /// Seed of the live simulation.
+    #[arg(long, default_value_t = 1)]
+    pub sim_seed: u64,
+    /// Frames of the live simulation (default: the preset's).
+    #[arg(long)]
+    pub sim_frames: Option<usize>,
+    /// Rig of the live simulation (TOML; default: the preset's).
+    #[arg(long)]
+    pub rig: Option<PathBuf>,
     /// Tracker parameters (only the class names are used here); default config/kitti.toml.
     #[arg(long)]
     pub params: Option<PathBuf>,
@@ -117,6 +130,26 @@ impl ReplayArgs {
                 config: cfg,
             });
         }
+        if let Some(preset) = &self.sim_preset {
+            use crate::sim::{Sim, SimConfig};
+            let config = if preset.ends_with(".toml") {
+                SimConfig::from_file(std::path::Path::new(preset))?
+            } else {
+                SimConfig::preset(preset)?
+            };
+            let rig = match &self.rig {
+                Some(p) => crate::rig::Rig::from_file(p)?,
+                None => crate::rig::Rig::named(config.rig.as_deref().unwrap_or("surround"))?,
+            };
+            let n = self.sim_frames.unwrap_or(config.frames);
+            let sim = Sim::new(config, rig, self.sim_seed);
+            return Ok(Replay {
+                frames: sim.frames(n).map(|f| f.to_input(&cfg)).collect(),
+                cameras: sim.rig.cameras(),
+                lidar: sim.rig.lidar.name.clone(),
+                config: cfg,
+            });
+        }
         let (Some(data), Some(seq)) = (&self.data, &self.seq) else {
             anyhow::bail!("give --data and --seq, or --sim");
         };
@@ -159,5 +192,66 @@ impl ReplayArgs {
             ),
             ..Default::default()
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::Parser;
+
+    #[derive(Parser)]
+    struct Cli {
+        #[command(flatten)]
+        r: ReplayArgs,
+    }
+
+    fn load(args: &[&str]) -> anyhow::Result<Replay> {
+        let cli = Cli::try_parse_from(std::iter::once("node").chain(args.iter().copied()))?;
+        cli.r.load(None, None, true)
+    }
+
+    /// A live simulation publishes exactly what the same scene's folder holds.
+    #[test]
+    fn live_simulation_equals_its_folder() {
+        use crate::sim::{DatasetWriter, Sim, SimConfig};
+        let dir = std::env::temp_dir().join(format!("eagermot-live-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let config = SimConfig::preset("highway").unwrap();
+        let sim = Sim::new(config, crate::rig::Rig::surround(), 7);
+        let mut w = DatasetWriter::create(&dir, &sim.rig, None).unwrap();
+        for f in sim.frames(15) {
+            w.write_frame(&f).unwrap();
+        }
+        w.finish().unwrap();
+        let live = load(&[
+            "--sim-preset",
+            "highway",
+            "--sim-seed",
+            "7",
+            "--sim-frames",
+            "15",
+        ])
+        .unwrap();
+        let file = load(&["--sim", dir.to_str().unwrap()]).unwrap();
+        assert_eq!(live.frames.len(), 15);
+        assert_eq!(live.frames, file.frames);
+        assert_eq!(live.cameras, file.cameras);
+        assert_eq!(live.lidar, "lidar_top");
+        assert_eq!(live.camera(Some("cam_back")).unwrap(), 3);
+        assert!(live.camera(None).is_err() && live.camera(Some("nope")).is_err());
+        // A different seed is a different scene; a source is required.
+        let other = load(&[
+            "--sim-preset",
+            "highway",
+            "--sim-seed",
+            "8",
+            "--sim-frames",
+            "15",
+        ]);
+        assert_ne!(other.unwrap().frames, file.frames);
+        assert!(load(&[]).is_err());
+        assert!(load(&["--sim-preset", "nope"]).is_err());
+        let _ = std::fs::remove_dir_all(&dir);
     }
 }
