@@ -511,6 +511,7 @@ fn camera_killed_and_restarted() {
     let frames = rec.frames();
     assert_eq!(frames.len(), 106);
     let fused: Vec<bool> = frames.iter().map(|f| !f.cameras.is_empty()).collect();
+    eprintln!("first frames fused: {:?}", &fused[..3]);
     // Frame 0 is left out: in real time the first sweep is sometimes stepped without its camera
     // batch (a start-up race, see the closing note); this test is about the kill and restart.
     let first_gap = fused
