@@ -34,7 +34,8 @@ enum Cmd {
         args: TrackArgs,
     },
     /// The networked system on this host: LiDAR, camera, tracker and monitor as Zenoh peers on
-    /// loopback, replaying the bundled KITTI sequence; ends with the evaluation table.
+    /// loopback, replaying the bundled KITTI sequence (or `--sim PRESET`: a simulated six-camera
+    /// scene); ends with the evaluation table.
     Demo {
         /// Lock-step (reproducible, as fast as possible) instead of 10 Hz real time.
         #[arg(long)]
@@ -48,6 +49,16 @@ enum Cmd {
         /// ... and this sequence of it.
         #[arg(long)]
         seq: Option<String>,
+        /// A simulated scene instead (a preset of config/sim/, e.g. urban-intersection): one
+        /// camera peer per camera of its rig.
+        #[arg(long, conflicts_with = "data")]
+        sim: Option<String>,
+        /// Seed of the simulated scene.
+        #[arg(long, default_value_t = 101)]
+        seed: u64,
+        /// Frames of the simulated scene (default: the preset's).
+        #[arg(long)]
+        frames: Option<usize>,
     },
     /// Simulate a scene (a preset of config/sim/) and write its detections and ground truth.
     Sim {
@@ -340,7 +351,12 @@ fn sim(a: SimArgs) -> Result<()> {
     Ok(())
 }
 
-fn demo(lockstep: bool, rate: f64, data: Option<(PathBuf, String)>) -> Result<()> {
+fn demo(
+    lockstep: bool,
+    rate: f64,
+    data: Option<(PathBuf, String)>,
+    sim: Option<(String, u64, Option<usize>)>,
+) -> Result<()> {
     eagermot::net::node::init_logging_quiet();
     let work = std::env::temp_dir().join(format!("eagermot-demo-{}", std::process::id()));
     std::fs::create_dir_all(&work).with_context(|| format!("creating {}", work.display()))?;
@@ -352,10 +368,11 @@ fn demo(lockstep: bool, rate: f64, data: Option<(PathBuf, String)>) -> Result<()
         lockstep,
         rate_hz: rate,
         data,
+        sim,
         progress: true,
     };
     println!(
-        "eagermot demo: LiDAR, camera, tracker and monitor nodes as Zenoh peers on 127.0.0.1, {}",
+        "eagermot demo: LiDAR, camera(s), tracker and monitor nodes as Zenoh peers on 127.0.0.1, {}",
         if lockstep {
             "lock-step".to_string()
         } else {
@@ -379,6 +396,14 @@ fn main() -> Result<()> {
             rate,
             data,
             seq,
-        } => demo(lockstep, rate, data.zip(seq)),
+            sim,
+            seed,
+            frames,
+        } => demo(
+            lockstep,
+            rate,
+            data.zip(seq),
+            sim.map(|p| (p, seed, frames)),
+        ),
     }
 }

@@ -2,7 +2,9 @@
 //! run as separate Zenoh peers on loopback (explicit endpoints, no multicast), replaying the
 //! KITTI val sequence bundled in `data/demo/kitti` (CC BY-NC-SA 3.0, see its README); at the
 //! end the monitor's recording is evaluated against the bundled ground truth, beside the
-//! offline run of the same tracker.
+//! offline run of the same tracker. With `--sim PRESET` it runs a simulated scene instead: one
+//! camera peer per camera of the preset's rig (six on the surround rig), evaluated with the
+//! simulator's ground truth (`crate::sim::eval`).
 
 use super::args::ZenohArgs;
 use super::monitor::{Recorder, format_status, query_status};
@@ -68,7 +70,123 @@ pub struct DemoOptions {
     pub rate_hz: f64,
     /// Another data folder and sequence instead of the bundled one.
     pub data: Option<(PathBuf, String)>,
+    /// A simulated scene instead: (preset, seed, frames; `None` = the preset's).
+    pub sim: Option<(String, u64, Option<usize>)>,
     pub progress: bool,
+}
+
+/// What the demo replays.
+enum Source {
+    Kitti {
+        data: PathBuf,
+        sources: Sources,
+        sequence: Box<crate::kitti::Sequence>,
+    },
+    Sim {
+        name: String,
+        ds: Box<crate::sim::Dataset>,
+    },
+}
+
+impl Source {
+    fn load(o: &DemoOptions, work: &Path, cfg: &crate::config::TrackerConfig) -> Result<Self> {
+        if let Some((preset, seed, frames)) = &o.sim {
+            let config = crate::sim::SimConfig::preset(preset)?;
+            let rig = crate::rig::Rig::named(config.rig.as_deref().unwrap_or("surround"))?;
+            let n = frames.unwrap_or(config.frames);
+            let sim = crate::sim::Sim::new(config.clone(), rig, *seed);
+            let ds = Box::new(crate::sim::Dataset {
+                rig: sim.rig.clone(),
+                config: Some(config),
+                frames: sim.frames(n).collect(),
+            });
+            return Ok(Source::Sim {
+                name: format!("{preset}-{seed}"),
+                ds,
+            });
+        }
+        let (data, seq) = match &o.data {
+            Some((d, s)) => (d.clone(), s.clone()),
+            None => {
+                let d = work.join("kitti");
+                write_bundled_data(&d)?;
+                (d, SEQ.to_string())
+            }
+        };
+        let sources = Sources::kitti(&data);
+        let sequence = Box::new(load_sequence(&sources, &seq, cfg)?);
+        Ok(Source::Kitti {
+            data,
+            sources,
+            sequence,
+        })
+    }
+
+    fn name(&self) -> String {
+        match self {
+            Source::Kitti { sequence, .. } => format!("KITTI sequence {}", sequence.name),
+            Source::Sim { name, .. } => format!("simulated scene {name}"),
+        }
+    }
+
+    /// The frames, the cameras (in `dets2d` order) and the LiDAR's name.
+    fn replay(
+        &self,
+        cfg: &crate::config::TrackerConfig,
+    ) -> (
+        Vec<crate::tracker::FrameInput>,
+        Vec<crate::geometry::Camera>,
+        String,
+    ) {
+        match self {
+            Source::Kitti { sequence, .. } => (
+                sequence.frames.clone(),
+                vec![sequence.camera.clone()],
+                "velodyne".into(),
+            ),
+            Source::Sim { ds, .. } => (
+                ds.frames.iter().map(|f| f.to_input(cfg)).collect(),
+                ds.rig.cameras(),
+                ds.rig.lidar.name.clone(),
+            ),
+        }
+    }
+
+    /// The networked run's and the offline run's evaluations.
+    fn evaluate(
+        &self,
+        frames: &[crate::wire::TrackFrame],
+        cfg: &crate::config::TrackerConfig,
+        work: &Path,
+    ) -> Result<(Report, Report)> {
+        match self {
+            Source::Kitti {
+                data,
+                sources,
+                sequence,
+            } => {
+                let seq = std::slice::from_ref(&sequence.name);
+                let results = work.join("results");
+                std::fs::create_dir_all(&results)?;
+                std::fs::write(
+                    results.join(format!("{}.txt", sequence.name)),
+                    format_track_frames(sequence, frames),
+                )?;
+                let network = evaluate_kitti(data, &results, seq, &Class::ALL)?;
+                let (offline, _) = track_and_evaluate(sources, seq, cfg, &[])?;
+                Ok((network, offline))
+            }
+            Source::Sim { name, ds } => {
+                use crate::sim::eval as se;
+                let scene = se::SimScene::new(name.clone(), ds)?;
+                let files = se::text_inputs(&scene, se::format_track_frames(&scene, frames));
+                let network =
+                    se::evaluate_scenes(vec![se::scene_inputs(&scene, &files)?], &Class::ALL)?;
+                let (offline, _) = se::track_and_evaluate_scene(&scene, cfg, &[])?;
+                Ok((network, offline))
+            }
+        }
+    }
 }
 
 /// What the demo measured.
@@ -100,18 +218,10 @@ fn free_port() -> Result<u16> {
 
 /// Runs the demo; `work` is a scratch folder (the data copy and the results).
 pub async fn run_demo(o: &DemoOptions, work: &Path) -> Result<DemoReport> {
-    let (data, seq) = match &o.data {
-        Some((d, s)) => (d.clone(), s.clone()),
-        None => {
-            let d = work.join("kitti");
-            write_bundled_data(&d)?;
-            (d, SEQ.to_string())
-        }
-    };
     let cfg = ServiceConfig::kitti();
-    let sources = Sources::kitti(&data);
-    let sequence = load_sequence(&sources, &seq, &cfg.tracker)?;
-    let n = sequence.frames.len();
+    let source = Source::load(o, work, &cfg.tracker)?;
+    let (frames_in, cameras, lidar_name) = source.replay(&cfg.tracker);
+    let n = frames_in.len();
     let names = cfg.tracker.class_names();
 
     let port = free_port()?;
@@ -130,7 +240,10 @@ pub async fn run_demo(o: &DemoOptions, work: &Path) -> Result<DemoReport> {
     let tracker = TrackerService::start(tracker_session.clone(), keys.clone(), scfg).await?;
     let monitor = peer().open().await?;
     let recorder = Recorder::start(&monitor, &keys).await?;
-    let camera_session = peer().open().await?;
+    let mut camera_sessions = Vec::with_capacity(cameras.len());
+    for _ in &cameras {
+        camera_sessions.push(peer().open().await?);
+    }
     let lidar_session = peer().open().await?;
 
     let now = std::time::SystemTime::now()
@@ -147,31 +260,37 @@ pub async fn run_demo(o: &DemoOptions, work: &Path) -> Result<DemoReport> {
         timeout: Duration::from_secs(30),
         ..Default::default()
     };
-    let cam_opts = ReplayOptions {
-        sensor: "image_02".into(),
-        offset_ms: if o.lockstep { 0.0 } else { 30.0 },
-        jitter_ms: if o.lockstep { 0.0 } else { 10.0 },
-        ..ro.clone()
-    };
+    let frames_in = std::sync::Arc::new(frames_in);
+    let names = std::sync::Arc::new(names);
+    let mut cam_tasks = Vec::with_capacity(cameras.len());
+    for (c, (cam, session)) in cameras.iter().zip(camera_sessions).enumerate() {
+        // In real time each camera comes 20–45 ms after the sweep, jittered by ±5 ms.
+        let cam_opts = ReplayOptions {
+            sensor: cam.name.clone(),
+            offset_ms: if o.lockstep {
+                0.0
+            } else {
+                20.0 + 5.0 * c as f64
+            },
+            jitter_ms: if o.lockstep { 0.0 } else { 5.0 },
+            seed: 1 + c as u64,
+            ..ro.clone()
+        };
+        let (k, f, nm, cam) = (keys.clone(), frames_in.clone(), names.clone(), cam.clone());
+        cam_tasks.push(tokio::spawn(async move {
+            let r = replay_camera(&session, &k, &f, c, cam, &nm, &cam_opts).await;
+            let _ = session.close().await;
+            r
+        }));
+    }
     let lidar_opts = ReplayOptions {
-        wait_cameras: 1,
+        sensor: lidar_name,
+        wait_cameras: cameras.len(),
         ..ro
     };
-    let (k1, k2, s1, s2, n1, n2) = (
-        keys.clone(),
-        keys.clone(),
-        sequence.clone(),
-        sequence.clone(),
-        names.clone(),
-        names.clone(),
-    );
-    let cam_task = tokio::spawn(async move {
-        let cam = s1.camera.clone();
-        replay_camera(&camera_session, &k1, &s1.frames, 0, cam, &n1, &cam_opts).await
-    });
-    let lidar_task = tokio::spawn(async move {
-        replay_lidar(&lidar_session, &k2, &s2.frames, &n2, &lidar_opts).await
-    });
+    let (k2, f2, n2) = (keys.clone(), frames_in.clone(), names.clone());
+    let lidar_task =
+        tokio::spawn(async move { replay_lidar(&lidar_session, &k2, &f2, &n2, &lidar_opts).await });
 
     let bar = if o.progress {
         let b = ProgressBar::new(n as u64);
@@ -188,7 +307,9 @@ pub async fn run_demo(o: &DemoOptions, work: &Path) -> Result<DemoReport> {
         tokio::time::sleep(Duration::from_millis(100)).await;
     }
     lidar_task.await.map_err(|e| anyhow!("lidar task: {e}"))??;
-    cam_task.await.map_err(|e| anyhow!("camera task: {e}"))??;
+    for t in cam_tasks {
+        t.await.map_err(|e| anyhow!("camera task: {e}"))??;
+    }
     // The last frames may still be in flight to the monitor.
     for _ in 0..50 {
         if recorder.len() >= n {
@@ -209,16 +330,9 @@ pub async fn run_demo(o: &DemoOptions, work: &Path) -> Result<DemoReport> {
         let _ = s.close().await;
     }
 
-    let results = work.join("results");
-    std::fs::create_dir_all(&results)?;
-    std::fs::write(
-        results.join(format!("{seq}.txt")),
-        format_track_frames(&sequence, &frames),
-    )?;
-    let network = evaluate_kitti(&data, &results, std::slice::from_ref(&seq), &Class::ALL)?;
-    let (offline, _) = track_and_evaluate(&sources, std::slice::from_ref(&seq), &cfg.tracker, &[])?;
+    let (network, offline) = source.evaluate(&frames, &cfg.tracker, work)?;
     Ok(DemoReport {
-        sequence: seq,
+        sequence: source.name(),
         network,
         offline,
         status,
@@ -229,11 +343,11 @@ pub async fn run_demo(o: &DemoOptions, work: &Path) -> Result<DemoReport> {
 /// Prints the demo's report.
 pub fn print_report(r: &DemoReport) {
     println!(
-        "KITTI sequence {}: {} track frames received by the monitor\n",
+        "{}: {} track frames received by the monitor\n",
         r.sequence, r.frames
     );
     print!("{}", format_status(std::slice::from_ref(&r.status)));
-    println!("\n== Networked run (LiDAR, camera, tracker, monitor as Zenoh peers on loopback)");
+    println!("\n== Networked run (LiDAR, camera(s), tracker, monitor as Zenoh peers on loopback)");
     print!("{}", r.network.table());
     println!("\n== The same tracker offline");
     print!("{}", r.offline.table());

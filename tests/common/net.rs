@@ -101,6 +101,7 @@ pub const TRACKER: &str = env!("CARGO_BIN_EXE_eagermot-tracker");
 pub const LIDAR: &str = env!("CARGO_BIN_EXE_eagermot-lidar");
 pub const CAMERA: &str = env!("CARGO_BIN_EXE_eagermot-camera");
 pub const MONITOR: &str = env!("CARGO_BIN_EXE_eagermot-monitor");
+pub const EAGERMOT: &str = env!("CARGO_BIN_EXE_eagermot");
 
 /// A tokio runtime for the test's own Zenoh session (Zenoh needs the multi-threaded one).
 pub fn runtime() -> tokio::runtime::Runtime {

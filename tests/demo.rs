@@ -1,0 +1,71 @@
+//! The README's first command, `eagermot demo`, as a user runs it (here in lock-step, so that
+//! it is quick and exact): it runs on the sequence built into the binary, and the networked
+//! run's evaluation table equals the offline one. And `--sim`: the six-camera simulated scene.
+
+mod common;
+
+use common::net::*;
+use std::time::Duration;
+
+/// The two evaluation tables the demo prints: (networked, offline).
+fn tables(out: &str) -> (String, String) {
+    let net = out
+        .split("== Networked run")
+        .nth(1)
+        .and_then(|s| s.split("== The same tracker offline").next())
+        .expect("networked table");
+    let off = out
+        .split("== The same tracker offline")
+        .nth(1)
+        .expect("offline table");
+    // Drop the heading lines; keep the rows.
+    let rows = |s: &str| {
+        s.lines()
+            .filter(|l| {
+                l.starts_with("car ") || l.starts_with("pedestrian ") || l.starts_with("cyclist ")
+            })
+            .collect::<Vec<_>>()
+            .join("\n")
+    };
+    (rows(net), rows(off))
+}
+
+fn run(args: &[&str], name: &str) -> String {
+    let out = common::temp_dir(name);
+    let (rc, stdout) =
+        Proc::spawn(EAGERMOT, &strings(args), &out.join("demo.log")).wait(Duration::from_secs(120));
+    assert_eq!(rc, 0, "eagermot {args:?} failed, see {}", out.display());
+    stdout
+}
+
+#[test]
+fn kitti_demo_runs_on_its_bundled_sequence_and_matches_offline() {
+    let out = run(&["demo", "--lockstep"], "demo-kitti");
+    assert!(
+        out.contains("KITTI sequence 0014: 106 track frames"),
+        "{out}"
+    );
+    let (net, off) = tables(&out);
+    assert_eq!(net.lines().count(), 5, "{out}");
+    assert_eq!(net, off, "{out}");
+}
+
+#[test]
+fn simulated_demo_fuses_six_cameras_and_matches_offline() {
+    let out = run(
+        &[
+            "demo",
+            "--sim",
+            "urban-intersection",
+            "--frames",
+            "40",
+            "--lockstep",
+        ],
+        "demo-sim",
+    );
+    assert!(out.contains("40 track frames"), "{out}");
+    assert_eq!(out.matches("40 batches, 40 fused").count(), 6, "{out}");
+    let (net, off) = tables(&out);
+    assert_eq!(net.lines().count(), 5, "{out}");
+    assert_eq!(net, off, "{out}");
+}
