@@ -264,15 +264,17 @@ pub async fn run_demo(o: &DemoOptions, work: &Path) -> Result<DemoReport> {
     let names = std::sync::Arc::new(names);
     let mut cam_tasks = Vec::with_capacity(cameras.len());
     for (c, (cam, session)) in cameras.iter().zip(camera_sessions).enumerate() {
-        // In real time each camera comes 20–45 ms after the sweep, jittered by ±5 ms.
+        // In real time the KITTI camera comes 30 ms ± 10 ms after the sweep, the simulated
+        // rig's cameras 10–30 ms ± 5 ms: within the 50 ms tolerance of config/tracker.toml.
+        let (offset_ms, jitter_ms) = match (o.lockstep, cameras.len()) {
+            (true, _) => (0.0, 0.0),
+            (false, 1) => (30.0, 10.0),
+            (false, _) => (10.0 + 4.0 * c as f64, 5.0),
+        };
         let cam_opts = ReplayOptions {
             sensor: cam.name.clone(),
-            offset_ms: if o.lockstep {
-                0.0
-            } else {
-                20.0 + 5.0 * c as f64
-            },
-            jitter_ms: if o.lockstep { 0.0 } else { 5.0 },
+            offset_ms,
+            jitter_ms,
             seed: 1 + c as u64,
             ..ro.clone()
         };
