@@ -45,18 +45,22 @@ fn mota(r: &Report, c: Class) -> f64 {
     r.class(c).unwrap().kitti3d.as_ref().unwrap().mota
 }
 
-#[test]
-fn six_camera_nodes_give_the_offline_numbers() {
-    let out = common::temp_dir("net-sim");
+/// Runs a scene through a tracker (with `tracker_flags`), one camera node per camera (with
+/// `camera_flags(i)`) and a LiDAR node (with `lidar_flags`), all with `flags`; returns the
+/// track frames a recorder received.
+fn run_nodes(
+    out: &Path,
+    site: &str,
+    cams: &[String],
+    tracker_flags: &[&str],
+    flags: &[String],
+    camera_flags: impl Fn(usize) -> Vec<String>,
+    lidar_flags: &[&str],
+) -> Vec<eagermot::wire::TrackFrame> {
     let logs = out.join("logs");
     std::fs::create_dir_all(&logs).unwrap();
-    let (dir, ds) = write_scene(&out, 80);
-    let cams: Vec<String> = ds.rig.cameras.iter().map(|c| c.name.clone()).collect();
-    assert_eq!(cams.len(), 6);
-
     let rt = runtime();
-    let site = "simnet";
-    let (tracker, port) = lockstep_tracker(site, &logs.join("tracker.log"));
+    let (tracker, port) = tracker_with(site, tracker_flags, &logs.join("tracker.log"));
     let (session, rec) = rt.block_on(async {
         let s = session(site, port).await;
         let r = Recorder::start(&s, &Keys::new("eagermot", site))
@@ -65,23 +69,20 @@ fn six_camera_nodes_give_the_offline_numbers() {
         (s, r)
     });
     let mut common = zenoh_flags(site, None, &[port]);
-    common.extend(strings(&[
-        "--sim",
-        dir.to_str().unwrap(),
-        "--lockstep",
-        "--timeout-s",
-        "60",
-    ]));
+    common.extend(flags.iter().cloned());
     let cameras: Vec<Proc> = cams
         .iter()
-        .map(|c| {
+        .enumerate()
+        .map(|(i, c)| {
             let mut a = common.clone();
             a.extend(strings(&["--camera", c]));
+            a.extend(camera_flags(i));
             Proc::spawn(CAMERA, &a, &logs.join(format!("{c}.log")))
         })
         .collect();
     let mut largs = common.clone();
-    largs.extend(strings(&["--wait-cameras", "6"]));
+    largs.extend(strings(&["--wait-cameras", &cams.len().to_string()]));
+    largs.extend(strings(lidar_flags));
     let lidar = Proc::spawn(LIDAR, &largs, &logs.join("lidar.log"));
     let (rc, _) = lidar.wait(Duration::from_secs(180));
     assert_eq!(rc, 0, "lidar replay failed, see {}", logs.display());
@@ -89,11 +90,39 @@ fn six_camera_nodes_give_the_offline_numbers() {
         let (rc, _) = p.wait(Duration::from_secs(30));
         assert_eq!(rc, 0, "camera {c} failed, see {}", logs.display());
     }
+    // The last frames may still be on their way to the recorder.
+    std::thread::sleep(Duration::from_millis(300));
     let frames = rec.frames();
     drop(tracker);
     rt.block_on(async {
         let _ = session.close().await;
     });
+    frames
+}
+
+#[test]
+fn six_camera_nodes_give_the_offline_numbers() {
+    let out = common::temp_dir("net-sim");
+    let (dir, ds) = write_scene(&out, 80);
+    let cams: Vec<String> = ds.rig.cameras.iter().map(|c| c.name.clone()).collect();
+    assert_eq!(cams.len(), 6);
+
+    let flags = strings(&[
+        "--sim",
+        dir.to_str().unwrap(),
+        "--lockstep",
+        "--timeout-s",
+        "60",
+    ]);
+    let frames = run_nodes(
+        &out,
+        "simnet",
+        &cams,
+        &["--deadline-ms", "10000"],
+        &flags,
+        |_| Vec::new(),
+        &[],
+    );
 
     assert_eq!(frames.len(), 80, "one track frame per sweep");
     let mut sorted = cams.clone();
@@ -117,90 +146,39 @@ fn six_camera_nodes_give_the_offline_numbers() {
 #[test]
 fn six_cameras_in_real_time_are_all_fused() {
     let out = common::temp_dir("net-sim-rt");
-    let logs = out.join("logs");
-    std::fs::create_dir_all(&logs).unwrap();
     let n = 50;
     let (dir, ds) = write_scene(&out, n);
     let cams: Vec<String> = ds.rig.cameras.iter().map(|c| c.name.clone()).collect();
-    let rt = runtime();
-    let site = "simrt";
-    let port = free_port();
-    let mut targs = zenoh_flags(site, Some(port), &[]);
-    // A 300 ms deadline: eight debug-build processes share two cores with the rest of the
-    // suite; a sweep still waits for its cameras only as long as a live system would.
-    targs.extend(strings(&[
-        "--first-track-id",
-        "1",
-        "--run-for-s",
-        "90",
-        "--deadline-ms",
-        "300",
-    ]));
-    let tracker = Proc::spawn(TRACKER, &targs, &logs.join("tracker.log"));
-    wait_listening(port);
-    let (session, rec) = rt.block_on(async {
-        let s = session(site, port).await;
-        let r = Recorder::start(&s, &Keys::new("eagermot", site))
-            .await
-            .expect("recorder");
-        (s, r)
-    });
     // Frame 0 well after the eight processes are up, even on a loaded machine.
     let now = SystemTime::now()
         .duration_since(UNIX_EPOCH)
         .unwrap()
         .as_nanos() as u64;
     let ep = ((now / 1_000_000_000 + 8) * 1_000_000_000).to_string();
-    let mut common = zenoh_flags(site, None, &[port]);
-    common.extend(strings(&[
+    let flags = strings(&[
         "--sim",
         dir.to_str().unwrap(),
         "--epoch-ns",
         &ep,
         "--timeout-s",
         "30",
-    ]));
+    ]);
     // Cameras 5..40 ms after the sweep, each jittered by ±5 ms; sweeps published up to 20 ms
-    // late (mixed arrival order).
-    let cameras: Vec<Proc> = cams
-        .iter()
-        .enumerate()
-        .map(|(i, c)| {
-            let mut a = common.clone();
-            let offset = (5 + 7 * i).to_string();
-            a.extend(strings(&[
-                "--camera",
-                c,
-                "--offset-ms",
-                &offset,
-                "--jitter-ms",
-                "5",
-                "--seed",
-                &(i + 1).to_string(),
-            ]));
-            Proc::spawn(CAMERA, &a, &logs.join(format!("{c}.log")))
-        })
-        .collect();
-    let mut largs = common.clone();
-    largs.extend(strings(&[
-        "--wait-cameras",
-        "6",
-        "--publish-delay-ms",
-        "20",
-    ]));
-    let lidar = Proc::spawn(LIDAR, &largs, &logs.join("lidar.log"));
-    let (rc, _) = lidar.wait(Duration::from_secs(60));
-    assert_eq!(rc, 0, "lidar replay failed, see {}", logs.display());
-    for (c, p) in cams.iter().zip(cameras) {
-        let (rc, _) = p.wait(Duration::from_secs(30));
-        assert_eq!(rc, 0, "camera {c} failed, see {}", logs.display());
-    }
-    std::thread::sleep(Duration::from_millis(300));
-    let frames = rec.frames();
-    drop(tracker);
-    rt.block_on(async {
-        let _ = session.close().await;
-    });
+    // late (mixed arrival order). A 300 ms deadline: eight debug-build processes share two
+    // cores with the rest of the suite; a sweep still waits for its cameras only as long as a
+    // live system would.
+    let frames = run_nodes(
+        &out,
+        "simrt",
+        &cams,
+        &["--deadline-ms", "300"],
+        &flags,
+        |i| {
+            let (offset, seed) = ((5 + 7 * i).to_string(), (i + 1).to_string());
+            strings(&["--offset-ms", &offset, "--jitter-ms", "5", "--seed", &seed])
+        },
+        &["--publish-delay-ms", "20"],
+    );
     assert_eq!(frames.len(), n, "one track frame per sweep");
     let all = frames.iter().filter(|f| f.cameras.len() == 6).count();
     let partial: Vec<(usize, usize)> = frames

@@ -142,21 +142,19 @@ pub fn wait_listening(port: u16) {
     }
 }
 
-/// A tracker process for lock-step replays on `site` (listening on a fresh port, a long
-/// deadline, ids from 1, stopping by itself after 120 s); returns it and its port once it
-/// listens.
-pub fn lockstep_tracker(site: &str, log: &Path) -> (Proc, u16) {
+/// A tracker process on `site` listening on a fresh port, ids from 1, stopping by itself after
+/// 120 s, with `extra` flags; returns it and its port once it listens.
+pub fn tracker_with(site: &str, extra: &[&str], log: &Path) -> (Proc, u16) {
     let port = free_port();
     let mut args = zenoh_flags(site, Some(port), &[]);
-    args.extend(strings(&[
-        "--deadline-ms",
-        "10000",
-        "--first-track-id",
-        "1",
-        "--run-for-s",
-        "120",
-    ]));
+    args.extend(strings(&["--first-track-id", "1", "--run-for-s", "120"]));
+    args.extend(strings(extra));
     let p = Proc::spawn(TRACKER, &args, log);
     wait_listening(port);
     (p, port)
+}
+
+/// A tracker for lock-step replays: [`tracker_with`] and a long deadline.
+pub fn lockstep_tracker(site: &str, log: &Path) -> (Proc, u16) {
+    tracker_with(site, &["--deadline-ms", "10000"], log)
 }
