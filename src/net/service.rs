@@ -252,6 +252,8 @@ struct State {
     overflow: Arc<AtomicU64>,
     log: RateLimitedLog,
     latencies: VecDeque<f64>,
+    /// The percentiles of `latencies`, recomputed only after a step (not for every message).
+    latency_cache: Option<LatencyStatus>,
     steps: u64,
     camera_only_steps: u64,
     t0_ns: Option<u64>,
@@ -486,7 +488,7 @@ impl State {
         }
     }
 
-    fn status(&self, now: Instant) -> Status {
+    fn status(&mut self, now: Instant) -> Status {
         let mut rejected = self.rejected.clone();
         for (d, n) in &self.sync.drops {
             let key = serde_json::to_value(d)
@@ -515,15 +517,23 @@ impl State {
                 }
             })
             .collect();
-        let mut l: Vec<f64> = self.latencies.iter().copied().collect();
-        l.sort_by(f64::total_cmp);
-        let pct = |p: f64| {
-            if l.is_empty() {
-                0.0
-            } else {
-                l[((l.len() - 1) as f64 * p).round() as usize]
+        let latency = *self.latency_cache.get_or_insert_with(|| {
+            let mut l: Vec<f64> = self.latencies.iter().copied().collect();
+            l.sort_by(f64::total_cmp);
+            let pct = |p: f64| {
+                if l.is_empty() {
+                    0.0
+                } else {
+                    l[((l.len() - 1) as f64 * p).round() as usize]
+                }
+            };
+            LatencyStatus {
+                count: l.len() as u64,
+                p50_ms: pct(0.5),
+                p99_ms: pct(0.99),
+                max_ms: l.last().copied().unwrap_or(0.0),
             }
-        };
+        });
         Status {
             version: SCHEMA_VERSION,
             site: self.keys.site.clone(),
@@ -534,12 +544,7 @@ impl State {
             lidar_batches: self.sync.lidar_batches,
             cameras,
             rejected,
-            latency: LatencyStatus {
-                count: l.len() as u64,
-                p50_ms: pct(0.5),
-                p99_ms: pct(0.99),
-                max_ms: l.last().copied().unwrap_or(0.0),
-            },
+            latency,
         }
     }
 }
@@ -724,6 +729,7 @@ async fn run(
         overflow: overflow.clone(),
         log: RateLimitedLog::new(Duration::from_secs_f64(0.1f64.max(0.0))),
         latencies: VecDeque::new(),
+        latency_cache: None,
         steps: 0,
         camera_only_steps: 0,
         t0_ns: None,
@@ -793,6 +799,7 @@ async fn run(
             if st.latencies.len() > 10_000 {
                 st.latencies.pop_front();
             }
+            st.latency_cache = None;
             if let Ok(mut sh) = st.shared.lock() {
                 sh.history.push(tf);
             }
