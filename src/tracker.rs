@@ -355,49 +355,35 @@ impl Tracker {
                 let det = instances[inst3d[i]].det3d.map(|d| &world3d[d])?;
                 first_stage_affinity(metric, det, &predicted[trk_idx[j]], p.first_stage_threshold)
             };
-            // The spatial gate: no admissible pair is farther apart in x than this.
+            // The spatial gate, as half-widths in x around the centres: both distances are at
+            // least |Δx| (the track a point, the detection ±θ); overlapping footprints are
+            // within the sum of their half-diagonals.
             let theta = p.first_stage_threshold;
-            let aff = match metric {
-                FirstStageMetric::ScaledDistance | FirstStageMetric::GroundDistance
-                    if theta.is_finite() =>
-                {
-                    // Both distances are at least |Δx|.
-                    let index = IntervalIndex::new(trk_idx.iter().enumerate().map(|(j, &k)| {
-                        let x = predicted[k].center[0];
-                        (j, x, x)
-                    }));
-                    Affinity::build_sparse(
-                        inst3d.len(),
-                        trk_idx.len(),
-                        |i, out| {
-                            if let Some(d) = instances[inst3d[i]].det3d {
-                                let x = world3d[d].center[0];
-                                index.query(x - theta, x + theta, out);
-                            }
-                        },
-                        pair,
-                    )
-                }
-                FirstStageMetric::Iou3d => {
-                    // Overlapping footprints are within the sum of their half-diagonals in x.
-                    let reach = |b: &Box3D| 0.5 * b.size[0].hypot(b.size[1]) * (1.0 + 1e-9);
-                    let index = IntervalIndex::new(trk_idx.iter().enumerate().map(|(j, &k)| {
-                        let b = &predicted[k];
-                        (j, b.center[0] - reach(b), b.center[0] + reach(b))
-                    }));
-                    Affinity::build_sparse(
-                        inst3d.len(),
-                        trk_idx.len(),
-                        |i, out| {
-                            if let Some(d) = instances[inst3d[i]].det3d {
-                                let b = &world3d[d];
-                                index.query(b.center[0] - reach(b), b.center[0] + reach(b), out);
-                            }
-                        },
-                        pair,
-                    )
-                }
-                _ => Affinity::build(inst3d.len(), trk_idx.len(), pair),
+            let half_width = |b: &Box3D, is_det: bool| match metric {
+                FirstStageMetric::Iou3d => 0.5 * b.size[0].hypot(b.size[1]) * (1.0 + 1e-9),
+                _ if is_det => theta,
+                _ => 0.0,
+            };
+            let aff = if metric == FirstStageMetric::Iou3d || theta.is_finite() {
+                let index = IntervalIndex::new(trk_idx.iter().enumerate().map(|(j, &k)| {
+                    let b = &predicted[k];
+                    let w = half_width(b, false);
+                    (j, b.center[0] - w, b.center[0] + w)
+                }));
+                Affinity::build_sparse(
+                    inst3d.len(),
+                    trk_idx.len(),
+                    |i, out| {
+                        if let Some(d) = instances[inst3d[i]].det3d {
+                            let b = &world3d[d];
+                            let w = half_width(b, true);
+                            index.query(b.center[0] - w, b.center[0] + w, out);
+                        }
+                    },
+                    pair,
+                )
+            } else {
+                Affinity::build(inst3d.len(), trk_idx.len(), pair)
             };
             for (i, j) in match_pairs(matching, &aff) {
                 let (ii, tk) = (inst3d[i], trk_idx[j]);
