@@ -98,19 +98,11 @@ struct EvalArgs {
     max_range: Option<f64>,
 }
 
-/// The scene name of a simulated dataset folder: its last component.
-fn scene_name(dir: &std::path::Path) -> Result<String> {
-    dir.file_name()
-        .and_then(|n| n.to_str())
-        .map(str::to_string)
-        .with_context(|| format!("{}: no folder name to name the scene", dir.display()))
-}
-
 /// Reads simulated dataset folders (distinct names: they name the result files).
 fn read_scenes(dirs: &[PathBuf]) -> Result<Vec<(String, eagermot::sim::Dataset)>> {
     let mut out: Vec<(String, eagermot::sim::Dataset)> = Vec::new();
     for d in dirs {
-        let name = scene_name(d)?;
+        let name = eagermot::sim::eval::scene_name(d)?;
         if out.iter().any(|(n, _)| *n == name) {
             bail!("two scene folders named {name:?}: their result files would collide");
         }

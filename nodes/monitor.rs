@@ -55,13 +55,10 @@ fn write_sim(
     out: &std::path::Path,
     frames: &[eagermot::wire::TrackFrame],
 ) -> anyhow::Result<()> {
-    use eagermot::sim::eval::{SimScene, format_track_frames, write_tracks};
+    use eagermot::sim::eval::{SimScene, format_track_frames, scene_name, write_tracks};
     let ds = eagermot::sim::read_dataset(scene_dir)?;
-    let name = scene_dir
-        .file_name()
-        .and_then(|n| n.to_str())
-        .ok_or_else(|| anyhow::anyhow!("{}: no folder name", scene_dir.display()))?;
-    let scene = SimScene::new(name, &ds)?;
+    let name = scene_name(scene_dir)?;
+    let scene = SimScene::new(name.clone(), &ds)?;
     write_tracks(out, &scene, &format_track_frames(&scene, frames))?;
     println!(
         "{} track frames of scene {name} written to {}",

@@ -207,13 +207,12 @@ impl SequenceInput {
         let text = crate::error::read_to_string(&gt_path)?;
         let (gt, unknown_gt) = parse_eval_lines(&text, &gt_path)?;
         let tracker_path = results_dir.join(format!("{name}.txt"));
-        let (tracker, unknown_trk) = match std::fs::read_to_string(&tracker_path) {
-            Ok(text) => {
+        let (tracker, unknown_trk) = match crate::error::read_optional(&tracker_path)? {
+            Some(text) => {
                 let (l, u) = parse_eval_lines(&text, &tracker_path)?;
                 (Some(l), u)
             }
-            Err(e) if e.kind() == std::io::ErrorKind::NotFound => (None, 0),
-            Err(e) => return Err(Error::io(&tracker_path, e)),
+            None => (None, 0),
         };
         let mut s = SequenceInput::new(name, gt_path, gt, tracker_path, tracker);
         s.skipped_unknown = unknown_gt + unknown_trk;

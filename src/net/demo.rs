@@ -266,10 +266,10 @@ pub async fn run_demo(o: &DemoOptions, work: &Path) -> Result<DemoReport> {
     for (c, (cam, session)) in cameras.iter().zip(camera_sessions).enumerate() {
         // In real time the KITTI camera comes 30 ms ± 10 ms after the sweep, the simulated
         // rig's cameras 10–30 ms ± 5 ms: within the 50 ms tolerance of config/tracker.toml.
-        let (offset_ms, jitter_ms) = match (o.lockstep, cameras.len()) {
+        let (offset_ms, jitter_ms) = match (o.lockstep, &source) {
             (true, _) => (0.0, 0.0),
-            (false, 1) => (30.0, 10.0),
-            (false, _) => (10.0 + 4.0 * c as f64, 5.0),
+            (false, Source::Kitti { .. }) => (30.0, 10.0),
+            (false, Source::Sim { .. }) => (10.0 + 4.0 * c as f64, 5.0),
         };
         let cam_opts = ReplayOptions {
             sensor: cam.name.clone(),

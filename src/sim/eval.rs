@@ -175,8 +175,9 @@ pub fn format_gt(scene: &SimScene) -> SceneText {
         lines_2d: vec![String::new(); n],
     };
     for f in &scene.ds.frames {
+        let ego_from_world = f.ego_from_world();
         for g in &f.gt {
-            let ego = f.gt_ego(g);
+            let ego = g.world.transformed(&ego_from_world);
             let in_range = scene.in_eval_range(&ego);
             let seen: Vec<bool> = (0..n)
                 .map(|c| in_range && scene.camera_sees(c, &ego, g))
@@ -275,55 +276,58 @@ fn format_lines(
     t
 }
 
-/// The evaluator's inputs of a scene from formatted tracker text (paths for messages only).
-pub fn text_inputs(scene: &SimScene, text: SceneText) -> Vec<(PathBuf, Option<String>)> {
-    let mut files = vec![(
-        PathBuf::from(format!("<memory>/{}.txt", scene.name)),
-        Some(text.lines_3d),
-    )];
-    for (c, t) in text.lines_2d.into_iter().enumerate() {
-        files.push((
-            PathBuf::from(format!(
-                "<memory>/{}/{}.txt",
-                scene.cameras[c].name, scene.name
-            )),
-            Some(t),
-        ));
-    }
-    files
+/// The result files of a scene under `dir`: `<dir>/<scene>.txt` (3D), then
+/// `<dir>/<camera>/<scene>.txt` for each camera.
+pub fn result_paths(dir: &Path, scene: &SimScene) -> Vec<PathBuf> {
+    let file = format!("{}.txt", scene.name);
+    std::iter::once(dir.join(&file))
+        .chain(scene.cameras.iter().map(|c| dir.join(&c.name).join(&file)))
+        .collect()
 }
 
-/// Writes `<out>/<scene>.txt` and `<out>/<camera>/<scene>.txt`.
+/// The evaluator's inputs of a scene from formatted tracker text (paths for messages only).
+pub fn text_inputs(scene: &SimScene, text: SceneText) -> Vec<(PathBuf, Option<String>)> {
+    let texts = std::iter::once(text.lines_3d).chain(text.lines_2d);
+    result_paths(Path::new("<memory>"), scene)
+        .into_iter()
+        .zip(texts.map(Some))
+        .collect()
+}
+
+/// Writes the result files of [`result_paths`].
 pub fn write_tracks(out: &Path, scene: &SimScene, text: &SceneText) -> Result<()> {
-    let mkdir = |p: &Path| std::fs::create_dir_all(p).map_err(|e| Error::io(p, e));
-    let write = |p: PathBuf, s: &str| std::fs::write(&p, s).map_err(|e| Error::io(&p, e));
-    mkdir(out)?;
-    write(out.join(format!("{}.txt", scene.name)), &text.lines_3d)?;
-    for (c, cam) in scene.cameras.iter().enumerate() {
-        let dir = out.join(&cam.name);
-        mkdir(&dir)?;
-        write(dir.join(format!("{}.txt", scene.name)), &text.lines_2d[c])?;
+    let texts = std::iter::once(&text.lines_3d).chain(&text.lines_2d);
+    for (p, t) in result_paths(out, scene).into_iter().zip(texts) {
+        if let Some(dir) = p.parent() {
+            std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+        }
+        std::fs::write(&p, t).map_err(|e| Error::io(&p, e))?;
     }
     Ok(())
 }
 
 /// Reads what [`write_tracks`] wrote; a missing file is `None` (evaluated as empty).
 pub fn read_tracks(results: &Path, scene: &SimScene) -> Result<Vec<(PathBuf, Option<String>)>> {
-    let mut paths = vec![results.join(format!("{}.txt", scene.name))];
-    paths.extend(
-        scene
-            .cameras
-            .iter()
-            .map(|c| results.join(&c.name).join(format!("{}.txt", scene.name))),
-    );
-    paths
+    result_paths(results, scene)
         .into_iter()
-        .map(|p| match std::fs::read_to_string(&p) {
-            Ok(s) => Ok((p, Some(s))),
-            Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok((p, None)),
-            Err(e) => Err(Error::io(&p, e)),
+        .map(|p| {
+            let t = crate::error::read_optional(&p)?;
+            Ok((p, t))
         })
         .collect()
+}
+
+/// The scene name of a dataset folder: its last component.
+pub fn scene_name(dir: &Path) -> Result<String> {
+    dir.file_name()
+        .and_then(|n| n.to_str())
+        .map(str::to_string)
+        .ok_or_else(|| {
+            Error::Invalid(format!(
+                "{}: no folder name to name the scene",
+                dir.display()
+            ))
+        })
 }
 
 /// The evaluator's sequences of one scene: `(3D, per-camera 2D)`. `tracks` holds the 3D

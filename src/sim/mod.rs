@@ -110,13 +110,17 @@ impl SimFrame {
         }
     }
 
-    /// The ground-truth box of an object in this frame's ego frame.
-    pub fn gt_ego(&self, g: &GtObject) -> Box3D {
-        let inv = self
-            .ego_pose
+    /// World → this frame's ego frame.
+    pub fn ego_from_world(&self) -> Matrix4<f64> {
+        self.ego_pose
             .try_inverse()
-            .unwrap_or_else(Matrix4::identity);
-        g.world.transformed(&inv)
+            .unwrap_or_else(Matrix4::identity)
+    }
+
+    /// The ground-truth box of an object in this frame's ego frame (for many objects, transform
+    /// with [`SimFrame::ego_from_world`] once).
+    pub fn gt_ego(&self, g: &GtObject) -> Box3D {
+        g.world.transformed(&self.ego_from_world())
     }
 }
 
@@ -629,10 +633,11 @@ impl SimSummary {
     pub fn add(&mut self, f: &SimFrame, lidar_range: f64) {
         self.frames += 1;
         self.dets3d += f.dets3d.len();
+        let ego_from_world = f.ego_from_world();
         self.gt_in_lidar_range +=
             f.gt.iter()
                 .filter(|g| {
-                    let e = f.gt_ego(g);
+                    let e = g.world.transformed(&ego_from_world);
                     e.center[0].hypot(e.center[1]) <= lidar_range
                 })
                 .count();
