@@ -511,14 +511,16 @@ fn camera_killed_and_restarted() {
     let frames = rec.frames();
     assert_eq!(frames.len(), 106);
     let fused: Vec<bool> = frames.iter().map(|f| !f.cameras.is_empty()).collect();
-    eprintln!("first frames fused: {:?}", &fused[..3]);
-    // Frame 0 is left out: in real time the first sweep is sometimes stepped without its camera
-    // batch (a start-up race, see the closing note); this test is about the kill and restart.
+    // A camera that came up after its frame-0 time would skip frames (and say so): then the
+    // first steps are 3D-only for a reason that is not the kill.
+    let log = std::fs::read_to_string(out.join("camera1.log")).unwrap_or_default();
+    assert!(
+        !log.contains("skipping"),
+        "the camera started late, not a kill gap: {log}"
+    );
     let first_gap = fused
         .iter()
-        .skip(1)
         .position(|f| !f)
-        .map(|p| p + 1)
         .expect("3D-only steps while the camera was gone");
     let back = fused[first_gap..]
         .iter()

@@ -191,14 +191,25 @@ async fn wait_track(
     }
 }
 
-/// How many frames of a real-time replay starting at `epoch` are already past.
-fn late_frames(epoch: u64, period: u64) -> usize {
-    let now = wall_ns();
-    if now > epoch {
-        (now - epoch).div_ceil(period.max(1)) as usize
-    } else {
-        0
+/// The first frame a replay publishes: 0 in lock-step; in real time the first frame whose
+/// capture time (`epoch + f·period + offset`) has not passed yet. A sensor started late (the
+/// tracker or the other nodes were slow to come up, or it was restarted) does not publish
+/// frames whose time is over; it says how many it skips.
+fn first_frame(o: &ReplayOptions, epoch: u64, period: u64, offset_ms: f64, what: &str) -> usize {
+    if o.lockstep {
+        return 0;
     }
+    let first = epoch as i128 + (offset_ms * 1e6) as i128;
+    let now = i128::from(wall_ns());
+    if now <= first {
+        return 0;
+    }
+    let late = ((now - first) as u128).div_ceil(u128::from(period.max(1))) as usize;
+    tracing::warn!(
+        "{what}: started {:.0} ms after the capture time of frame 0: skipping {late} frames",
+        (now - first) as f64 / 1e6
+    );
+    late
 }
 
 fn period_ns(rate_hz: f64) -> u64 {
@@ -239,21 +250,7 @@ pub async fn replay_lidar(
     let period = period_ns(o.rate_hz);
     let mut rng = Rng::new(o.seed ^ 0x11);
     let mut stats = ReplayStats::default();
-    // In real time a sensor does not publish sweeps whose time has passed: started late (the
-    // tracker or the cameras were slow to come up), it begins at the current frame, as a
-    // camera replay does.
-    let start = if o.lockstep {
-        0
-    } else {
-        let late = late_frames(epoch, period);
-        if late > 0 {
-            tracing::warn!(
-                "started {:.0} ms after the capture time of frame 0: skipping {late} frames",
-                wall_ns().saturating_sub(epoch) as f64 / 1e6
-            );
-        }
-        late
-    };
+    let start = first_frame(o, epoch, period, 0.0, &format!("LiDAR {}", o.sensor));
     for (f, frame) in frames.iter().enumerate().skip(start) {
         let capture = epoch + f as u64 * period;
         if !o.lockstep {
@@ -320,11 +317,15 @@ pub async fn replay_camera(
     let period = period_ns(o.rate_hz);
     let mut rng = Rng::new(o.seed ^ 0x22);
     let mut stats = ReplayStats::default();
-    let start = if o.lockstep {
-        0
-    } else {
-        late_frames(epoch, period)
-    };
+    // Jitter is at most ±jitter_ms: a frame is skipped only when even its earliest capture
+    // time has passed.
+    let start = first_frame(
+        o,
+        epoch,
+        period,
+        o.offset_ms - o.jitter_ms.abs(),
+        &format!("camera {}", o.sensor),
+    );
     for (f, frame) in frames.iter().enumerate().skip(start) {
         let jitter = rng.symmetric() * o.jitter_ms;
         let delay = (rng.symmetric() + 1.0) / 2.0 * o.publish_delay_ms;
@@ -364,4 +365,36 @@ pub async fn replay_camera(
         let _ = wait_track(&mut tracks, last as u64, o.timeout).await;
     }
     Ok(stats)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_late_start_skips_only_frames_whose_time_is_over() {
+        let rt = ReplayOptions::default();
+        let period = 100_000_000;
+        let now = wall_ns();
+        // Frame 0 was 1 s ago: frames 0..=9 are over (10 at the latest if this ran slowly).
+        let late = first_frame(&rt, now - 1_000_000_000, period, 0.0, "test");
+        assert!((10..=11).contains(&late), "{late}");
+        // With a +30 ms offset frame 9 (at −70 ms) is still over; an offset of +1.5 s puts
+        // frame 0 in the future.
+        let late = first_frame(&rt, now - 1_000_000_000, period, 30.0, "test");
+        assert!((10..=11).contains(&late), "{late}");
+        assert_eq!(
+            first_frame(&rt, now - 1_000_000_000, period, 1500.0, "test"),
+            0
+        );
+        assert_eq!(
+            first_frame(&rt, now + 1_000_000_000, period, 0.0, "test"),
+            0
+        );
+        let lockstep = ReplayOptions {
+            lockstep: true,
+            ..ReplayOptions::default()
+        };
+        assert_eq!(first_frame(&lockstep, 0, period, 0.0, "test"), 0);
+    }
 }
