@@ -13,7 +13,9 @@ use std::path::Path;
 pub enum FirstStageMetric {
     /// `‖ρ_i − ρ_j‖ · (2 − cos Δθ)`, accept when ≤ `first_stage_threshold`.
     ScaledDistance,
-    /// 3D IoU, accept when ≥ `first_stage_threshold`.
+    /// 3D IoU, accept when ≥ `first_stage_threshold`. Written `iou_3d` (as the config files
+    /// document it); `iou3d` is accepted too.
+    #[serde(rename = "iou_3d", alias = "iou3d")]
     Iou3d,
     /// Distance between the centres on the ground plane, accept when ≤ `first_stage_threshold`.
     GroundDistance,
@@ -83,6 +85,11 @@ pub struct ClassParams {
     /// always off when the 2D detections are not used.
     #[serde(default = "default_true")]
     pub score_decay_2d: bool,
+    /// Also report a confirmed track that has gone unmatched for at most this many frames, at
+    /// its predicted box (AB3DMOT reports such "coasting" tracks for Age_max − 1 frames). 0, the
+    /// default, is the reference's rule: only tracks matched in the frame are reported.
+    #[serde(default)]
+    pub report_coasting: u32,
 }
 
 /// Constant-velocity Kalman filter numbers, at the nominal frame period.
@@ -223,6 +230,13 @@ impl TrackerConfig {
             if c.first_stage_threshold < 0.0 {
                 return Err(format!("classes.{name}.first_stage_threshold must be ≥ 0"));
             }
+            if c.report_coasting >= c.max_age {
+                return Err(format!(
+                    "classes.{name}.report_coasting must be < max_age (a track unmatched for \
+                     max_age frames is dead), is {}",
+                    c.report_coasting
+                ));
+            }
             if c.max_age == 0 {
                 return Err(format!("classes.{name}.max_age must be ≥ 1"));
             }
@@ -270,6 +284,23 @@ mod tests {
         assert!(!cyc.score_decay_2d);
         let tuned = TrackerConfig::from_toml(include_str!("../config/kitti-tuned.toml")).unwrap();
         assert_eq!(tuned.classes["car"].max_age, 5);
+    }
+
+    #[test]
+    fn first_stage_metric_names_as_documented() {
+        for (text, m) in [
+            ("scaled_distance", FirstStageMetric::ScaledDistance),
+            ("iou_3d", FirstStageMetric::Iou3d),
+            ("iou3d", FirstStageMetric::Iou3d),
+            ("ground_distance", FirstStageMetric::GroundDistance),
+        ] {
+            let toml = include_str!("../config/kitti.toml").replace(
+                "first_stage_metric = \"scaled_distance\"",
+                &format!("first_stage_metric = \"{text}\""),
+            );
+            let c = TrackerConfig::from_toml(&toml).unwrap();
+            assert_eq!(c.tracker.first_stage_metric, m, "{text}");
+        }
     }
 
     #[test]

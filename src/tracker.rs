@@ -525,7 +525,7 @@ impl Tracker {
             let p = &self.params[t.class];
             let confirmed = t.hits >= p.min_hits
                 || (self.frame_count <= u64::from(p.min_hits) && t.hits >= t.age);
-            if t.time_since_update != 0 {
+            if t.time_since_update > p.report_coasting {
                 continue;
             }
             let score = match self.cfg.tracker.score_rule {
@@ -673,6 +673,41 @@ mod tests {
         // ... and dies when time_since_update reaches Age_max = 3.
         assert!(t.step(&frame(4, vec![], vec![])).is_empty());
         assert!(t.tracks().is_empty());
+    }
+
+    #[test]
+    fn coasting_tracks_are_reported_for_report_coasting_frames() {
+        let mut cfg = TrackerConfig::kitti();
+        let car = cfg.class_index("car").unwrap();
+        if let Some(p) = cfg.classes.get_mut("car") {
+            p.report_coasting = 1;
+        }
+        let mut t = Tracker::new(cfg, vec![camera()]);
+        // 10 m/s along x for two frames, then no detection.
+        let id = t.step(&frame(0, vec![car_at(10.0, car, 4.0)], vec![]))[0].id;
+        t.step(&frame(1, vec![car_at(11.0, car, 4.0)], vec![]));
+        let out = t.step(&frame(2, vec![], vec![]));
+        assert_eq!(
+            out.len(),
+            1,
+            "one frame unmatched: reported at its prediction"
+        );
+        assert_eq!((out[0].id, out[0].time_since_update), (id, 1));
+        assert_eq!(out[0].last_update, UpdateKind::Predicted);
+        assert!(out[0].world.center[0] > 11.5, "{:?}", out[0].world);
+        assert!(
+            t.step(&frame(3, vec![], vec![])).is_empty(),
+            "two frames: not any more"
+        );
+        assert_eq!(t.tracks().len(), 1);
+        // The reference's rule (report_coasting 0) reports no unmatched track: see
+        // birth_2d_only_update_and_death.
+        let bad = include_str!("../config/kitti.toml").replace(
+            "max_age_2d = 3\n\n[classes.pedestrian]",
+            "max_age_2d = 3\nreport_coasting = 3\n\n[classes.pedestrian]",
+        );
+        let e = TrackerConfig::from_toml(&bad).unwrap_err();
+        assert!(e.contains("report_coasting"), "{e}");
     }
 
     #[test]
