@@ -59,6 +59,12 @@ enum Cmd {
         /// Frames of the simulated scene (default: the preset's).
         #[arg(long)]
         frames: Option<usize>,
+        /// Tracker parameters (TOML, like config/kitti.toml) instead of the default.
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// Without the 2D detections (the cameras still publish; the tracker ignores them).
+        #[arg(long)]
+        no_2d: bool,
     },
     /// Simulate a scene (a preset of config/sim/) and write its detections and ground truth.
     Sim {
@@ -348,8 +354,23 @@ fn demo(
     rate: f64,
     data: Option<(PathBuf, String)>,
     sim: Option<(String, u64, Option<usize>)>,
+    config: Option<PathBuf>,
+    no_2d: bool,
 ) -> Result<()> {
     eagermot::net::node::init_logging_quiet();
+    let tracker = match (config, no_2d) {
+        (None, false) => None,
+        (path, no_2d) => {
+            let mut c = match path {
+                Some(p) => TrackerConfig::from_file(&p)?,
+                None => TrackerConfig::kitti(),
+            };
+            if no_2d {
+                c.tracker.use_2d = false;
+            }
+            Some(c)
+        }
+    };
     let work = std::env::temp_dir().join(format!("eagermot-demo-{}", std::process::id()));
     std::fs::create_dir_all(&work).with_context(|| format!("creating {}", work.display()))?;
     let rt = tokio::runtime::Builder::new_multi_thread()
@@ -361,6 +382,7 @@ fn demo(
         rate_hz: rate,
         data,
         sim,
+        tracker,
         progress: true,
     };
     println!(
@@ -391,11 +413,15 @@ fn main() -> Result<()> {
             sim,
             seed,
             frames,
+            config,
+            no_2d,
         } => demo(
             lockstep,
             rate,
             data.zip(seq),
             sim.map(|p| (p, seed, frames)),
+            config,
+            no_2d,
         ),
     }
 }

@@ -69,3 +69,35 @@ fn simulated_demo_fuses_six_cameras_and_matches_offline() {
     assert_eq!(net.lines().count(), 5, "{out}");
     assert_eq!(net, off, "{out}");
 }
+
+#[test]
+fn demo_takes_tracker_parameters_and_no_2d() {
+    let dir = env!("CARGO_MANIFEST_DIR");
+    let tuned = format!("{dir}/config/kitti-tuned.toml");
+    let default = tables(&run(&["demo", "--lockstep"], "demo-default")).0;
+    for (args, name) in [
+        (vec!["--config", tuned.as_str()], "demo-tuned"),
+        (vec!["--no-2d"], "demo-no2d"),
+    ] {
+        let mut a = vec!["demo", "--lockstep"];
+        a.extend(args.iter().copied());
+        let out = run(&a, name);
+        let (net, off) = tables(&out);
+        assert_eq!(net.lines().count(), 5, "{out}");
+        assert_eq!(net, off, "{out}");
+        assert_ne!(net, default, "{args:?} changed nothing: {out}");
+    }
+    let bad = run_fails(&["demo", "--lockstep", "--config", "/nonexistent.toml"]);
+    assert!(bad.contains("/nonexistent.toml"), "{bad}");
+}
+
+/// Runs eagermot expecting failure; returns its stderr.
+fn run_fails(args: &[&str]) -> String {
+    let out = std::process::Command::new(EAGERMOT)
+        .args(args)
+        .env_remove("RUST_BACKTRACE")
+        .output()
+        .expect("run eagermot");
+    assert!(!out.status.success(), "{args:?} succeeded");
+    String::from_utf8_lossy(&out.stderr).into_owned()
+}

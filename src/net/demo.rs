@@ -72,6 +72,8 @@ pub struct DemoOptions {
     pub data: Option<(PathBuf, String)>,
     /// A simulated scene instead: (preset, seed, frames; `None` = the preset's).
     pub sim: Option<(String, u64, Option<usize>)>,
+    /// Tracker parameters instead of config/kitti.toml's (both runs, networked and offline).
+    pub tracker: Option<crate::config::TrackerConfig>,
     pub progress: bool,
 }
 
@@ -218,7 +220,10 @@ fn free_port() -> Result<u16> {
 
 /// Runs the demo; `work` is a scratch folder (the data copy and the results).
 pub async fn run_demo(o: &DemoOptions, work: &Path) -> Result<DemoReport> {
-    let cfg = ServiceConfig::kitti();
+    let mut cfg = ServiceConfig::kitti();
+    if let Some(t) = &o.tracker {
+        cfg.tracker = t.clone();
+    }
     let source = Source::load(o, work, &cfg.tracker)?;
     let (frames_in, cameras, lidar_name) = source.replay(&cfg.tracker);
     let n = frames_in.len();
