@@ -21,25 +21,30 @@ use crate::wire::{self, Box2DMsg, Box3DMsg, Boxes2DBatch, Boxes3DBatch, Pose, SC
 use anyhow::{Result, anyhow};
 use zenoh::bytes::Encoding;
 
-/// Publishes one LiDAR's 3D detection batches on `<prefix>/<site>/lidar/<sensor>/boxes3d` and
-/// holds its liveliness token.
-pub struct LidarPublisher {
+/// What both publishers share: the batch publisher, the next sequence number and the sensor's
+/// liveliness token (`@alive/<role>/<sensor>`), held as long as the publisher lives.
+struct SensorPublisher {
     sensor: String,
     seq: u64,
     publisher: zenoh::pubsub::Publisher<'static>,
     _token: zenoh::liveliness::LivelinessToken,
 }
 
-impl LidarPublisher {
-    pub async fn new(session: &zenoh::Session, keys: &Keys, sensor: &str) -> Result<Self> {
+impl SensorPublisher {
+    async fn new(
+        session: &zenoh::Session,
+        key: String,
+        token_key: String,
+        sensor: &str,
+    ) -> Result<Self> {
         let publisher = session
-            .declare_publisher(keys.lidar_boxes(sensor))
+            .declare_publisher(key)
             .encoding(Encoding::APPLICATION_CBOR)
             .await
             .map_err(|e| anyhow!("{e}"))?;
         let token = session
             .liveliness()
-            .declare_token(keys.alive("lidar", sensor))
+            .declare_token(token_key)
             .await
             .map_err(|e| anyhow!("{e}"))?;
         Ok(Self {
@@ -50,25 +55,12 @@ impl LidarPublisher {
         })
     }
 
-    /// Publishes one sweep's boxes (ego frame, REP-103) with the ego pose at capture time.
-    pub async fn publish(
-        &mut self,
-        capture_ns: u64,
-        ego_pose: Pose,
-        boxes: Vec<Box3DMsg>,
-    ) -> Result<u64> {
+    /// Publishes the batch `make(sensor, seq)` and advances the sequence number.
+    async fn put<T: wire::Message>(&mut self, make: impl FnOnce(String, u64) -> T) -> Result<u64> {
         let seq = self.seq;
-        let b = Boxes3DBatch {
-            version: SCHEMA_VERSION,
-            sensor: self.sensor.clone(),
-            seq,
-            capture_ns,
-            frame_id: "base_link".into(),
-            ego_pose,
-            boxes,
-        };
+        let batch = make(self.sensor.clone(), seq);
         self.publisher
-            .put(wire::encode(&b))
+            .put(wire::encode(&batch))
             .await
             .map_err(|e| anyhow!("{e}"))?;
         self.seq += 1;
@@ -76,14 +68,50 @@ impl LidarPublisher {
     }
 }
 
+/// Publishes one LiDAR's 3D detection batches on `<prefix>/<site>/lidar/<sensor>/boxes3d` and
+/// holds its liveliness token.
+pub struct LidarPublisher {
+    inner: SensorPublisher,
+}
+
+impl LidarPublisher {
+    pub async fn new(session: &zenoh::Session, keys: &Keys, sensor: &str) -> Result<Self> {
+        let inner = SensorPublisher::new(
+            session,
+            keys.lidar_boxes(sensor),
+            keys.alive("lidar", sensor),
+            sensor,
+        )
+        .await?;
+        Ok(Self { inner })
+    }
+
+    /// Publishes one sweep's boxes (ego frame, REP-103) with the ego pose at capture time.
+    pub async fn publish(
+        &mut self,
+        capture_ns: u64,
+        ego_pose: Pose,
+        boxes: Vec<Box3DMsg>,
+    ) -> Result<u64> {
+        self.inner
+            .put(|sensor, seq| Boxes3DBatch {
+                version: SCHEMA_VERSION,
+                sensor,
+                seq,
+                capture_ns,
+                frame_id: "base_link".into(),
+                ego_pose,
+                boxes,
+            })
+            .await
+    }
+}
+
 /// Publishes one camera's 2D detection batches on `<prefix>/<site>/camera/<sensor>/boxes2d`,
 /// answers `.../calib` with its calibration and holds its liveliness token.
 pub struct CameraPublisher {
-    sensor: String,
-    seq: u64,
-    publisher: zenoh::pubsub::Publisher<'static>,
-    _calib: tokio::task::JoinHandle<()>,
-    _token: zenoh::liveliness::LivelinessToken,
+    inner: SensorPublisher,
+    calib: tokio::task::JoinHandle<()>,
 }
 
 impl CameraPublisher {
@@ -94,11 +122,6 @@ impl CameraPublisher {
         mut camera: Camera,
     ) -> Result<Self> {
         camera.name = sensor.to_string();
-        let publisher = session
-            .declare_publisher(keys.camera_boxes(sensor))
-            .encoding(Encoding::APPLICATION_CBOR)
-            .await
-            .map_err(|e| anyhow!("{e}"))?;
         let q = session
             .declare_queryable(keys.camera_calib(sensor))
             .await
@@ -113,42 +136,39 @@ impl CameraPublisher {
                     .await;
             }
         });
-        let token = session
-            .liveliness()
-            .declare_token(keys.alive("camera", sensor))
-            .await
-            .map_err(|e| anyhow!("{e}"))?;
-        Ok(Self {
-            sensor: sensor.to_string(),
-            seq: 0,
-            publisher,
-            _calib: calib,
-            _token: token,
-        })
+        let inner = SensorPublisher::new(
+            session,
+            keys.camera_boxes(sensor),
+            keys.alive("camera", sensor),
+            sensor,
+        )
+        .await;
+        match inner {
+            Ok(inner) => Ok(Self { inner, calib }),
+            Err(e) => {
+                calib.abort();
+                Err(e)
+            }
+        }
     }
 
     /// Publishes one image's 2D detections (an empty batch too: it tells the tracker that the
     /// camera saw nothing, rather than being late).
     pub async fn publish(&mut self, capture_ns: u64, boxes: Vec<Box2DMsg>) -> Result<u64> {
-        let seq = self.seq;
-        let b = Boxes2DBatch {
-            version: SCHEMA_VERSION,
-            sensor: self.sensor.clone(),
-            seq,
-            capture_ns,
-            boxes,
-        };
-        self.publisher
-            .put(wire::encode(&b))
+        self.inner
+            .put(|sensor, seq| Boxes2DBatch {
+                version: SCHEMA_VERSION,
+                sensor,
+                seq,
+                capture_ns,
+                boxes,
+            })
             .await
-            .map_err(|e| anyhow!("{e}"))?;
-        self.seq += 1;
-        Ok(seq)
     }
 }
 
 impl Drop for CameraPublisher {
     fn drop(&mut self) {
-        self._calib.abort();
+        self.calib.abort();
     }
 }
