@@ -110,6 +110,33 @@ fn invalid3d(d: &CamDetection3D) -> Option<&'static str> {
     None
 }
 
+type Parsed<T> = std::result::Result<(Vec<T>, Skipped), ParseError>;
+
+/// The loop every detection parser shares: each non-blank line (with its fields split by
+/// [`split`] and its 1-based number) is parsed by `parse` (a malformed line is an error naming file and
+/// line); a parsed detection `invalid` finds unusable is skipped and counted, not an error.
+fn parse_lines<T>(
+    text: &str,
+    file: &Path,
+    mut parse: impl FnMut(&str, &[&str], usize) -> std::result::Result<T, ParseError>,
+    invalid: impl Fn(&T) -> Option<&'static str>,
+) -> Parsed<T> {
+    let mut out = Vec::new();
+    let mut skipped = Skipped::default();
+    for (i, line) in text.lines().enumerate() {
+        let ln = i + 1;
+        if line.trim().is_empty() {
+            continue;
+        }
+        let d = parse(line, &split(line), ln)?;
+        match invalid(&d) {
+            Some(why) => skipped.add(file, ln, why),
+            None => out.push(d),
+        }
+    }
+    Ok((out, skipped))
+}
+
 /// A detection from the 15 numbers of the KITTI object format after the type:
 /// `trunc occ alpha x1 y1 x2 y2 h w l x y z ry score` (callers check the count).
 fn from_object_fields(frame: u32, v: &[f64]) -> CamDetection3D {
@@ -124,127 +151,99 @@ fn from_object_fields(frame: u32, v: &[f64]) -> CamDetection3D {
 }
 
 /// Parses the text of a 3D detection file (PointRCNN or KITTI label format with a frame).
-pub fn parse_det3d(
-    text: &str,
-    file: &Path,
-) -> std::result::Result<(Vec<CamDetection3D>, Skipped), ParseError> {
-    let mut out = Vec::new();
-    let mut skipped = Skipped::default();
-    for (i, line) in text.lines().enumerate() {
-        let ln = i + 1;
-        if line.trim().is_empty() {
-            continue;
-        }
-        let f = split(line);
-        let d = match (line.contains(','), f.len()) {
-            (true, 15) => {
+pub fn parse_det3d(text: &str, file: &Path) -> Parsed<CamDetection3D> {
+    parse_lines(
+        text,
+        file,
+        |line, f, ln| match (f.len(), line.contains(',')) {
+            (15, true) => {
                 let v = nums(&f[2..], file, ln)?;
-                CamDetection3D {
+                Ok(CamDetection3D {
                     frame: frame_of(f[0], file, ln)?,
                     bbox: [v[0], v[1], v[2], v[3]],
                     score: v[4],
                     hwl: [v[5], v[6], v[7]],
                     xyz: [v[8], v[9], v[10]],
                     ry: v[11],
-                }
+                })
             }
-            (false, 17) | (false, 18) => {
+            (17 | 18, false) => {
                 // Optional id after the frame.
                 let o = f.len() - 17;
                 let v = nums(&f[2 + o..], file, ln)?;
-                from_object_fields(frame_of(f[0], file, ln)?, &v)
+                Ok(from_object_fields(frame_of(f[0], file, ln)?, &v))
             }
-            (comma, n) => {
+            (n, comma) => {
                 let want = if comma {
                     "15 comma-separated (PointRCNN)"
                 } else {
                     "17 or 18 space-separated (KITTI)"
                 };
-                return Err(ParseError::new(
+                Err(ParseError::new(
                     file,
                     ln,
                     format!("expected {want} fields, found {n}"),
-                ));
+                ))
             }
-        };
-        match invalid3d(&d) {
-            Some(why) => skipped.add(file, ln, why),
-            None => out.push(d),
-        }
-    }
-    Ok((out, skipped))
+        },
+        invalid3d,
+    )
 }
 
 /// Parses a per-frame KITTI object file (16 fields: `type trunc occ alpha x1 y1 x2 y2 h w l x y
 /// z ry score`).
-pub fn parse_object_file(
-    text: &str,
-    frame: u32,
-    file: &Path,
-) -> std::result::Result<(Vec<CamDetection3D>, Skipped), ParseError> {
-    let mut out = Vec::new();
-    let mut skipped = Skipped::default();
-    for (i, line) in text.lines().enumerate() {
-        let ln = i + 1;
-        let f: Vec<&str> = line.split_whitespace().collect();
-        if f.is_empty() {
-            continue;
-        }
-        if f.len() != 16 {
-            return Err(ParseError::new(
-                file,
-                ln,
-                format!("expected 16 fields, found {}", f.len()),
-            ));
-        }
-        let v = nums(&f[1..], file, ln)?;
-        let d = from_object_fields(frame, &v);
-        match invalid3d(&d) {
-            Some(why) => skipped.add(file, ln, why),
-            None => out.push(d),
-        }
-    }
-    Ok((out, skipped))
+pub fn parse_object_file(text: &str, frame: u32, file: &Path) -> Parsed<CamDetection3D> {
+    parse_lines(
+        text,
+        file,
+        |_, f, ln| {
+            if f.len() != 16 {
+                return Err(ParseError::new(
+                    file,
+                    ln,
+                    format!("expected 16 fields, found {}", f.len()),
+                ));
+            }
+            Ok(from_object_fields(frame, &nums(&f[1..], file, ln)?))
+        },
+        invalid3d,
+    )
 }
 
 /// Parses a 2D detection file (`frame,x1,y1,x2,y2,score`; extra trailing fields ignored).
-pub fn parse_det2d(
-    text: &str,
-    file: &Path,
-) -> std::result::Result<(Vec<CamDetection2D>, Skipped), ParseError> {
-    let mut out = Vec::new();
-    let mut skipped = Skipped::default();
-    for (i, line) in text.lines().enumerate() {
-        let ln = i + 1;
-        if line.trim().is_empty() {
-            continue;
-        }
-        let f = split(line);
-        if f.len() < 6 {
-            return Err(ParseError::new(
-                file,
-                ln,
-                format!(
-                    "expected `frame,x1,y1,x2,y2,score`, found {} fields",
-                    f.len()
-                ),
-            ));
-        }
-        let v = nums(&f[1..6], file, ln)?;
-        let d = CamDetection2D {
-            frame: frame_of(f[0], file, ln)?,
-            bbox: [v[0], v[1], v[2], v[3]],
-            score: v[4],
-        };
-        if v.iter().any(|x| !x.is_finite()) {
-            skipped.add(file, ln, "non-finite value");
-        } else if d.bbox[2] <= d.bbox[0] || d.bbox[3] <= d.bbox[1] {
-            skipped.add(file, ln, "empty or inverted box");
-        } else {
-            out.push(d);
-        }
-    }
-    Ok((out, skipped))
+pub fn parse_det2d(text: &str, file: &Path) -> Parsed<CamDetection2D> {
+    parse_lines(
+        text,
+        file,
+        |_, f, ln| {
+            if f.len() < 6 {
+                return Err(ParseError::new(
+                    file,
+                    ln,
+                    format!(
+                        "expected `frame,x1,y1,x2,y2,score`, found {} fields",
+                        f.len()
+                    ),
+                ));
+            }
+            let v = nums(&f[1..6], file, ln)?;
+            Ok(CamDetection2D {
+                frame: frame_of(f[0], file, ln)?,
+                bbox: [v[0], v[1], v[2], v[3]],
+                score: v[4],
+            })
+        },
+        |d| {
+            let b = &d.bbox;
+            if b.iter().chain([&d.score]).any(|x| !x.is_finite()) {
+                Some("non-finite value")
+            } else if b[2] <= b[0] || b[3] <= b[1] {
+                Some("empty or inverted box")
+            } else {
+                None
+            }
+        },
+    )
 }
 
 /// Reads one class's 3D detections of a sequence: `<dir>/<class>/<seq>.txt`, or the folder
