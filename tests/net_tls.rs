@@ -1,0 +1,142 @@
+//! TLS between nodes, as the README's fleet deployment has it: a tracker listens on
+//! `tls/127.0.0.1:PORT` with a certificate signed by a CA made for this test; a LiDAR replay
+//! that trusts that CA gets every track frame in lock-step, and so does the test's own session
+//! reading the status. A LiDAR that trusts another CA cannot connect: it gives up, and the
+//! tracker receives nothing from it.
+
+mod common;
+
+use common::net::*;
+use eagermot::net::{Keys, ZenohArgs, monitor::query_status};
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+/// A CA and a certificate it signs for 127.0.0.1: (CA file, certificate file, key file).
+fn make_ca(dir: &Path, name: &str) -> (PathBuf, PathBuf, PathBuf) {
+    use rcgen::{BasicConstraints, CertificateParams, CertifiedIssuer, DnType, IsCa, KeyPair};
+    let mut ca = CertificateParams::new(Vec::<String>::new()).unwrap();
+    ca.is_ca = IsCa::Ca(BasicConstraints::Unconstrained);
+    ca.distinguished_name
+        .push(DnType::CommonName, format!("eagermot test CA {name}"));
+    let ca = CertifiedIssuer::self_signed(ca, KeyPair::generate().unwrap()).unwrap();
+    let key = KeyPair::generate().unwrap();
+    let cert = CertificateParams::new(vec!["127.0.0.1".to_string(), "localhost".to_string()])
+        .unwrap()
+        .signed_by(&key, &ca)
+        .unwrap();
+    let files = (
+        dir.join(format!("{name}-ca.pem")),
+        dir.join(format!("{name}-cert.pem")),
+        dir.join(format!("{name}-key.pem")),
+    );
+    std::fs::write(&files.0, ca.pem()).unwrap();
+    std::fs::write(&files.1, cert.pem()).unwrap();
+    std::fs::write(&files.2, key.serialize_pem()).unwrap();
+    files
+}
+
+/// `--cfg transport/link/tls/KEY:"PATH"`.
+fn tls_cfg(key: &str, path: &Path) -> [String; 2] {
+    [
+        "--cfg".to_string(),
+        format!("transport/link/tls/{key}:{:?}", path.to_str().unwrap()),
+    ]
+}
+
+#[test]
+fn nodes_talk_over_tls_and_an_untrusted_certificate_is_refused() {
+    let Some(data) = common::kitti_data() else {
+        return;
+    };
+    let out = common::temp_dir("net-tls");
+    let (ca, cert, key) = make_ca(&out, "site");
+    let (other_ca, _, _) = make_ca(&out, "other");
+    let port = free_port();
+    let ep = format!("tls/127.0.0.1:{port}");
+    let site = "tls";
+
+    let mut t = strings(&[
+        "--no-multicast-scouting",
+        "--site",
+        site,
+        "--listen",
+        &ep,
+        "--first-track-id",
+        "1",
+        "--run-for-s",
+        "120",
+        "--deadline-ms",
+        "10000",
+    ]);
+    t.extend(tls_cfg("listen_private_key", &key));
+    t.extend(tls_cfg("listen_certificate", &cert));
+    let _tracker = Proc::spawn(TRACKER, &t, &out.join("tracker.log"));
+    wait_listening(port);
+
+    let lidar = |ca: &Path, timeout: &str| {
+        let mut a = strings(&[
+            "--no-multicast-scouting",
+            "--site",
+            site,
+            "--connect",
+            &ep,
+            "--data",
+            data.to_str().unwrap(),
+            "--seq",
+            "0014",
+            "--lockstep",
+            "--timeout-s",
+            timeout,
+        ]);
+        a.extend(tls_cfg("root_ca_certificate", ca));
+        a
+    };
+    let (rc, _) =
+        Proc::spawn(LIDAR, &lidar(&ca, "30"), &out.join("lidar.log")).wait(Duration::from_secs(60));
+    assert_eq!(rc, 0, "LiDAR over TLS, see {}", out.display());
+
+    let rt = runtime();
+    let status = |ca: &Path| {
+        let mut args = ZenohArgs::loopback(site, vec![], vec![ep.clone()]);
+        args.cfg = vec![format!(
+            "transport/link/tls/root_ca_certificate:{:?}",
+            ca.to_str().unwrap()
+        )];
+        rt.block_on(async {
+            let s = args.open().await.expect("session");
+            let st = query_status(&s, &Keys::new("eagermot", site), Duration::from_secs(3))
+                .await
+                .unwrap_or_default();
+            s.close().await.ok();
+            st
+        })
+    };
+    let st = status(&ca);
+    assert_eq!(st.len(), 1, "status over TLS");
+    assert_eq!(
+        (st[0].steps, st[0].lidar_batches),
+        (106, 106),
+        "{:?}",
+        st[0]
+    );
+
+    // Another CA: the TLS handshake fails, the replay gives up waiting for the tracker.
+    let (rc, _) = Proc::spawn(
+        LIDAR,
+        &lidar(&other_ca, "3"),
+        &out.join("lidar-untrusted.log"),
+    )
+    .wait(Duration::from_secs(30));
+    assert_ne!(rc, 0, "a LiDAR trusting another CA must not get through");
+    assert!(
+        status(&other_ca).is_empty(),
+        "no status for an untrusted client"
+    );
+    let st = status(&ca);
+    assert_eq!(st.len(), 1);
+    assert_eq!(
+        st[0].lidar_batches, 106,
+        "nothing more arrived: {:?}",
+        st[0]
+    );
+}
