@@ -96,6 +96,21 @@ fn frame_of(s: &str, file: &Path, line: usize) -> std::result::Result<u32, Parse
                 format!("frame is not a non-negative integer: {s:?}"),
             )
         })
+        .and_then(|f| {
+            // The tracker allocates per frame: one stray line must not ask for billions.
+            if f >= crate::eval::MAX_FRAMES {
+                Err(ParseError::new(
+                    file,
+                    line,
+                    format!(
+                        "frame {f} is implausibly large (limit {})",
+                        crate::eval::MAX_FRAMES
+                    ),
+                ))
+            } else {
+                Ok(f)
+            }
+        })
 }
 
 /// Why a 3D detection's values are unusable, if they are.
@@ -307,6 +322,27 @@ pub fn by_frame<T: Copy>(items: &[T], frame: impl Fn(&T) -> u32) -> BTreeMap<u32
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn implausible_frame_numbers_are_errors_with_file_and_line() {
+        let p = Path::new("d.txt");
+        let ok = "0,2,786.7,180.1,1241.0,374.0,12.2,1.52,1.68,4.45,2.93,1.60,6.42,-1.58,-2.01\n";
+        let bad = ok.replacen('0', "4000000000", 1);
+        let e = parse_det3d(&format!("{ok}{bad}"), p)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("d.txt:2") && e.contains("implausibly large"),
+            "{e}"
+        );
+        let e = parse_det2d("0,1,1,5,5,0.9\n999999999,1,1,5,5,0.9\n", p)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("d.txt:2") && e.contains("implausibly large"),
+            "{e}"
+        );
+    }
 
     #[test]
     fn formats_are_told_from_content() {

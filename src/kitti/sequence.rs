@@ -189,6 +189,8 @@ fn label_frame_count(path: &Path) -> u32 {
     };
     text.lines()
         .filter_map(|l| l.split_whitespace().next()?.parse::<u32>().ok())
+        // The evaluator reports larger frames as errors; here they must not size the run.
+        .filter(|f| *f < crate::eval::MAX_FRAMES)
         .max()
         .map_or(0, |m| m + 1)
 }
