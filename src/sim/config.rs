@@ -219,6 +219,11 @@ pub const PRESETS: [(&str, &str); 4] = [
     ("crowd", include_str!("../../config/sim/crowd.toml")),
 ];
 
+/// At most this many simulated objects in a scene (the crowd preset has 1000).
+pub const MAX_OBJECTS: usize = 100_000;
+/// At most this many false positives per frame and sensor (a mean rate).
+pub const MAX_FALSE_POSITIVES: f64 = 10_000.0;
+
 impl SimConfig {
     /// A shipped preset by name (see [`PRESETS`]).
     pub fn preset(name: &str) -> Result<Self> {
@@ -330,6 +335,21 @@ impl SimConfig {
         ] {
             nonneg(f, v)?;
         }
+        // Bounds that keep a typo from asking for all the memory there is.
+        let objects: usize = self.groups.iter().map(|g| g.count).sum();
+        if objects > MAX_OBJECTS {
+            return Err(format!(
+                "groups: {objects} objects in all; at most {MAX_OBJECTS}"
+            ));
+        }
+        for (f, v) in [
+            ("lidar.false_positives", l.false_positives),
+            ("camera.false_positives", c.false_positives),
+        ] {
+            if v > MAX_FALSE_POSITIVES {
+                return Err(format!("{f}: {v} per frame; at most {MAX_FALSE_POSITIVES}"));
+            }
+        }
         for (i, g) in self.groups.iter().enumerate() {
             let f = |name: &str| format!("groups[{i}].{name}");
             range(&f("x"), g.x)?;
@@ -356,6 +376,16 @@ impl SimConfig {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn absurd_sizes_are_refused() {
+        let mut c = SimConfig::preset("crowd").unwrap();
+        c.groups[0].count = MAX_OBJECTS + 1;
+        assert!(c.validate().unwrap_err().contains("objects"));
+        let mut c = SimConfig::preset("highway").unwrap();
+        c.lidar.false_positives = 1e9;
+        assert!(c.validate().unwrap_err().contains("lidar.false_positives"));
+    }
 
     #[test]
     fn presets_are_valid_and_errors_name_the_field() {
