@@ -119,6 +119,12 @@ pub struct GroupConfig {
     /// Size (l, w, h) instead of the class-typical one.
     #[serde(default)]
     pub size: Option<[f64; 3]>,
+    /// Traffic that keeps coming, for a platform driving along x (highway): an object whose x
+    /// relative to the ego's leaves this [min, max] range re-enters at the other end as a new
+    /// object (a new id) in the same lane at the same speed. Put the ends beyond the sensors'
+    /// ranges, so that nothing vanishes in view.
+    #[serde(default)]
+    pub wrap: Option<[f64; 2]>,
 }
 
 fn default_decel() -> f64 {
@@ -360,6 +366,12 @@ impl SimConfig {
             range(&f("stop_time"), g.stop_time)?;
             nonneg(&f("speed"), g.speed[0])?;
             pos(&f("decel"), g.decel)?;
+            if let Some(w) = g.wrap {
+                range(&f("wrap"), w)?;
+                if w[1] - w[0] < 1.0 {
+                    return Err(format!("{} must span at least 1 m, is {w:?}", f("wrap")));
+                }
+            }
             if !(0.0..0.9).contains(&g.size_jitter) {
                 return Err(format!("{} must be in [0, 0.9)", f("size_jitter")));
             }

@@ -142,6 +142,8 @@ pub struct SimObject {
     /// When a [`Motion::Stopping`] object starts braking, s, and how hard, m/s².
     pub stop_time: f64,
     pub decel: f64,
+    /// The group's re-entry range ([`crate::sim::config::GroupConfig::wrap`]), if any.
+    pub wrap: Option<[f64; 2]>,
 }
 
 impl SimObject {
@@ -228,6 +230,7 @@ impl Sim {
                     yaw_rate,
                     stop_time: rng.range(g.stop_time),
                     decel: g.decel,
+                    wrap: g.wrap,
                 });
             }
         }
@@ -258,6 +261,7 @@ impl Sim {
             objects: self.objects.clone(),
             next: 0,
             n,
+            next_id: self.objects.iter().map(|o| o.id).max().unwrap_or(0) + 1,
         }
     }
 
@@ -367,6 +371,8 @@ pub struct Frames<'a> {
     objects: Vec<SimObject>,
     next: usize,
     n: usize,
+    /// The id of the next object that re-enters ([`SimObject::wrap`]).
+    next_id: u64,
 }
 
 impl Iterator for Frames<'_> {
@@ -379,8 +385,22 @@ impl Iterator for Frames<'_> {
         let f = self.sim.make_frame(self.next, &self.objects);
         let dt = self.sim.config.frame_period;
         let t = self.next as f64 * dt;
+        let ego_x = self.sim.ego_pose(t + dt)[(0, 3)];
         for o in &mut self.objects {
             o.step(t, dt);
+            if let Some([lo, hi]) = o.wrap {
+                let rel = o.x - ego_x;
+                let shift = if rel < lo {
+                    hi - lo
+                } else if rel > hi {
+                    lo - hi
+                } else {
+                    continue;
+                };
+                o.x += shift;
+                o.id = self.next_id;
+                self.next_id += 1;
+            }
         }
         self.next += 1;
         Some(f)

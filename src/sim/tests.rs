@@ -57,6 +57,7 @@ fn object(id: u64, class: SimClass, x: f64, y: f64) -> SimObject {
         yaw_rate: 0.0,
         stop_time: 0.0,
         decel: 1.0,
+        wrap: None,
     }
 }
 
@@ -328,6 +329,73 @@ fn presets_make_busy_scenes() {
     let f = sim.frames(1).next().unwrap();
     assert_eq!(f.dets2d.len(), 1);
     assert!(f.gt.iter().any(|g| g.boxes2d[0].is_some()));
+}
+
+/// Highway traffic keeps coming: after two minutes (a few kilometres) as many vehicles are
+/// within the cameras' 100 m as at the start, the ones that re-entered have new ids, and no
+/// vehicle vanishes in view. Without `wrap` the road empties.
+#[test]
+fn highway_traffic_keeps_coming() {
+    let near = |f: &SimFrame| {
+        let e = f.ego_from_world();
+        f.gt.iter()
+            .filter(|g| {
+                let b = g.world.transformed(&e);
+                b.center[0].hypot(b.center[1]) < 100.0
+            })
+            .map(|g| g.id)
+            .collect::<std::collections::BTreeSet<u64>>()
+    };
+    let run = |wrap: bool| {
+        let mut c = SimConfig::preset("highway").unwrap();
+        if !wrap {
+            for g in &mut c.groups {
+                g.wrap = None;
+            }
+        }
+        let sim = Sim::new(c, Rig::surround(), 1);
+        let n0 = sim.objects.len() as u64;
+        let frames: Vec<SimFrame> = sim.frames(1200).collect();
+        (n0, frames)
+    };
+    let (n0, frames) = run(true);
+    let (first, last) = (near(&frames[0]), near(&frames[1199]));
+    // The six braking cars stay behind, and the wrap ranges are a little longer than the spawn
+    // areas: the density settles a little lower.
+    eprintln!(
+        "{} near at the start, {} after 2 min",
+        first.len(),
+        last.len()
+    );
+    assert!(
+        last.len() * 10 >= first.len() * 6,
+        "{} near at the start, {} after 2 min",
+        first.len(),
+        last.len()
+    );
+    assert!(
+        last.iter().any(|&id| id > n0),
+        "re-entered objects get new ids"
+    );
+    for w in frames.windows(2) {
+        // An id that leaves the 100 m circle was near its edge, not in the middle of the view.
+        let e = w[0].ego_from_world();
+        let now = near(&w[1]);
+        for g in &w[0].gt {
+            let b = g.world.transformed(&e);
+            if b.center[0].hypot(b.center[1]) < 90.0 {
+                assert!(now.contains(&g.id), "object {} vanished in view", g.id);
+            }
+        }
+        let ids: std::collections::BTreeSet<u64> = w[1].gt.iter().map(|g| g.id).collect();
+        assert_eq!(ids.len(), w[1].gt.len(), "ids are unique");
+    }
+    let (_, frames) = run(false);
+    eprintln!("without wrap: {} after 2 min", near(&frames[1199]).len());
+    assert!(
+        near(&frames[1199]).len() * 4 < first.len(),
+        "without wrap the road empties"
+    );
 }
 
 /// One car driving around the static ego on a 15 m circle: it passes through every camera's
