@@ -218,7 +218,8 @@ pub struct TrackMsg {
 }
 
 /// One tracking step's output: `<prefix>/<site>/tracks`. It holds the tracks reported in this
-/// step (the score rule's: confirmed tracks updated in this step), not every live track.
+/// step (the score rule's: confirmed tracks updated in this step, and briefly unmatched ones
+/// where a class has `report_coasting`), not every live track.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct TrackFrame {
