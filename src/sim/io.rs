@@ -6,12 +6,13 @@
 //! <out>/poses.txt                 per frame: the 4×4 ego → world pose, 16 numbers, row-major
 //! <out>/times.txt                 per frame: the capture time, seconds
 //! <out>/gt/NNNN.txt               frame id class x y z l w h yaw occ  (world frame, REP-103)
-//! <out>/gt2d/<camera>/NNNN.txt    frame id class x1 y1 x2 y2          (projected GT boxes)
+//! <out>/gt2d/<camera>/NNNN.txt    frame id class x1 y1 x2 y2 occ      (projected GT boxes)
 //! <out>/det3d/NNNN.txt            frame class score x y z l w h yaw   (ego frame, REP-103)
 //! <out>/det2d/<camera>/NNNN.txt   frame class score x1 y1 x2 y2       (pixels)
 //! ```
 //! `NNNN` is the frame number (4 digits, more when needed); boxes are centre, size (l, w, h)
-//! and yaw about +z; `occ` is the occluded fraction seen from the LiDAR (0..1); classes are `car`, `pedestrian`, `cyclist`, `truck`. Numbers are written
+//! and yaw about +z; `occ` is the occluded fraction (0..1) seen from the LiDAR (gt) or from
+//! that camera (gt2d; folders without the column read the LiDAR's); classes are `car`, `pedestrian`, `cyclist`, `truck`. Numbers are written
 //! in Rust's shortest round-trip form, so reading gives back exactly what was written.
 
 use super::{GtObject, SimClass, SimDet2D, SimDet3D, SimFrame};
@@ -99,7 +100,14 @@ impl DatasetWriter {
             let mut s = String::new();
             for g in &f.gt {
                 if let Some(b) = g.boxes2d.get(c).copied().flatten() {
-                    let _ = writeln!(s, "{k} {} {} {}", g.id, g.class.name(), box2d_fields(&b));
+                    let occ = g.occluded_cam.get(c).copied().unwrap_or(g.occluded);
+                    let _ = writeln!(
+                        s,
+                        "{k} {} {} {} {occ}",
+                        g.id,
+                        g.class.name(),
+                        box2d_fields(&b)
+                    );
                 }
             }
             write(&self.dir.join("gt2d").join(cam).join(&name), &s)?;
@@ -188,6 +196,15 @@ impl Line<'_> {
         }
     }
 
+    fn occ(&self, i: usize) -> std::result::Result<f64, ParseError> {
+        let v = self.num(i, "occ")?;
+        if (0.0..=1.0).contains(&v) {
+            Ok(v)
+        } else {
+            Err(self.err(format!("occ must be in [0, 1], is {v}")))
+        }
+    }
+
     fn class(&self, i: usize) -> std::result::Result<SimClass, ParseError> {
         SimClass::parse(self.toks[i])
             .ok_or_else(|| self.err(format!("unknown class {:?}", self.toks[i])))
@@ -225,17 +242,27 @@ impl Line<'_> {
 
 /// Reads a file's non-empty lines, each with exactly `n` fields.
 fn lines<'a>(path: &'a Path, text: &'a str, n: usize) -> Result<Vec<Line<'a>>> {
+    lines_of(path, text, &[n])
+}
+
+/// The non-blank lines of a file, each with one of the field counts `ns`.
+fn lines_of<'a>(path: &'a Path, text: &'a str, ns: &[usize]) -> Result<Vec<Line<'a>>> {
     let mut out = Vec::new();
     for (i, l) in text.lines().enumerate() {
         let toks: Vec<&str> = l.split_whitespace().collect();
         if toks.is_empty() {
             continue;
         }
-        if toks.len() != n {
+        if !ns.contains(&toks.len()) {
+            let want: Vec<String> = ns.iter().map(|n| n.to_string()).collect();
             return Err(ParseError::new(
                 path,
                 i + 1,
-                format!("expected {n} fields, found {}", toks.len()),
+                format!(
+                    "expected {} fields, found {}",
+                    want.join(" or "),
+                    toks.len()
+                ),
             )
             .into());
         }
@@ -295,19 +322,14 @@ pub fn read_dataset(dir: &Path) -> Result<Dataset> {
                 class: l.class(2)?,
                 world: l.box3d(3)?,
                 boxes2d: vec![None; n_cams],
-                occluded: {
-                    let v = l.num(10, "occ")?;
-                    if !(0.0..=1.0).contains(&v) {
-                        return Err(l.err(format!("occ must be in [0, 1], is {v}")).into());
-                    }
-                    v
-                },
+                occluded: l.occ(10)?,
+                occluded_cam: Vec::new(),
             });
         }
         for (c, cam) in rig.cameras.iter().enumerate() {
             let p = dir.join("gt2d").join(&cam.name).join(&name);
             let text = crate::error::read_to_string(&p)?;
-            for l in lines(&p, &text, 7)? {
+            for l in lines_of(&p, &text, &[7, 8])? {
                 l.frame(k)?;
                 let id = l.toks[1].parse::<u64>().ok();
                 let Some(g) = gt.iter_mut().find(|g| Some(g.id) == id) else {
@@ -319,7 +341,18 @@ pub fn read_dataset(dir: &Path) -> Result<Dataset> {
                     return Err(l.err("class differs from the frame's gt").into());
                 }
                 g.boxes2d[c] = Some(l.box2d(3)?);
+                // Folders written before the per-camera column: the LiDAR's occlusion.
+                let occ = if l.toks.len() == 8 {
+                    l.occ(7)?
+                } else {
+                    g.occluded
+                };
+                g.occluded_cam.resize(n_cams, g.occluded);
+                g.occluded_cam[c] = occ;
             }
+        }
+        for g in &mut gt {
+            g.occluded_cam.resize(n_cams, g.occluded);
         }
         let p = dir.join("det3d").join(&name);
         let text = crate::error::read_to_string(&p)?;

@@ -55,8 +55,11 @@ pub struct GtObject {
     /// Its projection into each camera of the rig (`None`: not in the image).
     pub boxes2d: Vec<Option<Box2D>>,
     /// The fraction of its bird's-eye-view angular extent hidden by nearer objects, seen from
-    /// the LiDAR (see [`occlusion`]); the detector models use it, the evaluation too.
+    /// the LiDAR (see [`occlusion`]); the LiDAR model uses it, the evaluation too.
     pub occluded: f64,
+    /// The same seen from each camera of the rig (cameras sit elsewhere than the LiDAR, often
+    /// lower); the camera models use it.
+    pub occluded_cam: Vec<f64>,
 }
 
 /// One simulated frame.
@@ -299,17 +302,48 @@ impl Sim {
             .collect();
         let lidar_t = self.rig.lidar.pose.translation;
         let occ = occlusion(&ego, lidar_t);
+        // Each camera's view, computed once per distinct camera position.
+        let mut eyes: Vec<([f64; 3], Vec<f64>)> = Vec::new();
+        let mut occ_cam: Vec<usize> = Vec::with_capacity(self.cameras.len());
+        for spec in &self.rig.cameras {
+            let eye = spec.pose.translation;
+            let k = match eyes.iter().position(|(e, _)| *e == eye) {
+                Some(k) => k,
+                None if eye == lidar_t => {
+                    eyes.push((eye, occ.clone()));
+                    eyes.len() - 1
+                }
+                None => {
+                    eyes.push((eye, occlusion(&ego, eye)));
+                    eyes.len() - 1
+                }
+            };
+            occ_cam.push(k);
+        }
         let gt: Vec<GtObject> = objects
             .iter()
             .zip(&world)
             .zip(&ego)
             .zip(&occ)
-            .map(|(((o, w), e), &occluded)| GtObject {
-                id: o.id,
-                class: o.class,
-                world: *w,
-                boxes2d: self.cameras.iter().map(|c| c.project_box(e)).collect(),
-                occluded,
+            .enumerate()
+            .map(|(i, (((o, w), e), &occluded))| {
+                let boxes2d: Vec<Option<Box2D>> =
+                    self.cameras.iter().map(|c| c.project_box(e)).collect();
+                // Out of a camera's image its occlusion does not matter: the LiDAR's (which
+                // is what a dataset folder gives back for it).
+                let occluded_cam = occ_cam
+                    .iter()
+                    .zip(&boxes2d)
+                    .map(|(&k, b)| if b.is_some() { eyes[k].1[i] } else { occluded })
+                    .collect();
+                GtObject {
+                    id: o.id,
+                    class: o.class,
+                    world: *w,
+                    boxes2d,
+                    occluded,
+                    occluded_cam,
+                }
             })
             .collect();
         let classes = self.fp_classes();
@@ -338,7 +372,7 @@ impl Sim {
                     &ego,
                     &gt,
                     c,
-                    &occ,
+                    &eyes[occ_cam[c]].1,
                     &classes,
                 )
             })

@@ -267,6 +267,46 @@ fn occlusion_hides_objects_behind_others() {
     assert_eq!(lidar_rate(&frames, &[2]), 0.0);
 }
 
+/// Each camera sees occlusion from where it is: with the front camera moved 12 m to the left
+/// and turned 30° right, the car hidden from the LiDAR behind the truck is in plain view of that
+/// camera, and only the camera detects it.
+#[test]
+fn cameras_see_occlusion_from_their_own_position() {
+    let mut objects = vec![
+        object(1, SimClass::Truck, 10.0, 0.0),
+        object(2, SimClass::Car, 20.0, 0.0),
+    ];
+    for o in &mut objects {
+        o.yaw = PI / 2.0;
+    }
+    let mut rig = Rig::surround();
+    rig.cameras[0].pose.translation = [0.0, 12.0, -0.34];
+    rig.cameras[0].pose.ypr_deg = Some([-30.0, 0.0, 0.0]);
+    let sim = Sim::from_objects(quiet_config(), rig, 5, objects);
+    let frames: Vec<SimFrame> = sim.frames(100).collect();
+    let car = &frames[0].gt[1];
+    assert!(
+        car.boxes2d[0].is_some(),
+        "the car is in the moved camera's image"
+    );
+    assert!(
+        car.occluded > 0.9,
+        "hidden from the LiDAR: {}",
+        car.occluded
+    );
+    assert!(
+        car.occluded_cam[0] < 0.3,
+        "seen by the camera: {:?}",
+        car.occluded_cam
+    );
+    assert_eq!(lidar_rate(&frames, &[2]), 0.0);
+    assert!(
+        camera_rate(&frames, &[2]) > 0.5,
+        "{}",
+        camera_rate(&frames, &[2])
+    );
+}
+
 #[test]
 fn writer_reader_round_trip_and_errors_name_file_and_line() {
     let dir = tmp("roundtrip");
