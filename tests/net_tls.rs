@@ -1,8 +1,9 @@
-//! TLS between nodes, as the README's fleet deployment has it: a tracker listens on
-//! `tls/127.0.0.1:PORT` with a certificate signed by a CA made for this test; a LiDAR replay
-//! that trusts that CA gets every track frame in lock-step, and so does the test's own session
-//! reading the status. A LiDAR that trusts another CA cannot connect: it gives up, and the
-//! tracker receives nothing from it.
+//! TLS and user/password authentication between nodes, as the README's fleet deployment has
+//! it: a tracker listens on `tls/127.0.0.1:PORT` with a certificate signed by a CA made for this
+//! test and a user/password dictionary; a LiDAR replay that trusts that CA and knows a password
+//! gets every track frame in lock-step, and so does the test's own session reading the status.
+//! A LiDAR that trusts another CA, or gives a wrong password, cannot connect: it gives up, and
+//! the tracker receives nothing from it.
 
 mod common;
 
@@ -35,16 +36,26 @@ fn make_ca(dir: &Path, name: &str) -> (PathBuf, PathBuf, PathBuf) {
     files
 }
 
+/// `--cfg KEY:"VALUE"` (a JSON5 string).
+fn cfg(key: &str, value: &str) -> [String; 2] {
+    ["--cfg".to_string(), format!("{key}:{value:?}")]
+}
+
 /// `--cfg transport/link/tls/KEY:"PATH"`.
 fn tls_cfg(key: &str, path: &Path) -> [String; 2] {
-    [
-        "--cfg".to_string(),
-        format!("transport/link/tls/{key}:{:?}", path.to_str().unwrap()),
+    cfg(&format!("transport/link/tls/{key}"), path.to_str().unwrap())
+}
+
+/// The user and password a connecting node presents (`KEY:VALUE` settings).
+fn login(password: &str) -> Vec<String> {
+    vec![
+        "transport/auth/usrpwd/user:\"lidar\"".to_string(),
+        format!("transport/auth/usrpwd/password:{password:?}"),
     ]
 }
 
 #[test]
-fn nodes_talk_over_tls_and_an_untrusted_certificate_is_refused() {
+fn nodes_talk_over_tls_with_passwords_and_strangers_are_refused() {
     let Some(data) = common::kitti_data() else {
         return;
     };
@@ -70,10 +81,16 @@ fn nodes_talk_over_tls_and_an_untrusted_certificate_is_refused() {
     ]);
     t.extend(tls_cfg("listen_private_key", &key));
     t.extend(tls_cfg("listen_certificate", &cert));
+    let users = out.join("users.txt");
+    std::fs::write(&users, "lidar:s3cret\nmonitor:other\n").unwrap();
+    t.extend(cfg(
+        "transport/auth/usrpwd/dictionary_file",
+        users.to_str().unwrap(),
+    ));
     let _tracker = Proc::spawn(TRACKER, &t, &out.join("tracker.log"));
     wait_listening(port);
 
-    let lidar = |ca: &Path, timeout: &str| {
+    let lidar = |ca: &Path, password: &str, timeout: &str| {
         let mut a = strings(&[
             "--no-multicast-scouting",
             "--site",
@@ -89,19 +106,23 @@ fn nodes_talk_over_tls_and_an_untrusted_certificate_is_refused() {
             timeout,
         ]);
         a.extend(tls_cfg("root_ca_certificate", ca));
+        for kv in login(password) {
+            a.extend(["--cfg".to_string(), kv]);
+        }
         a
     };
-    let (rc, _) =
-        Proc::spawn(LIDAR, &lidar(&ca, "30"), &out.join("lidar.log")).wait(Duration::from_secs(60));
+    let (rc, _) = Proc::spawn(LIDAR, &lidar(&ca, "s3cret", "30"), &out.join("lidar.log"))
+        .wait(Duration::from_secs(60));
     assert_eq!(rc, 0, "LiDAR over TLS, see {}", out.display());
 
     let rt = runtime();
-    let status = |ca: &Path| {
+    let status_as = |ca: &Path, password: &str| {
         let mut args = ZenohArgs::loopback(site, vec![], vec![ep.clone()]);
         args.cfg = vec![format!(
             "transport/link/tls/root_ca_certificate:{:?}",
             ca.to_str().unwrap()
         )];
+        args.cfg.extend(login(password));
         rt.block_on(async {
             let s = args.open().await.expect("session");
             let st = query_status(&s, &Keys::new("eagermot", site), Duration::from_secs(3))
@@ -111,7 +132,7 @@ fn nodes_talk_over_tls_and_an_untrusted_certificate_is_refused() {
             st
         })
     };
-    let st = status(&ca);
+    let st = status_as(&ca, "s3cret");
     assert_eq!(st.len(), 1, "status over TLS");
     assert_eq!(
         (st[0].steps, st[0].lidar_batches),
@@ -123,16 +144,28 @@ fn nodes_talk_over_tls_and_an_untrusted_certificate_is_refused() {
     // Another CA: the TLS handshake fails, the replay gives up waiting for the tracker.
     let (rc, _) = Proc::spawn(
         LIDAR,
-        &lidar(&other_ca, "3"),
+        &lidar(&other_ca, "s3cret", "3"),
         &out.join("lidar-untrusted.log"),
     )
     .wait(Duration::from_secs(30));
     assert_ne!(rc, 0, "a LiDAR trusting another CA must not get through");
+    // The right CA but a wrong password: authentication fails.
+    let (rc, _) = Proc::spawn(
+        LIDAR,
+        &lidar(&ca, "guess", "3"),
+        &out.join("lidar-password.log"),
+    )
+    .wait(Duration::from_secs(30));
+    assert_ne!(rc, 0, "a LiDAR with a wrong password must not get through");
     assert!(
-        status(&other_ca).is_empty(),
+        status_as(&ca, "guess").is_empty(),
+        "no status with a wrong password"
+    );
+    assert!(
+        status_as(&other_ca, "s3cret").is_empty(),
         "no status for an untrusted client"
     );
-    let st = status(&ca);
+    let st = status_as(&ca, "s3cret");
     assert_eq!(st.len(), 1);
     assert_eq!(
         st[0].lidar_batches, 106,
