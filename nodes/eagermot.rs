@@ -214,11 +214,16 @@ fn track(dataset: &str, a: TrackArgs) -> Result<()> {
 }
 
 fn load_config(a: &TrackArgs) -> Result<TrackerConfig> {
-    let mut config = match &a.config {
+    tracker_config(a.config.as_deref(), a.no_2d)
+}
+
+/// The tracker parameters of `--config FILE` (default config/kitti.toml's) and `--no-2d`.
+fn tracker_config(path: Option<&std::path::Path>, no_2d: bool) -> Result<TrackerConfig> {
+    let mut config = match path {
         Some(p) => TrackerConfig::from_file(p)?,
         None => TrackerConfig::kitti(),
     };
-    if a.no_2d {
+    if no_2d {
         config.tracker.use_2d = false;
     }
     Ok(config)
@@ -358,19 +363,7 @@ fn demo(
     no_2d: bool,
 ) -> Result<()> {
     eagermot::net::node::init_logging_quiet();
-    let tracker = match (config, no_2d) {
-        (None, false) => None,
-        (path, no_2d) => {
-            let mut c = match path {
-                Some(p) => TrackerConfig::from_file(&p)?,
-                None => TrackerConfig::kitti(),
-            };
-            if no_2d {
-                c.tracker.use_2d = false;
-            }
-            Some(c)
-        }
-    };
+    let tracker = Some(tracker_config(config.as_deref(), no_2d)?);
     let work = std::env::temp_dir().join(format!("eagermot-demo-{}", std::process::id()));
     std::fs::create_dir_all(&work).with_context(|| format!("creating {}", work.display()))?;
     let rt = tokio::runtime::Builder::new_multi_thread()
