@@ -108,7 +108,7 @@ impl<'a> SimScene<'a> {
             .sqrt();
         r <= self.vis.camera_range
             && b.height() >= self.vis.camera_min_height_px
-            && g.occluded_cam.get(c).copied().unwrap_or(g.occluded) <= self.vis.camera_max_occlusion
+            && g.occluded_in(c) <= self.vis.camera_max_occlusion
     }
 
     /// The largest projection of an ego-frame box over the rig's cameras.

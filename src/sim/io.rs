@@ -100,13 +100,13 @@ impl DatasetWriter {
             let mut s = String::new();
             for g in &f.gt {
                 if let Some(b) = g.boxes2d.get(c).copied().flatten() {
-                    let occ = g.occluded_cam.get(c).copied().unwrap_or(g.occluded);
                     let _ = writeln!(
                         s,
-                        "{k} {} {} {} {occ}",
+                        "{k} {} {} {} {}",
                         g.id,
                         g.class.name(),
-                        box2d_fields(&b)
+                        box2d_fields(&b),
+                        g.occluded_in(c)
                     );
                 }
             }
@@ -317,13 +317,15 @@ pub fn read_dataset(dir: &Path) -> Result<Dataset> {
             if gt.iter().any(|g: &GtObject| g.id == id) {
                 return Err(l.err(format!("id {id} twice in one frame")).into());
             }
+            let occluded = l.occ(10)?;
             gt.push(GtObject {
                 id,
                 class: l.class(2)?,
                 world: l.box3d(3)?,
                 boxes2d: vec![None; n_cams],
-                occluded: l.occ(10)?,
-                occluded_cam: Vec::new(),
+                occluded,
+                // Folders written before the per-camera column keep the LiDAR's.
+                occluded_cam: vec![occluded; n_cams],
             });
         }
         for (c, cam) in rig.cameras.iter().enumerate() {
@@ -341,18 +343,10 @@ pub fn read_dataset(dir: &Path) -> Result<Dataset> {
                     return Err(l.err("class differs from the frame's gt").into());
                 }
                 g.boxes2d[c] = Some(l.box2d(3)?);
-                // Folders written before the per-camera column: the LiDAR's occlusion.
-                let occ = if l.toks.len() == 8 {
-                    l.occ(7)?
-                } else {
-                    g.occluded
-                };
-                g.occluded_cam.resize(n_cams, g.occluded);
-                g.occluded_cam[c] = occ;
+                if l.toks.len() == 8 {
+                    g.occluded_cam[c] = l.occ(7)?;
+                }
             }
-        }
-        for g in &mut gt {
-            g.occluded_cam.resize(n_cams, g.occluded);
         }
         let p = dir.join("det3d").join(&name);
         let text = crate::error::read_to_string(&p)?;

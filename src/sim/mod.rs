@@ -62,6 +62,13 @@ pub struct GtObject {
     pub occluded_cam: Vec<f64>,
 }
 
+impl GtObject {
+    /// The occluded fraction seen from camera `c` (the LiDAR's for a camera the rig lacks).
+    pub fn occluded_in(&self, c: usize) -> f64 {
+        self.occluded_cam.get(c).copied().unwrap_or(self.occluded)
+    }
+}
+
 /// One simulated frame.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SimFrame {
@@ -301,30 +308,27 @@ impl Sim {
             .map(|b| b.transformed(&ego_from_world))
             .collect();
         let lidar_t = self.rig.lidar.pose.translation;
-        let occ = occlusion(&ego, lidar_t);
-        // Each camera's view, computed once per distinct camera position.
-        let mut eyes: Vec<([f64; 3], Vec<f64>)> = Vec::new();
-        let mut occ_cam: Vec<usize> = Vec::with_capacity(self.cameras.len());
-        for spec in &self.rig.cameras {
-            let eye = spec.pose.translation;
-            let k = match eyes.iter().position(|(e, _)| *e == eye) {
-                Some(k) => k,
-                None if eye == lidar_t => {
-                    eyes.push((eye, occ.clone()));
-                    eyes.len() - 1
-                }
-                None => {
+        // Occlusion seen from each sensor position, computed once per distinct position; the
+        // LiDAR's is `eyes[0]`, `occ_cam[c]` indexes camera c's.
+        let mut eyes: Vec<([f64; 3], Vec<f64>)> = vec![(lidar_t, occlusion(&ego, lidar_t))];
+        let occ_cam: Vec<usize> = self
+            .rig
+            .cameras
+            .iter()
+            .map(|spec| {
+                let eye = spec.pose.translation;
+                eyes.iter().position(|(e, _)| *e == eye).unwrap_or_else(|| {
                     eyes.push((eye, occlusion(&ego, eye)));
                     eyes.len() - 1
-                }
-            };
-            occ_cam.push(k);
-        }
+                })
+            })
+            .collect();
+        let occ = &eyes[0].1;
         let gt: Vec<GtObject> = objects
             .iter()
             .zip(&world)
             .zip(&ego)
-            .zip(&occ)
+            .zip(occ)
             .enumerate()
             .map(|(i, (((o, w), e), &occluded))| {
                 let boxes2d: Vec<Option<Box2D>> =
@@ -353,7 +357,7 @@ impl Sim {
             &mut Rng::stream(seed, index as u64, 0),
             objects,
             &ego,
-            &occ,
+            occ,
             lidar_t,
             ground_z,
             &classes,
