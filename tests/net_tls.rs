@@ -141,22 +141,21 @@ fn nodes_talk_over_tls_with_passwords_and_strangers_are_refused() {
         st[0]
     );
 
-    // Another CA: the TLS handshake fails, the replay gives up waiting for the tracker.
-    let (rc, _) = Proc::spawn(
-        LIDAR,
-        &lidar(&other_ca, "s3cret", "3"),
-        &out.join("lidar-untrusted.log"),
-    )
-    .wait(Duration::from_secs(30));
-    assert_ne!(rc, 0, "a LiDAR trusting another CA must not get through");
-    // The right CA but a wrong password: authentication fails.
-    let (rc, _) = Proc::spawn(
-        LIDAR,
-        &lidar(&ca, "guess", "3"),
-        &out.join("lidar-password.log"),
-    )
-    .wait(Duration::from_secs(30));
-    assert_ne!(rc, 0, "a LiDAR with a wrong password must not get through");
+    // Another CA (the TLS handshake fails), or the right CA and a wrong password
+    // (authentication fails): the replay gives up waiting for the tracker.
+    for (ca, password, log, who) in [
+        (
+            &other_ca,
+            "s3cret",
+            "lidar-untrusted.log",
+            "trusting another CA",
+        ),
+        (&ca, "guess", "lidar-password.log", "with a wrong password"),
+    ] {
+        let (rc, _) = Proc::spawn(LIDAR, &lidar(ca, password, "3"), &out.join(log))
+            .wait(Duration::from_secs(30));
+        assert_ne!(rc, 0, "a LiDAR {who} must not get through");
+    }
     assert!(
         status_as(&ca, "guess").is_empty(),
         "no status with a wrong password"
