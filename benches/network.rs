@@ -10,13 +10,13 @@
 #[path = "../tests/common/net.rs"]
 mod net;
 
-use eagermot::config::TrackerConfig;
+use eagermot::app::offline::kitti::format_track_frames;
+use eagermot::app::offline::kitti::track_and_evaluate;
+use eagermot::dataset::kitti::{Sources, load_sequence};
 use eagermot::eval::{Class, evaluate_kitti};
-use eagermot::kitti::sequence::format_track_frames;
-use eagermot::kitti::{Sources, load_sequence};
 use eagermot::net::Keys;
 use eagermot::net::monitor::{Recorder, query_status};
-use eagermot::offline::track_and_evaluate;
+use eagermot::tracking::config::TrackerConfig;
 use net::*;
 use std::path::PathBuf;
 use std::time::{Duration, SystemTime, UNIX_EPOCH};
@@ -26,7 +26,10 @@ fn run(
     seq: &str,
     realtime: bool,
     logs: &std::path::Path,
-) -> (eagermot::wire::Status, Vec<eagermot::wire::TrackFrame>) {
+) -> (
+    eagermot::net::wire::Status,
+    Vec<eagermot::net::wire::TrackFrame>,
+) {
     let port = free_port();
     let site = format!("bench{seq}");
     let mut t = zenoh_flags(&site, Some(port), &[]);

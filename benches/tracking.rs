@@ -11,10 +11,10 @@
 //! `EAGERMOT_BENCH_REPEAT / 4` times; then one profiled run of each workload prints where the
 //! time goes, phase by phase.
 
-use eagermot::config::TrackerConfig;
-use eagermot::kitti::sequence::VAL;
-use eagermot::kitti::{Sources, load_sequence, track_sequence};
-use eagermot::tracker::{FrameInput, PhaseTimes, Tracker};
+use eagermot::dataset::kitti::VAL;
+use eagermot::dataset::kitti::{Sources, load_sequence, track_sequence};
+use eagermot::tracking::config::TrackerConfig;
+use eagermot::tracking::tracker::{FrameInput, PhaseTimes, Tracker};
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
@@ -22,7 +22,7 @@ use std::time::{Duration, Instant};
 /// where it went.
 fn run(
     cfg: &TrackerConfig,
-    cams: &[eagermot::geometry::Camera],
+    cams: &[eagermot::tracking::geometry::Camera],
     frames: &[FrameInput],
     profile: bool,
 ) -> (Duration, Option<PhaseTimes>, usize) {
@@ -55,13 +55,13 @@ fn print_phases(what: &str, p: &PhaseTimes, frames: usize) {
 }
 
 fn crowd(repeat: usize) {
-    use eagermot::sim::{Sim, SimConfig};
+    use eagermot::dataset::sim::{Sim, SimConfig};
     let n: usize = std::env::var("EAGERMOT_BENCH_CROWD_FRAMES")
         .ok()
         .and_then(|v| v.parse().ok())
         .unwrap_or(100);
     let config = SimConfig::preset("crowd").unwrap_or_else(|e| panic!("{e}"));
-    let rig = eagermot::rig::Rig::named(config.rig.as_deref().unwrap_or("surround"))
+    let rig = eagermot::tracking::rig::Rig::named(config.rig.as_deref().unwrap_or("surround"))
         .unwrap_or_else(|e| panic!("{e}"));
     let sim = Sim::new(config, rig, 1);
     let sim_frames: Vec<_> = sim.frames(n).collect();

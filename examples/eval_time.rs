@@ -4,7 +4,8 @@
 //! deterministic degraded tracker of `docs/evaluation.md` §C.3 is generated into a temporary
 //! directory first. DATA_DIR defaults to `../shared/data/kitti`.
 
-use eagermot::eval::{Class, evaluate_kitti, split_sequences};
+use eagermot::dataset::kitti::split;
+use eagermot::eval::{Class, evaluate_kitti};
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -14,7 +15,7 @@ fn main() -> anyhow::Result<()> {
         .next()
         .map(PathBuf::from)
         .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/data/kitti"));
-    let seqs = split_sequences("val")?;
+    let seqs = split("val")?;
     let mut generated = None;
     let results = match args.next() {
         Some(r) => PathBuf::from(r),

@@ -5,12 +5,12 @@
 //! Tune on train; report on val. SPLIT `sim-train` (seeds 1–3) or `sim-val` (seeds 101–103)
 //! runs the simulator's urban-intersection, highway and roadside presets instead.
 
-use eagermot::config::TrackerConfig;
-use eagermot::kitti::{Sources, split};
-use eagermot::offline::track_and_evaluate;
-use eagermot::rig::Rig;
-use eagermot::sim::eval::{SimScene, track_and_evaluate_scenes};
-use eagermot::sim::{Dataset, Sim, SimConfig};
+use eagermot::app::offline::kitti::track_and_evaluate;
+use eagermot::app::offline::sim::{SimScene, track_and_evaluate_scenes};
+use eagermot::dataset::kitti::{Sources, split};
+use eagermot::dataset::sim::{Dataset, Sim, SimConfig};
+use eagermot::tracking::config::TrackerConfig;
+use eagermot::tracking::rig::Rig;
 use std::path::PathBuf;
 
 fn set(doc: &mut toml::Table, key: &str, value: &str) {
@@ -98,7 +98,7 @@ fn main() {
         }
         // EAGERMOT_MIN_SCORE=car=2,pedestrian=1: output thresholds (for the 2D protocol).
         let min = std::env::var("EAGERMOT_MIN_SCORE").unwrap_or_default();
-        let min = eagermot::offline::parse_min_score(&min, &cfg).expect("min score");
+        let min = eagermot::app::offline::kitti::parse_min_score(&min, &cfg).expect("min score");
         let rep = if scenes.is_empty() {
             track_and_evaluate(&src, &seqs, &cfg, &min).expect("run").0
         } else {

@@ -3,8 +3,9 @@
 //! `<prefix>/<site>/camera/<sensor>/boxes2d` and answers its calibration on `.../calib`.
 
 use clap::Parser;
-use eagermot::net::node::{ReplayArgs, init_logging};
-use eagermot::net::{ZenohArgs, replay};
+use eagermot::app::node::{ReplayArgs, init_logging};
+use eagermot::app::replay;
+use eagermot::net::ZenohArgs;
 use std::path::PathBuf;
 
 #[derive(Parser)]

@@ -8,9 +8,9 @@
 
 use anyhow::{Context, Result, bail};
 use clap::{Parser, Subcommand};
-use eagermot::config::TrackerConfig;
-use eagermot::kitti::{Sources, split};
-use eagermot::offline::{TrackOptions, track_kitti};
+use eagermot::app::offline::kitti::{TrackOptions, track_kitti};
+use eagermot::dataset::kitti::{Sources, split};
+use eagermot::tracking::config::TrackerConfig;
 use std::path::PathBuf;
 
 #[derive(Parser)]
@@ -105,14 +105,14 @@ struct EvalArgs {
 }
 
 /// Reads simulated dataset folders (distinct names: they name the result files).
-fn read_scenes(dirs: &[PathBuf]) -> Result<Vec<(String, eagermot::sim::Dataset)>> {
-    let mut out: Vec<(String, eagermot::sim::Dataset)> = Vec::new();
+fn read_scenes(dirs: &[PathBuf]) -> Result<Vec<(String, eagermot::dataset::sim::Dataset)>> {
+    let mut out: Vec<(String, eagermot::dataset::sim::Dataset)> = Vec::new();
     for d in dirs {
-        let name = eagermot::sim::eval::scene_name(d)?;
+        let name = eagermot::app::offline::sim::scene_name(d)?;
         if out.iter().any(|(n, _)| *n == name) {
             bail!("two scene folders named {name:?}: their result files would collide");
         }
-        out.push((name, eagermot::sim::read_dataset(d)?));
+        out.push((name, eagermot::dataset::sim::read_dataset(d)?));
     }
     Ok(out)
 }
@@ -139,7 +139,9 @@ fn eval(dataset: &str, a: EvalArgs) -> Result<()> {
             &classes,
         )?,
         "sim" => {
-            use eagermot::sim::eval::{SimScene, evaluate_scenes, read_tracks, scene_inputs};
+            use eagermot::app::offline::sim::{
+                SimScene, evaluate_scenes, read_tracks, scene_inputs,
+            };
             let scenes = read_scenes(&a.data)?;
             let mut inputs = Vec::new();
             for (name, ds) in &scenes {
@@ -230,9 +232,9 @@ fn tracker_config(path: Option<&std::path::Path>, no_2d: bool) -> Result<Tracker
 }
 
 fn track_sim_cmd(a: TrackArgs) -> Result<()> {
-    use eagermot::sim::eval::{SimScene, format_tracks, track_scene, write_tracks};
+    use eagermot::app::offline::sim::{SimScene, format_tracks, track_scene, write_tracks};
     let config = load_config(&a)?;
-    let min_score = eagermot::offline::parse_min_score(&a.min_score, &config)?;
+    let min_score = eagermot::app::offline::kitti::parse_min_score(&a.min_score, &config)?;
     let names = config.class_names();
     for (name, ds) in read_scenes(&a.data)? {
         let scene = SimScene::new(name.clone(), &ds)?;
@@ -273,7 +275,7 @@ fn track_kitti_cmd(a: TrackArgs) -> Result<()> {
     if !config.tracker.use_2d {
         sources.det2d = None;
     }
-    let min_score = eagermot::offline::parse_min_score(&a.min_score, &config)?;
+    let min_score = eagermot::app::offline::kitti::parse_min_score(&a.min_score, &config)?;
     let opts = TrackOptions {
         min_score,
         sources,
@@ -320,15 +322,15 @@ struct SimArgs {
 }
 
 fn sim(a: SimArgs) -> Result<()> {
-    use eagermot::sim::{DatasetWriter, Sim, SimConfig, SimSummary};
+    use eagermot::dataset::sim::{DatasetWriter, Sim, SimConfig, SimSummary};
     let config = if a.preset.ends_with(".toml") {
         SimConfig::from_file(std::path::Path::new(&a.preset))?
     } else {
         SimConfig::preset(&a.preset)?
     };
     let rig = match &a.rig {
-        Some(p) => eagermot::rig::Rig::from_file(p)?,
-        None => eagermot::rig::Rig::named(config.rig.as_deref().unwrap_or("surround"))?,
+        Some(p) => eagermot::tracking::rig::Rig::from_file(p)?,
+        None => eagermot::tracking::rig::Rig::named(config.rig.as_deref().unwrap_or("surround"))?,
     };
     let frames = a.frames.unwrap_or(config.frames);
     let record = format!(
@@ -362,7 +364,7 @@ fn demo(
     config: Option<PathBuf>,
     no_2d: bool,
 ) -> Result<()> {
-    eagermot::net::node::init_logging_quiet();
+    eagermot::app::node::init_logging_quiet();
     let tracker = Some(tracker_config(config.as_deref(), no_2d)?);
     let work = std::env::temp_dir().join(format!("eagermot-demo-{}", std::process::id()));
     std::fs::create_dir_all(&work).with_context(|| format!("creating {}", work.display()))?;
@@ -370,7 +372,7 @@ fn demo(
         .worker_threads(2)
         .enable_all()
         .build()?;
-    let opts = eagermot::net::demo::DemoOptions {
+    let opts = eagermot::app::demo::DemoOptions {
         lockstep,
         rate_hz: rate,
         data,
@@ -386,9 +388,9 @@ fn demo(
             format!("{rate} Hz real time")
         }
     );
-    let r = rt.block_on(eagermot::net::demo::run_demo(&opts, &work));
+    let r = rt.block_on(eagermot::app::demo::run_demo(&opts, &work));
     let _ = std::fs::remove_dir_all(&work);
-    eagermot::net::demo::print_report(&r?);
+    eagermot::app::demo::print_report(&r?);
     Ok(())
 }
 

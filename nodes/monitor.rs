@@ -2,9 +2,9 @@
 //! (`--site '*'`).
 
 use clap::Parser;
+use eagermot::app::node::init_logging;
 use eagermot::net::ZenohArgs;
 use eagermot::net::monitor::{Recorder, format_status, format_tracks, query_status, query_tracks};
-use eagermot::net::node::init_logging;
 use std::time::{Duration, Instant};
 
 #[derive(Parser)]
@@ -53,10 +53,10 @@ struct Args {
 fn write_sim(
     scene_dir: &std::path::Path,
     out: &std::path::Path,
-    frames: &[eagermot::wire::TrackFrame],
+    frames: &[eagermot::net::wire::TrackFrame],
 ) -> anyhow::Result<()> {
-    use eagermot::sim::eval::{SimScene, format_track_frames, scene_name, write_tracks};
-    let ds = eagermot::sim::read_dataset(scene_dir)?;
+    use eagermot::app::offline::sim::{SimScene, format_track_frames, scene_name, write_tracks};
+    let ds = eagermot::dataset::sim::read_dataset(scene_dir)?;
     let name = scene_name(scene_dir)?;
     let scene = SimScene::new(name.clone(), &ds)?;
     write_tracks(out, &scene, &format_track_frames(&scene, frames))?;
@@ -105,7 +105,7 @@ async fn main() -> anyhow::Result<()> {
                 for f in frames.iter().rev() {
                     if !latest
                         .iter()
-                        .any(|l: &&eagermot::wire::TrackFrame| l.site == f.site)
+                        .any(|l: &&eagermot::net::wire::TrackFrame| l.site == f.site)
                     {
                         latest.push(f);
                     }

@@ -1,8 +1,8 @@
 //! `eagermot-tracker`: the tracking service of one site.
 
 use clap::Parser;
+use eagermot::app::node::init_logging;
 use eagermot::net::ZenohArgs;
-use eagermot::net::node::init_logging;
 use eagermot::net::service::{ServiceConfig, TrackerService};
 use std::path::PathBuf;
 

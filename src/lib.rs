@@ -1,22 +1,19 @@
 //! EagerMOT: 3D multi-object tracking by fusing camera 2D detections with LiDAR 3D boxes
-//! (Kim, Ošep, Leal-Taixé, ICRA 2021), as a library.
+//! (Kim, Ošep, Leal-Taixé, ICRA 2021), as a library. The layers, each using only those above
+//! it in this list (docs/architecture.md):
+//!
+//! - [`error`]: typed errors; parse errors name their file and line.
+//! - [`tracking`]: the tracking core — geometry, fusion, association, Kalman filter, tracker.
+//! - [`dataset`]: KITTI and the simulator, read into the tracker's frames; results written.
+//! - [`eval`]: the two KITTI evaluation protocols on tracking results.
+//! - [`net`]: wire messages and codec, key expressions, synchronisation, the tracker service.
+//! - [`app`]: offline runs, replays and the demo, on top of all the others.
 
-pub mod assignment;
-pub mod association;
-pub mod config;
-pub mod detection;
+pub mod app;
+pub mod dataset;
 pub mod error;
 pub mod eval;
-pub mod fusion;
-pub mod geometry;
-pub mod kalman;
-pub mod kitti;
 pub mod net;
-pub mod offline;
-pub mod rig;
-pub mod sim;
-pub mod sync;
-pub mod tracker;
-pub mod wire;
+pub mod tracking;
 
 pub use error::{Error, ParseError, Result};

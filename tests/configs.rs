@@ -12,9 +12,12 @@ fn shipped_configs_load() {
     let s = eagermot::net::service::ServiceConfig::from_file(&root.join("tracker.toml")).unwrap();
     assert_eq!(s.sync.deadline_ms, 100.0);
     assert_eq!(s.service.history_frames, 600);
-    assert_eq!(s.tracker, eagermot::config::TrackerConfig::kitti());
+    assert_eq!(
+        s.tracker,
+        eagermot::tracking::config::TrackerConfig::kitti()
+    );
     for f in ["kitti.toml", "kitti-tuned.toml"] {
-        eagermot::config::TrackerConfig::from_file(&root.join(f)).unwrap();
+        eagermot::tracking::config::TrackerConfig::from_file(&root.join(f)).unwrap();
     }
     // A wrong key is an error that names it.
     let dir = std::env::temp_dir().join(format!("eagermot-cfg-{}", std::process::id()));

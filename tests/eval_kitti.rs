@@ -5,7 +5,8 @@
 //! The data is expected at `../shared/data/kitti` relative to the crate root. Without it the
 //! tests are skipped with a message, unless `CI` is set, then they fail.
 
-use eagermot::eval::{Class, Report, evaluate_kitti, split_sequences};
+use eagermot::dataset::kitti::split;
+use eagermot::eval::{Class, Report, evaluate_kitti};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
@@ -43,7 +44,7 @@ fn is_target(kind: &str) -> bool {
 /// Writes one result file per val sequence; `make` maps the fields of a GT line to the
 /// (frame, line) pairs to emit. Lines are sorted by frame, keeping generation order.
 fn write_results(data: &Path, out: &Path, make: impl Fn(&[&str]) -> Vec<String>) {
-    for seq in split_sequences("val").unwrap() {
+    for seq in split("val").unwrap() {
         let text =
             std::fs::read_to_string(data.join("label_02").join(format!("{seq}.txt"))).unwrap();
         let mut lines: Vec<(i64, String)> = Vec::new();
@@ -127,7 +128,7 @@ impl Check {
 }
 
 fn run(data: &Path, results: &Path) -> Report {
-    let seqs = split_sequences("val").unwrap();
+    let seqs = split("val").unwrap();
     let t = std::time::Instant::now();
     let r = evaluate_kitti(data, results, &seqs, &Class::ALL).unwrap();
     eprintln!("evaluated in {:.2?}\n{}", t.elapsed(), r.table());
@@ -140,14 +141,14 @@ fn run(data: &Path, results: &Path) -> Report {
 fn val_frame_counts() {
     let Some(data) = data_dir() else { return };
     let want = [447, 270, 390, 294, 78, 340, 106, 376, 209, 339, 1059];
-    for (seq, n) in split_sequences("val").unwrap().iter().zip(want) {
+    for (seq, n) in split("val").unwrap().iter().zip(want) {
         let p = data.join("label_02").join(format!("{seq}.txt"));
         let text = std::fs::read_to_string(&p).unwrap();
         let (lines, _) = eagermot::eval::parse_eval_lines(&text, &p).unwrap();
         assert_eq!(eagermot::eval::frames_from_gt(&lines), n, "{seq}");
     }
     // The train sequences derive theirs the same way; they must all be non-empty.
-    for seq in split_sequences("train").unwrap() {
+    for seq in split("train").unwrap() {
         let p = data.join("label_02").join(format!("{seq}.txt"));
         let text = std::fs::read_to_string(&p).unwrap();
         let (lines, _) = eagermot::eval::parse_eval_lines(&text, &p).unwrap();

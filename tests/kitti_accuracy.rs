@@ -7,10 +7,10 @@
 
 mod common;
 
-use eagermot::config::TrackerConfig;
+use eagermot::app::offline::kitti::track_and_evaluate;
+use eagermot::dataset::kitti::{Sources, split};
 use eagermot::eval::{Class, Report};
-use eagermot::kitti::{Sources, split};
-use eagermot::offline::track_and_evaluate;
+use eagermot::tracking::config::TrackerConfig;
 
 fn run(cfg: &TrackerConfig) -> Option<Report> {
     let data = common::kitti_data()?;

@@ -4,9 +4,9 @@
 
 mod common;
 
-use eagermot::geometry::Box2D;
-use eagermot::kitti::calib::{Calib, read_image_sizes};
-use eagermot::kitti::label::read_tracking_file;
+use eagermot::dataset::kitti::calib::{Calib, read_image_sizes};
+use eagermot::dataset::kitti::label::read_tracking_file;
+use eagermot::tracking::geometry::Box2D;
 
 fn median(mut v: Vec<f64>) -> f64 {
     v.sort_by(f64::total_cmp);

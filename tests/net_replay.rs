@@ -6,13 +6,13 @@ mod common;
 
 use common::assert_same;
 use common::net::*;
-use eagermot::config::TrackerConfig;
+use eagermot::app::offline::kitti::format_track_frames;
+use eagermot::app::offline::kitti::track_and_evaluate;
+use eagermot::dataset::kitti::{Sources, load_sequence, split};
 use eagermot::eval::{Class, evaluate_kitti};
-use eagermot::kitti::sequence::format_track_frames;
-use eagermot::kitti::{Sources, load_sequence, split};
 use eagermot::net::Keys;
 use eagermot::net::monitor::Recorder;
-use eagermot::offline::track_and_evaluate;
+use eagermot::tracking::config::TrackerConfig;
 use std::time::Duration;
 
 /// Replays one sequence in lock-step through three processes; returns its track frames.
@@ -21,7 +21,7 @@ fn replay_lockstep(
     data: &std::path::Path,
     seq: &str,
     logs: &std::path::Path,
-) -> Vec<eagermot::wire::TrackFrame> {
+) -> Vec<eagermot::net::wire::TrackFrame> {
     let site = format!("eq{seq}");
     let (tracker, port) = lockstep_tracker(&site, &logs.join(format!("{seq}-tracker.log")));
     let rec = rt.block_on(async {

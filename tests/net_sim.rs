@@ -8,17 +8,17 @@ mod common;
 
 use common::assert_same;
 use common::net::*;
-use eagermot::config::TrackerConfig;
+use eagermot::app::offline::sim::{
+    SimScene, evaluate_scenes, format_track_frames, scene_inputs, text_inputs,
+    track_and_evaluate_scene,
+};
+use eagermot::dataset::sim::{Dataset, DatasetWriter, Sim, SimConfig, read_dataset};
 use eagermot::eval::Class;
 use eagermot::eval::Report;
 use eagermot::net::Keys;
 use eagermot::net::monitor::Recorder;
-use eagermot::rig::Rig;
-use eagermot::sim::eval::{
-    SimScene, evaluate_scenes, format_track_frames, scene_inputs, text_inputs,
-    track_and_evaluate_scene,
-};
-use eagermot::sim::{Dataset, DatasetWriter, Sim, SimConfig, read_dataset};
+use eagermot::tracking::config::TrackerConfig;
+use eagermot::tracking::rig::Rig;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, SystemTime, UNIX_EPOCH};
 
@@ -36,7 +36,7 @@ fn write_scene(out: &Path, frames: usize) -> (PathBuf, Dataset) {
     (dir.clone(), read_dataset(&dir).unwrap())
 }
 
-fn evaluate_frames(scene: &SimScene, frames: &[eagermot::wire::TrackFrame]) -> Report {
+fn evaluate_frames(scene: &SimScene, frames: &[eagermot::net::wire::TrackFrame]) -> Report {
     let files = text_inputs(scene, format_track_frames(scene, frames));
     evaluate_scenes(vec![scene_inputs(scene, &files).unwrap()], &Class::ALL).unwrap()
 }
@@ -56,7 +56,7 @@ fn run_nodes(
     flags: &[String],
     camera_flags: impl Fn(usize) -> Vec<String>,
     lidar_flags: &[&str],
-) -> Vec<eagermot::wire::TrackFrame> {
+) -> Vec<eagermot::net::wire::TrackFrame> {
     let logs = out.join("logs");
     std::fs::create_dir_all(&logs).unwrap();
     let rt = runtime();

@@ -4,16 +4,16 @@
 mod common;
 
 use common::net::*;
-use eagermot::config::TrackerConfig;
+use eagermot::app::offline::kitti::format_track_frames;
+use eagermot::app::offline::kitti::track_and_evaluate;
+use eagermot::dataset::kitti::{Sources, load_sequence};
 use eagermot::eval::{Class, Report, evaluate_kitti};
-use eagermot::kitti::sequence::format_track_frames;
-use eagermot::kitti::{Sources, load_sequence};
 use eagermot::net::Keys;
 use eagermot::net::monitor::{Recorder, query_status};
-use eagermot::offline::track_and_evaluate;
-use eagermot::wire::{
+use eagermot::net::wire::{
     self, Box2DMsg, Box3DMsg, Boxes2DBatch, Boxes3DBatch, Pose, Status, TrackFrame,
 };
+use eagermot::tracking::config::TrackerConfig;
 use std::path::Path;
 use std::time::{Duration, SystemTime, UNIX_EPOCH};
 

@@ -1,19 +1,19 @@
 //! The tracker on simulated surround-rig scenes (six cameras, LiDAR range 40 m, cameras to
 //! 100 m), scored with the project's evaluator through the KITTI conversion of
-//! `eagermot::sim::eval`.
+//! `eagermot::app::offline::sim`.
 //!
 //! - The conversion itself: the ground truth given as tracker output scores 100 on every
 //!   protocol, and a tracker output shifted by a metre is no longer perfect.
 //! - Fusion: with the 2D detections the tracker beats `--no-2d` on MOTA (3D) and HOTA (2D),
 //!   and 2D-only updates keep tracks alive beyond the LiDAR range.
 
-use eagermot::config::TrackerConfig;
-use eagermot::eval::{Class, Report};
-use eagermot::rig::Rig;
-use eagermot::sim::eval::{
+use eagermot::app::offline::sim::{
     SimScene, evaluate_scenes, format_gt, scene_inputs, track_and_evaluate_scene,
 };
-use eagermot::sim::{Dataset, Sim, SimConfig};
+use eagermot::dataset::sim::{Dataset, Sim, SimConfig};
+use eagermot::eval::{Class, Report};
+use eagermot::tracking::config::TrackerConfig;
+use eagermot::tracking::rig::Rig;
 use std::path::PathBuf;
 
 fn dataset(preset: &str, seed: u64, frames: usize) -> Dataset {

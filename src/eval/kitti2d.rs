@@ -5,8 +5,8 @@
 //! combined over the sequences as the reference does.
 
 use super::{Class, SequenceInput};
-use crate::assignment::maximize;
 use crate::error::{Error, ParseError, Result};
+use crate::tracking::assignment::maximize;
 use serde::Serialize;
 use std::collections::HashMap;
 

@@ -9,10 +9,10 @@
 //! Per-frame 3D IoU matrices are computed once per class and reused by all passes.
 
 use super::{Class, EvalLine, SequenceInput};
-use crate::assignment::linear_sum_assignment;
+use crate::dataset::kitti::label::TrackingLine;
 use crate::error::{Error, Result};
-use crate::geometry::convex_intersection_area;
-use crate::kitti::label::TrackingLine;
+use crate::tracking::assignment::linear_sum_assignment;
+use crate::tracking::geometry::convex_intersection_area;
 use serde::Serialize;
 use std::collections::HashMap;
 

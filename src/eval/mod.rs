@@ -28,8 +28,8 @@ pub use kitti2d::Kitti2dResult;
 pub use kitti3d::{Kitti3dResult, SweepPoint};
 pub use report::{ClassReport, Report};
 
+use crate::dataset::kitti::label::{MAX_FRAMES, TrackingLine};
 use crate::error::{Error, ParseError, Result};
-use crate::kitti::label::TrackingLine;
 use serde::Serialize;
 use std::path::{Path, PathBuf};
 
@@ -72,41 +72,6 @@ impl std::fmt::Display for Class {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.write_str(self.name())
     }
-}
-
-/// The usual 3D-MOT validation split.
-pub const VAL_SEQUENCES: [&str; 11] = [
-    "0001", "0006", "0008", "0010", "0012", "0013", "0014", "0015", "0016", "0018", "0019",
-];
-/// The usual 3D-MOT training split.
-pub const TRAIN_SEQUENCES: [&str; 10] = [
-    "0000", "0002", "0003", "0004", "0005", "0007", "0009", "0011", "0017", "0020",
-];
-
-/// Sequence names of a split: `val`, `train`, `all` (0000–0020) or a comma-separated list of
-/// sequence numbers (`0001,0006`; `1,6` is accepted and zero-padded).
-pub fn split_sequences(name: &str) -> Result<Vec<String>> {
-    let name = name.trim();
-    match name.to_ascii_lowercase().as_str() {
-        "val" => return Ok(VAL_SEQUENCES.iter().map(|s| s.to_string()).collect()),
-        "train" => return Ok(TRAIN_SEQUENCES.iter().map(|s| s.to_string()).collect()),
-        "all" => return Ok((0..=20).map(|i| format!("{i:04}")).collect()),
-        _ => {}
-    }
-    let mut out = Vec::new();
-    for part in name.split(',') {
-        let p = part.trim();
-        if p.is_empty() || p.len() > 4 || !p.bytes().all(|b| b.is_ascii_digit()) {
-            return Err(Error::Config(format!(
-                "bad split {name:?}: expected val, train, all or a list like 0001,0006"
-            )));
-        }
-        let s = format!("{p:0>4}");
-        if !out.contains(&s) {
-            out.push(s);
-        }
-    }
-    Ok(out)
 }
 
 /// The types a line may have (lower case). Others are skipped and counted.
@@ -158,10 +123,6 @@ pub fn parse_eval_lines(
     }
     Ok((out, unknown))
 }
-
-/// Ground-truth frame indices must stay below this (KITTI's longest sequence has 1059 frames);
-/// the evaluators allocate per frame.
-pub const MAX_FRAMES: u32 = 1_000_000;
 
 /// Everything the evaluators need about one sequence.
 #[derive(Debug, Clone)]
@@ -303,24 +264,6 @@ mod scene_tests;
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn splits() {
-        assert_eq!(split_sequences("val").unwrap().len(), 11);
-        assert_eq!(split_sequences("train").unwrap().len(), 10);
-        let all = split_sequences("all").unwrap();
-        assert_eq!(all.len(), 21);
-        assert_eq!(all[0], "0000");
-        assert_eq!(all[20], "0020");
-        assert_eq!(
-            split_sequences("0001,0006").unwrap(),
-            vec!["0001".to_string(), "0006".to_string()]
-        );
-        assert_eq!(split_sequences(" 1, 6 ").unwrap(), vec!["0001", "0006"]);
-        assert!(split_sequences("vall").is_err());
-        assert!(split_sequences("0001,").is_err());
-        assert!(split_sequences("12345").is_err());
-    }
 
     #[test]
     fn unknown_types_are_skipped_and_counted() {

@@ -1,4 +1,4 @@
-//! Key expressions (architecture.md): `<prefix>/<site>/...`.
+//! Key expressions (docs/wire.md §2): `<prefix>/<site>/...`.
 
 /// The key expressions of one site.
 #[derive(Debug, Clone, PartialEq, Eq)]

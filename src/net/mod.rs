@@ -1,16 +1,16 @@
-//! The Zenoh runtime pieces: key expressions, command-line flags, the tracker service, replay
-//! nodes, publishers for users' own detectors, monitors and queries.
+//! The network layer, on top of the tracking core: wire messages and their strict CBOR codec,
+//! key expressions, time synchronisation of sensor batches, the tracker service, publishers for
+//! users' own detectors, monitors and queries, and the flags every node shares.
 
 pub mod args;
 pub mod keys;
+pub mod monitor;
+pub mod publish;
 pub mod query;
 pub mod ratelog;
 pub mod service;
+pub mod sync;
+pub mod wire;
 
 pub use args::ZenohArgs;
 pub use keys::Keys;
-pub mod demo;
-pub mod monitor;
-pub mod node;
-pub mod publish;
-pub mod replay;

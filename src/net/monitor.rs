@@ -1,7 +1,7 @@
 //! Monitors: query or watch the tracks and the status of one site or all (`site = "*"`).
 
 use super::keys::Keys;
-use crate::wire::{self, Limits, Status, TrackFrame};
+use crate::net::wire::{self, Limits, Status, TrackFrame};
 use anyhow::{Result, anyhow};
 use std::fmt::Write as _;
 use std::time::Duration;

@@ -4,8 +4,8 @@
 //! ```no_run
 //! # async fn f() -> anyhow::Result<()> {
 //! use eagermot::net::{Keys, ZenohArgs, publish::CameraPublisher};
-//! use eagermot::wire::Box2DMsg;
-//! # let camera: eagermot::geometry::Camera = unimplemented!();
+//! use eagermot::net::wire::Box2DMsg;
+//! # let camera: eagermot::tracking::geometry::Camera = unimplemented!();
 //! let args = ZenohArgs::default();
 //! let session = args.open().await?;
 //! let mut cam = CameraPublisher::new(&session, &args.keys(), "front", camera).await?;
@@ -16,8 +16,10 @@
 
 use super::keys::Keys;
 use super::service::calib_from_camera;
-use crate::geometry::Camera;
-use crate::wire::{self, Box2DMsg, Box3DMsg, Boxes2DBatch, Boxes3DBatch, Pose, SCHEMA_VERSION};
+use crate::net::wire::{
+    self, Box2DMsg, Box3DMsg, Boxes2DBatch, Boxes3DBatch, Pose, SCHEMA_VERSION,
+};
+use crate::tracking::geometry::Camera;
 use anyhow::{Result, anyhow};
 use zenoh::bytes::Encoding;
 

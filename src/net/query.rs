@@ -1,8 +1,8 @@
-//! Selector parameters of track queries (architecture.md): `class=car,pedestrian`,
+//! Selector parameters of track queries (docs/wire.md §5): `class=car,pedestrian`,
 //! `confirmed=true`, `min_score=`, `since=`/`until=` (capture time window, ns, over the bounded
 //! history), `near=x,y,r` (bird's-eye-view radius, metres, world frame).
 
-use crate::wire::{TrackFrame, TrackMsg};
+use crate::net::wire::{TrackFrame, TrackMsg};
 use std::collections::VecDeque;
 
 /// A parsed track query.
@@ -175,7 +175,7 @@ impl History {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::wire::{Pose, SCHEMA_VERSION, UpdateMsg};
+    use crate::net::wire::{Pose, SCHEMA_VERSION, UpdateMsg};
 
     fn track(id: u64, class: &str, score: f64, x: f64, confirmed: bool) -> TrackMsg {
         TrackMsg {

@@ -7,16 +7,16 @@
 use super::keys::Keys;
 use super::query::{History, TrackQuery};
 use super::ratelog::RateLimitedLog;
-use crate::config::TrackerConfig;
-use crate::detection::{Detection2D, Detection3D};
 use crate::error::{Error, Result};
-use crate::geometry::{Box2D, Box3D, Camera};
-use crate::sync::{Drop, Stamped, SyncConfig, Synchroniser};
-use crate::tracker::{FrameInput, TrackReport, Tracker, UpdateKind};
-use crate::wire::{
+use crate::net::sync::{Drop, Stamped, SyncConfig, Synchroniser};
+use crate::net::wire::{
     self, Boxes2DBatch, Boxes3DBatch, CameraCalib, CameraStatus, DecodeError, LatencyStatus,
     Limits, Pose, SCHEMA_VERSION, Status, TrackFrame, TrackHistory, TrackMsg, UpdateMsg,
 };
+use crate::tracking::config::TrackerConfig;
+use crate::tracking::detection::{Detection2D, Detection3D};
+use crate::tracking::geometry::{Box2D, Box3D, Camera};
+use crate::tracking::tracker::{FrameInput, TrackReport, Tracker, UpdateKind};
 use nalgebra::{Matrix3x4, Matrix4};
 use serde::Deserialize;
 use std::collections::{BTreeMap, HashMap, VecDeque};
@@ -439,7 +439,10 @@ impl State {
         }
     }
 
-    fn step(&mut self, f: crate::sync::SyncedFrame<LidarFrame, Vec<Detection2D>>) -> TrackFrame {
+    fn step(
+        &mut self,
+        f: crate::net::sync::SyncedFrame<LidarFrame, Vec<Detection2D>>,
+    ) -> TrackFrame {
         let t0 = *self.t0_ns.get_or_insert(f.capture_ns);
         let time = (i128::from(f.capture_ns) - i128::from(t0)) as f64 / 1e9;
         let lidar_seq = f.lidar.as_ref().map(|l| l.seq);

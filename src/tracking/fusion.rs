@@ -2,10 +2,10 @@
 //! image and greedily matched to the 2D detections by IoU ≥ θ_fusion. The result is a list of
 //! instances: fused (3D + 2D), 3D-only and 2D-only.
 
-use crate::association::{Affinity, IntervalIndex, match_pairs};
-use crate::config::{ClassParams, Matching, MultiCameraFusion};
-use crate::detection::{Detection2D, Detection3D};
-use crate::geometry::{Box2D, Camera};
+use crate::tracking::association::{Affinity, IntervalIndex, match_pairs};
+use crate::tracking::config::{ClassParams, Matching, MultiCameraFusion};
+use crate::tracking::detection::{Detection2D, Detection3D};
+use crate::tracking::geometry::{Box2D, Camera};
 
 /// One observed object of a frame: a 3D detection, a 2D detection in one camera, or both.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -121,11 +121,11 @@ pub fn fuse(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::config::TrackerConfig;
-    use crate::geometry::Box3D;
+    use crate::tracking::config::TrackerConfig;
+    use crate::tracking::geometry::Box3D;
 
     fn camera(name: &str, yaw: f64) -> Camera {
-        crate::geometry::test_camera(name, yaw)
+        crate::tracking::geometry::test_camera(name, yaw)
     }
 
     fn det3(x: f64, y: f64, class: usize) -> Detection3D {

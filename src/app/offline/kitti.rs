@@ -1,9 +1,13 @@
 //! Offline runs over a dataset on disk: what `eagermot track` does, as a library function.
 
-use crate::config::TrackerConfig;
+use crate::dataset::kitti::sequence::{Sequence, kitti_type, push_kitti_line};
+use crate::dataset::kitti::{Sources, load_sequence, track_sequence, write_results};
 use crate::error::Result;
-use crate::kitti::{Sources, load_sequence, track_sequence, write_results};
+use crate::net::wire::TrackFrame;
+use crate::tracking::config::TrackerConfig;
+use crate::tracking::geometry::Box3D;
 use indicatif::{ProgressBar, ProgressStyle};
+use nalgebra::Matrix4;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
@@ -41,7 +45,7 @@ pub fn parse_min_score(spec: &str, config: &TrackerConfig) -> Result<Vec<f64>> {
 }
 
 /// Drops reported tracks below their class's threshold.
-pub fn apply_min_score(r: &mut crate::kitti::SequenceResult, min_score: &[f64]) {
+pub fn apply_min_score(r: &mut crate::dataset::kitti::SequenceResult, min_score: &[f64]) {
     if min_score.is_empty() {
         return;
     }
@@ -136,7 +140,7 @@ pub fn track_and_evaluate(
         sum.tracks += r.tracks as u64;
         sum.reported_track_frames += r.frames.iter().map(|f| f.len() as u64).sum::<u64>();
         sum.updates_2d += r.stats.updates_2d;
-        let text = crate::kitti::sequence::format_results(&s, &r, &names);
+        let text = crate::dataset::kitti::sequence::format_results(&s, &r, &names);
         let out_name = std::path::PathBuf::from(format!("<memory>/{seq}.txt"));
         let (lines, _) = parse_eval_lines(&text, &out_name)?;
         let gt_path = sources.data.join("label_02").join(format!("{seq}.txt"));
@@ -162,4 +166,34 @@ pub fn track_and_evaluate(
 pub fn default_kitti_data() -> Option<PathBuf> {
     let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data/kitti");
     p.is_dir().then_some(p)
+}
+
+/// Formats track frames received over the network as KITTI lines: the frame number is the
+/// LiDAR batch's sequence number (the replay numbers sweeps by frame), the ego-frame box the
+/// world box brought back with the frame's ego pose.
+pub fn format_track_frames(seq: &Sequence, frames: &[TrackFrame]) -> String {
+    let mut s = String::new();
+    for f in frames {
+        let Some(frame) = f.lidar_seq.and_then(|v| u32::try_from(v).ok()) else {
+            continue;
+        };
+        let ego_from_world = f
+            .ego_pose
+            .to_matrix()
+            .try_inverse()
+            .unwrap_or_else(Matrix4::identity);
+        for t in &f.tracks {
+            let world = Box3D::new(t.center, t.size, t.yaw);
+            push_kitti_line(
+                &mut s,
+                seq,
+                frame,
+                t.id,
+                &kitti_type(&t.class),
+                &world.transformed(&ego_from_world),
+                t.score,
+            );
+        }
+    }
+    s
 }

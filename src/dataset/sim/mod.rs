@@ -13,18 +13,17 @@
 //! takes them ([`SimFrame::to_input`]).
 
 pub mod config;
-pub mod eval;
 pub mod io;
 pub mod rng;
 
 pub use config::{CameraModel, EgoConfig, GroupConfig, LidarModel, Motion, SimClass, SimConfig};
 pub use io::{Dataset, DatasetWriter, read_dataset};
 
-use crate::config::TrackerConfig;
-use crate::detection::{Detection2D, Detection3D};
-use crate::geometry::{Box2D, Box3D, Camera, wrap_angle};
-use crate::rig::Rig;
-use crate::tracker::FrameInput;
+use crate::tracking::config::TrackerConfig;
+use crate::tracking::detection::{Detection2D, Detection3D};
+use crate::tracking::geometry::{Box2D, Box3D, Camera, wrap_angle};
+use crate::tracking::rig::Rig;
+use crate::tracking::tracker::FrameInput;
 use nalgebra::Matrix4;
 use rng::Rng;
 use std::f64::consts::PI;
@@ -152,7 +151,7 @@ pub struct SimObject {
     /// When a [`Motion::Stopping`] object starts braking, s, and how hard, m/s².
     pub stop_time: f64,
     pub decel: f64,
-    /// The group's re-entry range ([`crate::sim::config::GroupConfig::wrap`]), if any.
+    /// The group's re-entry range ([`crate::dataset::sim::config::GroupConfig::wrap`]), if any.
     pub wrap: Option<[f64; 2]>,
 }
 

@@ -4,17 +4,17 @@
 //! end the monitor's recording is evaluated against the bundled ground truth, beside the
 //! offline run of the same tracker. With `--sim PRESET` it runs a simulated scene instead: one
 //! camera peer per camera of the preset's rig (six on the surround rig), evaluated with the
-//! simulator's ground truth (`crate::sim::eval`).
+//! simulator's ground truth (`crate::app::offline::sim`).
 
-use super::args::ZenohArgs;
-use super::monitor::{Recorder, format_status, query_status};
-use super::replay::{ReplayOptions, replay_camera, replay_lidar};
-use super::service::{ServiceConfig, TrackerService};
+use crate::app::offline::kitti::format_track_frames;
+use crate::app::offline::kitti::track_and_evaluate;
+use crate::app::replay::{ReplayOptions, replay_camera, replay_lidar};
+use crate::dataset::kitti::{Sources, load_sequence};
 use crate::eval::{Class, Report, evaluate_kitti};
-use crate::kitti::sequence::format_track_frames;
-use crate::kitti::{Sources, load_sequence};
-use crate::offline::track_and_evaluate;
-use crate::wire::Status;
+use crate::net::args::ZenohArgs;
+use crate::net::monitor::{Recorder, format_status, query_status};
+use crate::net::service::{ServiceConfig, TrackerService};
+use crate::net::wire::Status;
 use anyhow::{Context, Result, anyhow};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::{Path, PathBuf};
@@ -73,7 +73,7 @@ pub struct DemoOptions {
     /// A simulated scene instead: (preset, seed, frames; `None` = the preset's).
     pub sim: Option<(String, u64, Option<usize>)>,
     /// Tracker parameters instead of config/kitti.toml's (both runs, networked and offline).
-    pub tracker: Option<crate::config::TrackerConfig>,
+    pub tracker: Option<crate::tracking::config::TrackerConfig>,
     pub progress: bool,
 }
 
@@ -82,22 +82,27 @@ enum Source {
     Kitti {
         data: PathBuf,
         sources: Sources,
-        sequence: Box<crate::kitti::Sequence>,
+        sequence: Box<crate::dataset::kitti::Sequence>,
     },
     Sim {
         name: String,
-        ds: Box<crate::sim::Dataset>,
+        ds: Box<crate::dataset::sim::Dataset>,
     },
 }
 
 impl Source {
-    fn load(o: &DemoOptions, work: &Path, cfg: &crate::config::TrackerConfig) -> Result<Self> {
+    fn load(
+        o: &DemoOptions,
+        work: &Path,
+        cfg: &crate::tracking::config::TrackerConfig,
+    ) -> Result<Self> {
         if let Some((preset, seed, frames)) = &o.sim {
-            let config = crate::sim::SimConfig::preset(preset)?;
-            let rig = crate::rig::Rig::named(config.rig.as_deref().unwrap_or("surround"))?;
+            let config = crate::dataset::sim::SimConfig::preset(preset)?;
+            let rig =
+                crate::tracking::rig::Rig::named(config.rig.as_deref().unwrap_or("surround"))?;
             let n = frames.unwrap_or(config.frames);
-            let sim = crate::sim::Sim::new(config.clone(), rig, *seed);
-            let ds = Box::new(crate::sim::Dataset {
+            let sim = crate::dataset::sim::Sim::new(config.clone(), rig, *seed);
+            let ds = Box::new(crate::dataset::sim::Dataset {
                 rig: sim.rig.clone(),
                 config: Some(config),
                 frames: sim.frames(n).collect(),
@@ -134,10 +139,10 @@ impl Source {
     /// The frames, the cameras (in `dets2d` order) and the LiDAR's name.
     fn replay(
         &self,
-        cfg: &crate::config::TrackerConfig,
+        cfg: &crate::tracking::config::TrackerConfig,
     ) -> (
-        Vec<crate::tracker::FrameInput>,
-        Vec<crate::geometry::Camera>,
+        Vec<crate::tracking::tracker::FrameInput>,
+        Vec<crate::tracking::geometry::Camera>,
         String,
     ) {
         match self {
@@ -157,8 +162,8 @@ impl Source {
     /// The networked run's and the offline run's evaluations.
     fn evaluate(
         &self,
-        frames: &[crate::wire::TrackFrame],
-        cfg: &crate::config::TrackerConfig,
+        frames: &[crate::net::wire::TrackFrame],
+        cfg: &crate::tracking::config::TrackerConfig,
         work: &Path,
     ) -> Result<(Report, Report)> {
         match self {
@@ -179,7 +184,7 @@ impl Source {
                 Ok((network, offline))
             }
             Source::Sim { name, ds } => {
-                use crate::sim::eval as se;
+                use crate::app::offline::sim as se;
                 let scene = se::SimScene::new(name.clone(), ds)?;
                 let files = se::text_inputs(&scene, se::format_track_frames(&scene, frames));
                 let network =

@@ -60,7 +60,7 @@ pub enum MultiCameraFusion {
     Drop,
 }
 
-/// Parameters of one class (algorithm.md §7).
+/// Parameters of one class (docs/algorithm.md §7).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ClassParams {
@@ -178,7 +178,7 @@ impl TrackerConfig {
     /// The reference's best KITTI parameters (the same as `config/kitti.toml`).
     pub fn kitti() -> Self {
         // The file is embedded so that the default and the shipped file cannot disagree.
-        match Self::from_toml(include_str!("../config/kitti.toml")) {
+        match Self::from_toml(include_str!("../../config/kitti.toml")) {
             Ok(c) => c,
             Err(e) => panic!("config/kitti.toml shipped with the crate is invalid: {e}"),
         }
@@ -282,7 +282,8 @@ mod tests {
             car
         );
         assert!(!cyc.score_decay_2d);
-        let tuned = TrackerConfig::from_toml(include_str!("../config/kitti-tuned.toml")).unwrap();
+        let tuned =
+            TrackerConfig::from_toml(include_str!("../../config/kitti-tuned.toml")).unwrap();
         assert_eq!(tuned.classes["car"].max_age, 5);
     }
 
@@ -294,7 +295,7 @@ mod tests {
             ("iou3d", FirstStageMetric::Iou3d),
             ("ground_distance", FirstStageMetric::GroundDistance),
         ] {
-            let toml = include_str!("../config/kitti.toml").replace(
+            let toml = include_str!("../../config/kitti.toml").replace(
                 "first_stage_metric = \"scaled_distance\"",
                 &format!("first_stage_metric = \"{text}\""),
             );
@@ -305,11 +306,11 @@ mod tests {
 
     #[test]
     fn errors_name_the_field() {
-        let text =
-            include_str!("../config/kitti.toml").replace("fusion_iou = 0.01", "fusion_iou = 1.5");
+        let text = include_str!("../../config/kitti.toml")
+            .replace("fusion_iou = 0.01", "fusion_iou = 1.5");
         let e = TrackerConfig::from_toml(&text).unwrap_err();
         assert!(e.contains("fusion_iou"), "{e}");
-        let text = include_str!("../config/kitti.toml").replace("max_age = 3", "max_agee = 3");
+        let text = include_str!("../../config/kitti.toml").replace("max_age = 3", "max_agee = 3");
         let e = TrackerConfig::from_toml(&text).unwrap_err();
         assert!(e.contains("max_agee"), "{e}");
     }

@@ -1,13 +1,13 @@
 //! The EagerMOT tracker: fusion, two association stages, Kalman state update and the track
-//! lifecycle (algorithm.md §1–§6). No I/O and no networking: the same code runs offline and in
+//! lifecycle (docs/algorithm.md §1–§6). No I/O and no networking: the same code runs offline and in
 //! the tracker node.
 
-use crate::association::{Affinity, IntervalIndex, match_pairs};
-use crate::config::{ClassParams, FirstStageMetric, ScoreRule, TrackerConfig};
-use crate::detection::{Detection2D, Detection3D};
-use crate::fusion::fuse;
-use crate::geometry::{Box2D, Box3D, Camera, ground_distance, iou_3d, scaled_distance};
-use crate::kalman::{KalmanFilter, KalmanModel};
+use crate::tracking::association::{Affinity, IntervalIndex, match_pairs};
+use crate::tracking::config::{ClassParams, FirstStageMetric, ScoreRule, TrackerConfig};
+use crate::tracking::detection::{Detection2D, Detection3D};
+use crate::tracking::fusion::fuse;
+use crate::tracking::geometry::{Box2D, Box3D, Camera, ground_distance, iou_3d, scaled_distance};
+use crate::tracking::kalman::{KalmanFilter, KalmanModel};
 use nalgebra::Matrix4;
 use std::time::{Duration, Instant};
 
@@ -620,7 +620,7 @@ mod tests {
     use super::*;
 
     fn camera() -> Camera {
-        crate::geometry::test_camera("front", 0.0)
+        crate::tracking::geometry::test_camera("front", 0.0)
     }
 
     fn tracker() -> (Tracker, usize, usize) {
@@ -702,7 +702,7 @@ mod tests {
         assert_eq!(t.tracks().len(), 1);
         // The reference's rule (report_coasting 0) reports no unmatched track: see
         // birth_2d_only_update_and_death.
-        let bad = include_str!("../config/kitti.toml").replace(
+        let bad = include_str!("../../config/kitti.toml").replace(
             "max_age_2d = 3\n\n[classes.pedestrian]",
             "max_age_2d = 3\nreport_coasting = 3\n\n[classes.pedestrian]",
         );

@@ -8,8 +8,8 @@
 //! entries converted to (m/s)² (÷ T²), and `P0`'s velocity entries likewise. At `dt = T` this is
 //! the frame-based filter with its velocity expressed per second.
 
-use crate::config::KalmanParams;
-use crate::geometry::{Box3D, align_yaw, wrap_angle};
+use crate::tracking::config::KalmanParams;
+use crate::tracking::geometry::{Box3D, align_yaw, wrap_angle};
 use nalgebra::{SMatrix, SVector};
 
 pub type State = SVector<f64, 10>;
@@ -219,7 +219,7 @@ mod tests {
         assert!((kf.x[3] - 3.1).abs() < 1e-9, "{}", kf.x[3]);
         let z = Box3D::new([0.0, 0.0, 0.0], [4.0, 2.0, 1.5], -3.1);
         kf.update(&m, &z);
-        let d = crate::geometry::wrap_angle(kf.x[3] - 3.15);
+        let d = crate::tracking::geometry::wrap_angle(kf.x[3] - 3.15);
         assert!(d.abs() < 0.05, "{}", kf.x[3]);
     }
 }

@@ -3,7 +3,7 @@
 //! Affinities are "higher is better" (an IoU, or a negated distance); `None` marks a pair that
 //! is not admissible (below θ).
 
-use crate::config::Matching;
+use crate::tracking::config::Matching;
 
 /// The admissible affinities of a `rows × cols` matrix, kept sparse: `(row, col, value)` in
 /// row-major order (the order greedy matching breaks ties in).
@@ -157,7 +157,7 @@ pub fn optimal(a: &Affinity) -> Vec<(usize, usize)> {
         cost[i * a.cols + j] = max - v;
     }
     // The costs are finite and bounded, so the solver cannot fail; an error means no match.
-    crate::assignment::linear_sum_assignment(&cost, a.rows, a.cols)
+    crate::tracking::assignment::linear_sum_assignment(&cost, a.rows, a.cols)
         .unwrap_or_default()
         .into_iter()
         .filter(|&(i, j)| a.get(i, j).is_some())

@@ -1,7 +1,7 @@
 //! What every node binary does first: logging, and the shared replay arguments.
 
-use crate::config::TrackerConfig;
-use crate::kitti::{Sources, load_sequence};
+use crate::dataset::kitti::{Sources, load_sequence};
+use crate::tracking::config::TrackerConfig;
 use std::path::PathBuf;
 use std::time::Duration;
 
@@ -89,8 +89,8 @@ pub struct ReplayArgs {
 /// in the order of `FrameInput::dets2d`.
 pub struct Replay {
     pub config: TrackerConfig,
-    pub frames: Vec<crate::tracker::FrameInput>,
-    pub cameras: Vec<crate::geometry::Camera>,
+    pub frames: Vec<crate::tracking::tracker::FrameInput>,
+    pub cameras: Vec<crate::tracking::geometry::Camera>,
     /// The LiDAR's name (the default sensor name of a LiDAR node).
     pub lidar: String,
 }
@@ -126,7 +126,7 @@ impl ReplayArgs {
             None => TrackerConfig::kitti(),
         };
         if let Some(dir) = &self.sim {
-            let ds = crate::sim::read_dataset(dir)?;
+            let ds = crate::dataset::sim::read_dataset(dir)?;
             let frames = ds.frames.iter().map(|f| f.to_input(&cfg)).collect();
             return Ok(Replay {
                 frames,
@@ -136,15 +136,17 @@ impl ReplayArgs {
             });
         }
         if let Some(preset) = &self.sim_preset {
-            use crate::sim::{Sim, SimConfig};
+            use crate::dataset::sim::{Sim, SimConfig};
             let config = if preset.ends_with(".toml") {
                 SimConfig::from_file(std::path::Path::new(preset))?
             } else {
                 SimConfig::preset(preset)?
             };
             let rig = match &self.rig {
-                Some(p) => crate::rig::Rig::from_file(p)?,
-                None => crate::rig::Rig::named(config.rig.as_deref().unwrap_or("surround"))?,
+                Some(p) => crate::tracking::rig::Rig::from_file(p)?,
+                None => {
+                    crate::tracking::rig::Rig::named(config.rig.as_deref().unwrap_or("surround"))?
+                }
             };
             let n = self.sim_frames.unwrap_or(config.frames);
             let sim = Sim::new(config, rig, self.sim_seed);
@@ -180,8 +182,8 @@ impl ReplayArgs {
         })
     }
 
-    pub fn options(&self, default_sensor: &str) -> super::replay::ReplayOptions {
-        super::replay::ReplayOptions {
+    pub fn options(&self, default_sensor: &str) -> crate::app::replay::ReplayOptions {
+        crate::app::replay::ReplayOptions {
             sensor: self
                 .sensor
                 .clone()
@@ -219,11 +221,11 @@ mod tests {
     /// A live simulation publishes exactly what the same scene's folder holds.
     #[test]
     fn live_simulation_equals_its_folder() {
-        use crate::sim::{DatasetWriter, Sim, SimConfig};
+        use crate::dataset::sim::{DatasetWriter, Sim, SimConfig};
         let dir = std::env::temp_dir().join(format!("eagermot-live-{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&dir);
         let config = SimConfig::preset("highway").unwrap();
-        let sim = Sim::new(config, crate::rig::Rig::surround(), 7);
+        let sim = Sim::new(config, crate::tracking::rig::Rig::surround(), 7);
         let mut w = DatasetWriter::create(&dir, &sim.rig, None).unwrap();
         for f in sim.frames(15) {
             w.write_frame(&f).unwrap();

@@ -17,8 +17,8 @@
 
 use super::{GtObject, SimClass, SimDet2D, SimDet3D, SimFrame};
 use crate::error::{Error, ParseError, Result};
-use crate::geometry::{Box2D, Box3D};
-use crate::rig::Rig;
+use crate::tracking::geometry::{Box2D, Box3D};
+use crate::tracking::rig::Rig;
 use nalgebra::Matrix4;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};

@@ -11,7 +11,7 @@
 //! z forward) of its body frame.
 
 use crate::error::{Error, Result};
-use crate::geometry::Camera;
+use crate::tracking::geometry::Camera;
 use nalgebra::{Matrix3, Matrix3x4, Matrix4, Quaternion, UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -203,17 +203,17 @@ impl Rig {
 
     /// The shipped KITTI rig (`config/rigs/kitti.toml`).
     pub fn kitti() -> Self {
-        Self::builtin(include_str!("../config/rigs/kitti.toml"), "kitti")
+        Self::builtin(include_str!("../../config/rigs/kitti.toml"), "kitti")
     }
 
     /// The shipped six-camera surround rig (`config/rigs/surround.toml`).
     pub fn surround() -> Self {
-        Self::builtin(include_str!("../config/rigs/surround.toml"), "surround")
+        Self::builtin(include_str!("../../config/rigs/surround.toml"), "surround")
     }
 
     /// The shipped roadside-pole rig (`config/rigs/pole.toml`): LiDAR and six cameras 5 m up.
     pub fn pole() -> Self {
-        Self::builtin(include_str!("../config/rigs/pole.toml"), "pole")
+        Self::builtin(include_str!("../../config/rigs/pole.toml"), "pole")
     }
 
     /// A shipped rig by name: `kitti`, `surround` or `pole`.
@@ -392,7 +392,7 @@ mod tests {
 
     #[test]
     fn errors_name_the_field() {
-        let text = include_str!("../config/rigs/surround.toml");
+        let text = include_str!("../../config/rigs/surround.toml");
         let e = Rig::from_toml(&text.replacen("width = 1600", "width = -1600", 1)).unwrap_err();
         assert!(e.contains("width"), "{e}");
         let e = Rig::from_toml(&text.replacen("\nfx = ", "\nfxx = ", 1)).unwrap_err();

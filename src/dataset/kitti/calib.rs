@@ -5,7 +5,7 @@
 //! centre and the length along `(cos ry, 0, −sin ry)`.
 
 use crate::error::{ParseError, Result};
-use crate::geometry::{Box3D, Camera};
+use crate::tracking::geometry::{Box3D, Camera};
 use nalgebra::{Matrix3, Matrix3x4, Matrix4, Vector3, Vector4};
 use std::collections::HashMap;
 use std::path::Path;

@@ -5,7 +5,9 @@ pub mod detections;
 pub mod label;
 pub mod oxts;
 pub mod sequence;
+pub mod split;
 
 pub use sequence::{
-    Sequence, SequenceResult, Sources, load_sequence, split, track_sequence, write_results,
+    Sequence, SequenceResult, Sources, load_sequence, track_sequence, write_results,
 };
+pub use split::{TRAIN, VAL, split};

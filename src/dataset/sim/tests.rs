@@ -2,7 +2,7 @@
 //! dataset round trip, and tracking across the cameras of the surround rig.
 
 use super::*;
-use crate::tracker::{Tracker, UpdateKind};
+use crate::tracking::tracker::{Tracker, UpdateKind};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 

@@ -18,13 +18,13 @@
 //! tracker reports them as cars). Results live in `<out>/<scene>.txt` (3D) and
 //! `<out>/<camera>/<scene>.txt` (2D).
 
-use super::{Dataset, GtObject, SimClass, SimConfig, SimFrame};
-use crate::config::TrackerConfig;
+use crate::dataset::kitti::sequence::kitti_type;
+use crate::dataset::sim::{Dataset, GtObject, SimClass, SimConfig, SimFrame};
 use crate::error::{Error, Result};
 use crate::eval::{Class, Report, SequenceInput, evaluate_protocols, parse_eval_lines};
-use crate::geometry::{Box2D, Box3D, Camera, wrap_angle};
-use crate::kitti::sequence::kitti_type;
-use crate::tracker::{TrackReport, Tracker, TrackerStats, UpdateKind};
+use crate::tracking::config::TrackerConfig;
+use crate::tracking::geometry::{Box2D, Box3D, Camera, wrap_angle};
+use crate::tracking::tracker::{TrackReport, Tracker, TrackerStats, UpdateKind};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
@@ -225,7 +225,7 @@ pub fn format_tracks(
 /// Track frames received over the network as KITTI result lines: the frame is the LiDAR
 /// batch's sequence number (a replay numbers sweeps by frame), the ego-frame box the world box
 /// brought back with the frame's ego pose.
-pub fn format_track_frames(scene: &SimScene, frames: &[crate::wire::TrackFrame]) -> SceneText {
+pub fn format_track_frames(scene: &SimScene, frames: &[crate::net::wire::TrackFrame]) -> SceneText {
     format_lines(
         scene,
         frames.iter().flat_map(|f| {
@@ -433,7 +433,7 @@ pub fn track_scene(
 /// [`track_scene`] on frames in memory.
 pub fn track_frames(
     frames: &[SimFrame],
-    rig: &crate::rig::Rig,
+    rig: &crate::tracking::rig::Rig,
     vis: Visibility,
     cfg: &TrackerConfig,
     min_score: &[f64],

@@ -47,7 +47,7 @@ impl SimClass {
     }
 
     /// The tracker's class index: the class's own name if configured, else (a truck) `car`.
-    pub fn tracker_class(self, cfg: &crate::config::TrackerConfig) -> Option<usize> {
+    pub fn tracker_class(self, cfg: &crate::tracking::config::TrackerConfig) -> Option<usize> {
         cfg.class_index(self.name()).or(match self {
             SimClass::Truck => cfg.class_index("car"),
             _ => None,
@@ -204,7 +204,7 @@ pub struct SimConfig {
     /// Default number of frames.
     pub frames: usize,
     /// The shipped rig the scene is made for (`surround`, `pole`, `kitti`; see
-    /// [`crate::rig::Rig::named`]); `eagermot sim --rig FILE` overrides it. Default: surround.
+    /// [`crate::tracking::rig::Rig::named`]); `eagermot sim --rig FILE` overrides it. Default: surround.
     #[serde(default)]
     pub rig: Option<String>,
     pub ego: EgoConfig,
@@ -216,13 +216,16 @@ pub struct SimConfig {
 
 /// The shipped presets: (name, TOML text).
 pub const PRESETS: [(&str, &str); 4] = [
-    ("highway", include_str!("../../config/sim/highway.toml")),
+    ("highway", include_str!("../../../config/sim/highway.toml")),
     (
         "urban-intersection",
-        include_str!("../../config/sim/urban-intersection.toml"),
+        include_str!("../../../config/sim/urban-intersection.toml"),
     ),
-    ("roadside", include_str!("../../config/sim/roadside.toml")),
-    ("crowd", include_str!("../../config/sim/crowd.toml")),
+    (
+        "roadside",
+        include_str!("../../../config/sim/roadside.toml"),
+    ),
+    ("crowd", include_str!("../../../config/sim/crowd.toml")),
 ];
 
 /// At most this many simulated objects in a scene (the crowd preset has 1000).
@@ -259,7 +262,7 @@ impl SimConfig {
     /// Checks every value; the error names the field.
     pub fn validate(&self) -> std::result::Result<(), String> {
         if let Some(r) = &self.rig {
-            crate::rig::Rig::named(r).map_err(|e| format!("rig: {e}"))?;
+            crate::tracking::rig::Rig::named(r).map_err(|e| format!("rig: {e}"))?;
         }
         let pos = |f: &str, v: f64| {
             if v.is_finite() && v > 0.0 {

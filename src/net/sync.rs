@@ -1,4 +1,4 @@
-//! Time synchronisation of sensor batches (architecture.md, "Time synchronisation").
+//! Time synchronisation of sensor batches (docs/wire.md §6).
 //!
 //! The tracker steps on LiDAR sweeps. For a sweep captured at `t` it waits, up to a deadline
 //! after the sweep's arrival, for each live camera's batch whose capture time is within a

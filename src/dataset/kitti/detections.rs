@@ -98,13 +98,13 @@ fn frame_of(s: &str, file: &Path, line: usize) -> std::result::Result<u32, Parse
         })
         .and_then(|f| {
             // The tracker allocates per frame: one stray line must not ask for billions.
-            if f >= crate::eval::MAX_FRAMES {
+            if f >= super::label::MAX_FRAMES {
                 Err(ParseError::new(
                     file,
                     line,
                     format!(
                         "frame {f} is implausibly large (limit {})",
-                        crate::eval::MAX_FRAMES
+                        super::label::MAX_FRAMES
                     ),
                 ))
             } else {

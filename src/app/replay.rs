@@ -3,12 +3,12 @@
 //! with the tracker (the next frame only after the tracks of the previous one are out), so that
 //! a networked run is exactly reproducible.
 
-use super::keys::Keys;
-use super::monitor::query_status;
-use super::publish::{CameraPublisher, LidarPublisher};
-use crate::geometry::Camera;
-use crate::tracker::FrameInput;
-use crate::wire::{self, Box2DMsg, Box3DMsg, Limits, Pose, TrackFrame};
+use crate::net::keys::Keys;
+use crate::net::monitor::query_status;
+use crate::net::publish::{CameraPublisher, LidarPublisher};
+use crate::net::wire::{self, Box2DMsg, Box3DMsg, Limits, Pose, TrackFrame};
+use crate::tracking::geometry::Camera;
+use crate::tracking::tracker::FrameInput;
 use anyhow::{Result, anyhow, bail};
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 use tokio::sync::mpsc;
@@ -139,7 +139,7 @@ async fn wait_for_status(
     keys: &Keys,
     timeout: Duration,
     what: &str,
-    ready: impl Fn(&crate::wire::Status) -> bool,
+    ready: impl Fn(&crate::net::wire::Status) -> bool,
 ) -> Result<()> {
     let t0 = Instant::now();
     loop {

@@ -1,12 +1,12 @@
 //! Detections, the tracker's inputs.
 
-use crate::geometry::{Box2D, Box3D};
+use crate::tracking::geometry::{Box2D, Box3D};
 
 /// A 3D detection (LiDAR or stereo), in the ego (REP-103) frame.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Detection3D {
     pub bbox: Box3D,
-    /// Class index (see [`crate::config::TrackerConfig::class_index`]).
+    /// Class index (see [`crate::tracking::config::TrackerConfig::class_index`]).
     pub class: usize,
     pub score: f64,
 }

@@ -4,18 +4,15 @@
 use super::calib::{Calib, read_image_sizes};
 use super::detections::{Skipped, by_frame, read_det2d, read_det3d};
 use super::oxts::{read_oxts, velo_poses};
-use crate::config::TrackerConfig;
-use crate::detection::{Detection2D, Detection3D};
 use crate::error::{Error, Result};
-use crate::geometry::{Box2D, Box3D, Camera, wrap_angle};
-use crate::tracker::{FrameInput, TrackReport, Tracker, TrackerStats};
+use crate::tracking::config::TrackerConfig;
+use crate::tracking::detection::{Detection2D, Detection3D};
+use crate::tracking::geometry::{Box2D, Box3D, Camera, wrap_angle};
+use crate::tracking::tracker::{FrameInput, TrackReport, Tracker, TrackerStats};
 use nalgebra::Matrix4;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
-
-/// The splits (defined with the evaluator, which needs them too).
-pub use crate::eval::{TRAIN_SEQUENCES as TRAIN, VAL_SEQUENCES as VAL, split_sequences as split};
 
 /// Where a run reads from.
 #[derive(Debug, Clone)]
@@ -190,7 +187,7 @@ fn label_frame_count(path: &Path) -> u32 {
     text.lines()
         .filter_map(|l| l.split_whitespace().next()?.parse::<u32>().ok())
         // The evaluator reports larger frames as errors; here they must not size the run.
-        .filter(|f| *f < crate::eval::MAX_FRAMES)
+        .filter(|f| *f < super::label::MAX_FRAMES)
         .max()
         .map_or(0, |m| m + 1)
 }
@@ -275,36 +272,6 @@ pub fn format_results(seq: &Sequence, result: &SequenceResult, class_names: &[St
         for t in tracks {
             let ty = types.get(t.class).map_or("Unknown", String::as_str);
             push_kitti_line(&mut s, seq, f as u32, t.id, ty, &t.ego, t.score);
-        }
-    }
-    s
-}
-
-/// Formats track frames received over the network as KITTI lines: the frame number is the
-/// LiDAR batch's sequence number (the replay numbers sweeps by frame), the ego-frame box the
-/// world box brought back with the frame's ego pose.
-pub fn format_track_frames(seq: &Sequence, frames: &[crate::wire::TrackFrame]) -> String {
-    let mut s = String::new();
-    for f in frames {
-        let Some(frame) = f.lidar_seq.and_then(|v| u32::try_from(v).ok()) else {
-            continue;
-        };
-        let ego_from_world = f
-            .ego_pose
-            .to_matrix()
-            .try_inverse()
-            .unwrap_or_else(Matrix4::identity);
-        for t in &f.tracks {
-            let world = Box3D::new(t.center, t.size, t.yaw);
-            push_kitti_line(
-                &mut s,
-                seq,
-                frame,
-                t.id,
-                &kitti_type(&t.class),
-                &world.transformed(&ego_from_world),
-                t.score,
-            );
         }
     }
     s

@@ -7,6 +7,10 @@
 use crate::error::ParseError;
 use std::path::Path;
 
+/// Ground-truth frame indices must stay below this (KITTI's longest sequence has 1059 frames);
+/// the evaluators allocate per frame.
+pub const MAX_FRAMES: u32 = 1_000_000;
+
 /// One parsed line of a KITTI tracking label or result file.
 #[derive(Debug, Clone, PartialEq)]
 pub struct TrackingLine {

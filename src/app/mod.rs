@@ -1,0 +1,8 @@
+//! Applications on top of the library: offline tracking and evaluation of a dataset, replays of
+//! recorded or simulated sensors onto the network, the node binaries' shared start-up, and the
+//! one-command demo of the whole networked system.
+
+pub mod demo;
+pub mod node;
+pub mod offline;
+pub mod replay;

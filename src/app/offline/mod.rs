@@ -1,0 +1,5 @@
+//! Offline runs: a dataset on disk tracked frame by frame and evaluated, as `eagermot track` and
+//! `eagermot eval` do.
+
+pub mod kitti;
+pub mod sim;

@@ -1,0 +1,13 @@
+//! The tracking core (docs/algorithm.md): boxes and cameras, fusion of 3D and 2D detections, the
+//! two association stages, the Kalman filter, the track lifecycle and its configuration. No
+//! networking and no dataset formats: the same code runs offline and in the tracker node.
+
+pub mod assignment;
+pub mod association;
+pub mod config;
+pub mod detection;
+pub mod fusion;
+pub mod geometry;
+pub mod kalman;
+pub mod rig;
+pub mod tracker;
