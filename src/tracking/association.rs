@@ -57,6 +57,29 @@ impl Affinity {
         Self { rows, cols, pairs }
     }
 
+    /// The spatial gate (docs/algorithm.md §2): as [`Affinity::build_sparse`], the candidates
+    /// of row `i` being the columns whose x-interval (`col_spans`: `(column, lo, hi)`) overlaps
+    /// the row's, `row_span(i)` (`None`: the row has no candidate).
+    pub fn gated(
+        rows: usize,
+        cols: usize,
+        col_spans: impl IntoIterator<Item = (usize, f64, f64)>,
+        row_span: impl Fn(usize) -> Option<(f64, f64)>,
+        f: impl FnMut(usize, usize) -> Option<f64>,
+    ) -> Self {
+        let index = IntervalIndex::new(col_spans);
+        Self::build_sparse(
+            rows,
+            cols,
+            |i, out| {
+                if let Some((lo, hi)) = row_span(i) {
+                    index.query(lo, hi, out);
+                }
+            },
+            f,
+        )
+    }
+
     /// The affinity of a pair (`None`: inadmissible).
     pub fn get(&self, i: usize, j: usize) -> Option<f64> {
         self.pairs

@@ -2,7 +2,7 @@
 //! image and greedily matched to the 2D detections by IoU ≥ θ_fusion. The result is a list of
 //! instances: fused (3D + 2D), 3D-only and 2D-only.
 
-use crate::tracking::association::{Affinity, IntervalIndex, match_pairs};
+use crate::tracking::association::{Affinity, match_pairs};
 use crate::tracking::config::{ClassParams, Matching, MultiCameraFusion};
 use crate::tracking::detection::{Detection2D, Detection3D};
 use crate::tracking::geometry::{Box2D, Camera};
@@ -52,19 +52,13 @@ pub fn fuse(
         let projected: Vec<Option<Box2D>> =
             dets3d.iter().map(|d| cam.project_box(&d.bbox)).collect();
         // Boxes with a positive IoU overlap in x.
-        let index = IntervalIndex::new(
+        let aff = Affinity::gated(
+            dets3d.len(),
+            d2.len(),
             d2.iter()
                 .enumerate()
                 .map(|(j, d)| (j, d.bbox.x1, d.bbox.x2)),
-        );
-        let aff = Affinity::build_sparse(
-            dets3d.len(),
-            d2.len(),
-            |i, out| {
-                if let Some(b) = projected[i] {
-                    index.query(b.x1, b.x2, out);
-                }
-            },
+            |i| projected[i].map(|b| (b.x1, b.x2)),
             |i, j| {
                 let d3 = &dets3d[i];
                 let b = projected[i]?;

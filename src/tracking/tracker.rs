@@ -2,10 +2,10 @@
 //! lifecycle (docs/algorithm.md §1–§6). No I/O and no networking: the same code runs offline and in
 //! the tracker node.
 
-use crate::tracking::association::{Affinity, IntervalIndex, match_pairs};
+use crate::tracking::association::{Affinity, match_pairs};
 use crate::tracking::config::{ClassParams, FirstStageMetric, ScoreRule, TrackerConfig};
 use crate::tracking::detection::{Detection2D, Detection3D};
-use crate::tracking::fusion::fuse;
+use crate::tracking::fusion::{Instance, fuse};
 use crate::tracking::geometry::{Box2D, Box3D, Camera, ground_distance, iou_3d, scaled_distance};
 use crate::tracking::kalman::{KalmanFilter, KalmanModel};
 use nalgebra::Matrix4;
@@ -138,21 +138,27 @@ impl PhaseTimes {
     }
 }
 
-/// The running clock of [`PhaseTimes`].
-struct Profile {
-    times: PhaseTimes,
-    last: Instant,
+/// Selects the field of one phase in [`PhaseTimes`].
+type Phase = fn(&mut PhaseTimes) -> &mut Duration;
+
+/// One frame's detections after the checks and score filters (docs/algorithm.md §0), with the
+/// frame's time step and poses.
+struct FrameDetections {
+    /// Seconds since the previous frame (0 for the first, or a time that did not advance).
+    dt: f64,
+    ego_from_world: Matrix4<f64>,
+    /// Kept 3D detections, ego frame.
+    dets3d: Vec<Detection3D>,
+    /// Their boxes in the tracking (world) frame.
+    world3d: Vec<Box3D>,
+    /// Kept 2D detections per camera (none when `use_2d` is off).
+    dets2d: Vec<Vec<Detection2D>>,
 }
 
-impl Profile {
-    /// Adds the time since the previous lap to the phase `field` selects.
-    fn lap(p: &mut Option<Profile>, field: fn(&mut PhaseTimes) -> &mut Duration) {
-        if let Some(p) = p {
-            let now = Instant::now();
-            *field(&mut p.times) += now - p.last;
-            p.last = now;
-        }
-    }
+/// Which tracks and instances have been matched in this frame.
+struct Matched {
+    tracks: Vec<bool>,
+    instances: Vec<bool>,
 }
 
 /// The tracker of one sensor rig.
@@ -166,7 +172,7 @@ pub struct Tracker {
     frame_count: u64,
     last_time: Option<f64>,
     stats: TrackerStats,
-    profile: Option<Profile>,
+    profile: Option<PhaseTimes>,
 }
 
 impl Tracker {
@@ -187,18 +193,15 @@ impl Tracker {
         }
     }
 
-    /// Measures where the time of [`Tracker::step`] goes (a clock read between phases), from
+    /// Measures where the time of [`Tracker::step`] goes (a clock read around each phase), from
     /// now on; `false` stops and forgets it.
     pub fn set_profiling(&mut self, on: bool) {
-        self.profile = on.then(|| Profile {
-            times: PhaseTimes::default(),
-            last: Instant::now(),
-        });
+        self.profile = on.then(PhaseTimes::default);
     }
 
     /// The phase times since profiling was switched on (`None`: it is off).
     pub fn phase_times(&self) -> Option<PhaseTimes> {
-        self.profile.as_ref().map(|p| p.times)
+        self.profile
     }
 
     /// Ids of new tracks start at `first` (a restarted tracker stays unique by passing a base
@@ -251,12 +254,49 @@ impl Tracker {
         out
     }
 
-    /// As [`Tracker::step`], writing into `out` (cleared first).
+    /// As [`Tracker::step`], writing into `out` (cleared first). The steps of
+    /// docs/algorithm.md in order, each timed as its own phase when profiling is on.
     pub fn step_into(&mut self, input: &FrameInput, out: &mut Vec<TrackReport>) {
-        if let Some(p) = &mut self.profile {
-            p.last = Instant::now();
-        }
         out.clear();
+        let frame = self.timed(|t| &mut t.input, |s| s.filter_inputs(input));
+        let instances = self.timed(|t| &mut t.fusion, |s| s.fusion(&frame));
+        let predicted = self.timed(|t| &mut t.predict, |s| s.predict(frame.dt));
+        let mut matched = Matched {
+            tracks: vec![false; self.tracks.len()],
+            instances: vec![false; instances.len()],
+        };
+        self.timed(
+            |t| &mut t.first_stage,
+            |s| s.first_stage(&frame, &instances, &predicted, &mut matched),
+        );
+        self.timed(
+            |t| &mut t.second_stage,
+            |s| s.second_stage(&frame, &instances, &predicted, &mut matched),
+        );
+        self.timed(
+            |t| &mut t.birth_report,
+            |s| {
+                s.death();
+                s.birth(&frame, &instances, &matched.instances);
+                s.report(&frame, out);
+            },
+        );
+    }
+
+    /// Runs `f`, adding its time to `phase` when profiling is on.
+    fn timed<R>(&mut self, phase: Phase, f: impl FnOnce(&mut Self) -> R) -> R {
+        let start = self.profile.is_some().then(Instant::now);
+        let r = f(self);
+        if let (Some(times), Some(start)) = (&mut self.profile, start) {
+            *phase(times) += start.elapsed();
+        }
+        r
+    }
+
+    /// Inputs (docs/algorithm.md §0): the time step, the ego pose, the detections' checks and
+    /// score filters (`score > det_score` in 3D, `score > seg_score` in 2D), 3D boxes into the
+    /// world frame. Detections of an unknown class or with non-finite values are counted.
+    fn filter_inputs(&mut self, input: &FrameInput) -> FrameDetections {
         self.frame_count += 1;
         self.stats.frames += 1;
         let dt = match self.last_time {
@@ -271,61 +311,68 @@ impl Tracker {
         } else {
             Matrix4::identity()
         };
-        let ego_from_world = ego_pose.try_inverse().unwrap_or_else(Matrix4::identity);
-
-        // Score filters and sanity of the detections.
-        let n_classes = self.params.len();
+        let params = &self.params;
+        let known = |class: usize| class < params.len();
         let mut rejected = 0u64;
         let dets3d: Vec<Detection3D> = input
             .dets3d
             .iter()
             .filter(|d| {
-                let ok = d.class < n_classes && valid_box3d(&d.bbox) && !d.score.is_nan();
+                let ok = known(d.class) && valid_box3d(&d.bbox) && !d.score.is_nan();
                 rejected += u64::from(!ok);
-                ok && d.score > self.params[d.class].det_score
+                ok && d.score > params[d.class].det_score
             })
             .copied()
             .collect();
-        let dets2d: Vec<Vec<Detection2D>> = if self.cfg.tracker.use_2d {
-            (0..self.cameras.len())
-                .map(|c| {
-                    input.dets2d.get(c).map_or_else(Vec::new, |v| {
-                        v.iter()
-                            .filter(|d| {
-                                let ok = d.class < n_classes
-                                    && valid_box2d(&d.bbox)
-                                    && !d.score.is_nan();
-                                rejected += u64::from(!ok);
-                                ok && d.score > self.params[d.class].seg_score
-                            })
-                            .cloned()
-                            .collect()
-                    })
-                })
-                .collect()
+        let cameras = if self.cfg.tracker.use_2d {
+            self.cameras.len()
         } else {
-            Vec::new()
+            0
         };
+        let dets2d: Vec<Vec<Detection2D>> = (0..cameras)
+            .map(|c| {
+                input.dets2d.get(c).map_or_else(Vec::new, |v| {
+                    v.iter()
+                        .filter(|d| {
+                            let ok = known(d.class) && valid_box2d(&d.bbox) && !d.score.is_nan();
+                            rejected += u64::from(!ok);
+                            ok && d.score > params[d.class].seg_score
+                        })
+                        .cloned()
+                        .collect()
+                })
+            })
+            .collect();
         self.stats.rejected_detections += rejected;
-        let world3d: Vec<Box3D> = dets3d
+        let world3d = dets3d
             .iter()
             .map(|d| d.bbox.transformed(&ego_pose))
             .collect();
+        FrameDetections {
+            dt,
+            ego_from_world: ego_pose.try_inverse().unwrap_or_else(Matrix4::identity),
+            dets3d,
+            world3d,
+            dets2d,
+        }
+    }
 
-        Profile::lap(&mut self.profile, |t| &mut t.input);
-
-        // 1. Fusion (in the ego frame, where the cameras are calibrated).
-        let instances = fuse(
-            &dets3d,
-            &dets2d,
+    /// Fusion (docs/algorithm.md §1), in the ego frame where the cameras are calibrated.
+    fn fusion(&self, frame: &FrameDetections) -> Vec<Instance> {
+        fuse(
+            &frame.dets3d,
+            &frame.dets2d,
             &self.cameras,
             &self.params,
             self.cfg.tracker.matching,
             self.cfg.tracker.multi_camera_fusion,
-        );
-        Profile::lap(&mut self.profile, |t| &mut t.fusion);
+        )
+    }
 
-        // Every track predicts to this frame's time, every frame.
+    /// Prediction (docs/algorithm.md §2, §6): every track's filter predicts to this frame's
+    /// time, every frame; its age and times since the last updates grow by one. Returns the
+    /// predicted boxes, tracking frame.
+    fn predict(&mut self, dt: f64) -> Vec<Box3D> {
         for t in &mut self.tracks {
             t.kf.predict(&self.model, dt);
             t.age += 1;
@@ -334,176 +381,184 @@ impl Tracker {
             t.last_update = UpdateKind::Predicted;
             t.matched2d = None;
         }
-        let predicted: Vec<Box3D> = self.tracks.iter().map(|t| t.kf.state_box()).collect();
-        Profile::lap(&mut self.profile, |t| &mut t.predict);
+        self.tracks.iter().map(|t| t.kf.state_box()).collect()
+    }
 
-        let mut track_matched = vec![false; self.tracks.len()];
-        let mut inst_matched = vec![false; instances.len()];
-        let matching = self.cfg.tracker.matching;
-        let metric = self.cfg.tracker.first_stage_metric;
-
-        for class in 0..n_classes {
-            let p = self.params[class];
+    /// First association stage (docs/algorithm.md §2), per class: instances with a 3D box ↔
+    /// tracks, on the configured metric and θ_3d; each match updates its track (§4).
+    fn first_stage(
+        &mut self,
+        frame: &FrameDetections,
+        instances: &[Instance],
+        predicted: &[Box3D],
+        matched: &mut Matched,
+    ) {
+        for class in 0..self.params.len() {
             let trk_idx: Vec<usize> = (0..self.tracks.len())
                 .filter(|&k| self.tracks[k].class == class)
                 .collect();
-            // 2. First stage: instances with a 3D box ↔ tracks.
             let inst3d: Vec<usize> = (0..instances.len())
                 .filter(|&k| instances[k].class == class && instances[k].det3d.is_some())
                 .collect();
-            let pair = |i: usize, j: usize| {
-                let det = instances[inst3d[i]].det3d.map(|d| &world3d[d])?;
-                first_stage_affinity(metric, det, &predicted[trk_idx[j]], p.first_stage_threshold)
-            };
-            // The spatial gate, as half-widths in x around the centres: both distances are at
-            // least |Δx| (the track a point, the detection ±θ); overlapping footprints are
-            // within the sum of their half-diagonals.
-            let theta = p.first_stage_threshold;
-            let half_width = |b: &Box3D, is_det: bool| match metric {
-                FirstStageMetric::Iou3d => 0.5 * b.size[0].hypot(b.size[1]) * (1.0 + 1e-9),
-                _ if is_det => theta,
-                _ => 0.0,
-            };
-            let aff = if metric == FirstStageMetric::Iou3d || theta.is_finite() {
-                let index = IntervalIndex::new(trk_idx.iter().enumerate().map(|(j, &k)| {
-                    let b = &predicted[k];
-                    let w = half_width(b, false);
-                    (j, b.center[0] - w, b.center[0] + w)
-                }));
-                Affinity::build_sparse(
-                    inst3d.len(),
-                    trk_idx.len(),
-                    |i, out| {
-                        if let Some(d) = instances[inst3d[i]].det3d {
-                            let b = &world3d[d];
-                            let w = half_width(b, true);
-                            index.query(b.center[0] - w, b.center[0] + w, out);
-                        }
-                    },
-                    pair,
-                )
-            } else {
-                Affinity::build(inst3d.len(), trk_idx.len(), pair)
-            };
-            for (i, j) in match_pairs(matching, &aff) {
-                let (ii, tk) = (inst3d[i], trk_idx[j]);
-                inst_matched[ii] = true;
-                track_matched[tk] = true;
-                let inst = instances[ii];
-                let Some(d) = inst.det3d else { continue };
-                let t = &mut self.tracks[tk];
-                t.kf.update(&self.model, &world3d[d]);
-                t.score = dets3d[d].score;
-                t.time_since_update = 0;
-                t.hits += 1;
-                t.last_update = UpdateKind::ThreeD;
-                self.stats.updates_3d += 1;
-                if let Some((c, j2)) = inst.det2d {
-                    set_2d(t, c, dets2d[c][j2].bbox);
-                }
-            }
-
-            Profile::lap(&mut self.profile, |t| &mut t.first_stage);
-
-            // 3. Second stage: 2D-only instances ↔ tracks left from the first stage.
-            let left: Vec<usize> = trk_idx
+            let dets: Vec<Option<&Box3D>> = inst3d
                 .iter()
-                .copied()
-                .filter(|&k| !track_matched[k])
+                .map(|&k| instances[k].det3d.map(|d| &frame.world3d[d]))
+                .collect();
+            let trks: Vec<&Box3D> = trk_idx.iter().map(|&k| &predicted[k]).collect();
+            let aff = first_stage_affinities(
+                self.cfg.tracker.first_stage_metric,
+                self.params[class].first_stage_threshold,
+                &dets,
+                &trks,
+            );
+            for (i, j) in match_pairs(self.cfg.tracker.matching, &aff) {
+                let (ii, tk) = (inst3d[i], trk_idx[j]);
+                matched.instances[ii] = true;
+                matched.tracks[tk] = true;
+                self.update_3d(tk, &instances[ii], frame);
+            }
+        }
+    }
+
+    /// State update from a 3D match (docs/algorithm.md §4): Kalman update with the box, the
+    /// detection's score, and the 2D box of a fused instance.
+    fn update_3d(&mut self, track: usize, inst: &Instance, frame: &FrameDetections) {
+        let Some(d) = inst.det3d else { return };
+        let t = &mut self.tracks[track];
+        t.kf.update(&self.model, &frame.world3d[d]);
+        t.score = frame.dets3d[d].score;
+        t.time_since_update = 0;
+        t.hits += 1;
+        t.last_update = UpdateKind::ThreeD;
+        self.stats.updates_3d += 1;
+        if let Some((c, j2)) = inst.det2d {
+            set_2d(t, c, frame.dets2d[c][j2].bbox);
+        }
+    }
+
+    /// Second association stage (docs/algorithm.md §3), per class: 2D-only instances ↔ the
+    /// tracks left from the first stage, by IoU ≥ θ_2d with the track's projection in each
+    /// camera (or its last 2D box there). A track matched in several cameras keeps the camera
+    /// where its box is largest; each match updates its track (§4).
+    fn second_stage(
+        &mut self,
+        frame: &FrameDetections,
+        instances: &[Instance],
+        predicted: &[Box3D],
+        matched: &mut Matched,
+    ) {
+        for class in 0..self.params.len() {
+            let left: Vec<usize> = (0..self.tracks.len())
+                .filter(|&k| self.tracks[k].class == class && !matched.tracks[k])
                 .collect();
             if left.is_empty() {
                 continue;
             }
-            // Per track, its best (largest-area) camera match: (camera, instance, track box area).
-            let mut best: Vec<Option<(usize, usize, f64)>> = vec![None; left.len()];
-            let left_ego: Vec<Box3D> = left
-                .iter()
-                .map(|&k| predicted[k].transformed(&ego_from_world))
-                .collect();
-            for (c, cam) in self.cameras.iter().enumerate() {
-                let inst2d: Vec<usize> = (0..instances.len())
-                    .filter(|&k| {
-                        let it = &instances[k];
-                        it.class == class
-                            && it.det3d.is_none()
-                            && it.det2d.is_some_and(|(cc, _)| cc == c)
-                    })
-                    .collect();
-                if inst2d.is_empty() {
-                    continue;
-                }
-                let track_boxes: Vec<Option<Box2D>> = left
-                    .iter()
-                    .zip(&left_ego)
-                    .map(|(&k, ego)| {
-                        cam.project_box(ego)
-                            .or(self.tracks[k].boxes2d.get(c).copied().flatten())
-                    })
-                    .collect();
-                // Boxes with a positive IoU overlap in x.
-                let index = IntervalIndex::new(
-                    track_boxes
-                        .iter()
-                        .enumerate()
-                        .filter_map(|(j, b)| b.map(|b| (j, b.x1, b.x2))),
-                );
-                let aff = Affinity::build_sparse(
-                    inst2d.len(),
-                    left.len(),
-                    |i, out| {
-                        if let Some((_, jd)) = instances[inst2d[i]].det2d {
-                            let b = &dets2d[c][jd].bbox;
-                            index.query(b.x1, b.x2, out);
-                        }
-                    },
-                    |i, j| {
-                        let (_, jd) = instances[inst2d[i]].det2d?;
-                        let iou = track_boxes[j]?.iou(&dets2d[c][jd].bbox);
-                        (iou >= p.second_stage_iou && iou > 0.0).then_some(iou)
-                    },
-                );
-                for (i, j) in match_pairs(matching, &aff) {
-                    let area = track_boxes[j].map_or(0.0, |b| b.area());
-                    if best[j].is_none_or(|(_, _, a)| area > a) {
-                        best[j] = Some((c, inst2d[i], area));
-                    }
-                }
-            }
+            let best = self.second_stage_matches(class, &left, frame, instances, predicted);
             for (j, b) in best.iter().enumerate() {
                 let Some((c, ii, _)) = *b else { continue };
                 let Some((_, jd)) = instances[ii].det2d else {
                     continue;
                 };
-                inst_matched[ii] = true;
-                let tk = left[j];
-                track_matched[tk] = true;
-                let t = &mut self.tracks[tk];
-                set_2d(t, c, dets2d[c][jd].bbox);
-                t.time_since_update = 0;
-                t.hits += 1;
-                t.last_update = UpdateKind::TwoD { camera: c };
-                self.stats.updates_2d += 1;
+                matched.instances[ii] = true;
+                matched.tracks[left[j]] = true;
+                self.update_2d(left[j], c, frame.dets2d[c][jd].bbox);
             }
-            Profile::lap(&mut self.profile, |t| &mut t.second_stage);
         }
+    }
 
-        // Death: time_since_update ≥ Age_max.
+    /// The second stage's matches of one class in every camera: per track of `left`, its
+    /// largest-area camera match `(camera, instance, area of the track's box)`.
+    fn second_stage_matches(
+        &self,
+        class: usize,
+        left: &[usize],
+        frame: &FrameDetections,
+        instances: &[Instance],
+        predicted: &[Box3D],
+    ) -> Vec<Option<(usize, usize, f64)>> {
+        let theta = self.params[class].second_stage_iou;
+        let mut best: Vec<Option<(usize, usize, f64)>> = vec![None; left.len()];
+        let left_ego: Vec<Box3D> = left
+            .iter()
+            .map(|&k| predicted[k].transformed(&frame.ego_from_world))
+            .collect();
+        for (c, cam) in self.cameras.iter().enumerate() {
+            let inst2d: Vec<usize> = (0..instances.len())
+                .filter(|&k| {
+                    let it = &instances[k];
+                    it.class == class && it.det3d.is_none() && it.det2d.is_some_and(|d| d.0 == c)
+                })
+                .collect();
+            if inst2d.is_empty() {
+                continue;
+            }
+            let track_boxes: Vec<Option<Box2D>> = left
+                .iter()
+                .zip(&left_ego)
+                .map(|(&k, ego)| {
+                    cam.project_box(ego)
+                        .or(self.tracks[k].boxes2d.get(c).copied().flatten())
+                })
+                .collect();
+            let det_box = |i: usize| {
+                instances[inst2d[i]]
+                    .det2d
+                    .map(|(_, jd)| frame.dets2d[c][jd].bbox)
+            };
+            // Boxes with a positive IoU overlap in x.
+            let aff = Affinity::gated(
+                inst2d.len(),
+                left.len(),
+                track_boxes
+                    .iter()
+                    .enumerate()
+                    .filter_map(|(j, b)| b.map(|b| (j, b.x1, b.x2))),
+                |i| det_box(i).map(|b| (b.x1, b.x2)),
+                |i, j| {
+                    let iou = track_boxes[j]?.iou(&det_box(i)?);
+                    (iou >= theta && iou > 0.0).then_some(iou)
+                },
+            );
+            for (i, j) in match_pairs(self.cfg.tracker.matching, &aff) {
+                let area = track_boxes[j].map_or(0.0, |b| b.area());
+                if best[j].is_none_or(|(_, _, a)| area > a) {
+                    best[j] = Some((c, inst2d[i], area));
+                }
+            }
+        }
+        best
+    }
+
+    /// State update from a 2D match (docs/algorithm.md §4): the track's 2D box in camera `c` is
+    /// overwritten; the 3D state stays at its prediction.
+    fn update_2d(&mut self, track: usize, c: usize, b: Box2D) {
+        let t = &mut self.tracks[track];
+        set_2d(t, c, b);
+        t.time_since_update = 0;
+        t.hits += 1;
+        t.last_update = UpdateKind::TwoD { camera: c };
+        self.stats.updates_2d += 1;
+    }
+
+    /// Death (docs/algorithm.md §6): a track is removed when `time_since_update ≥ Age_max`.
+    fn death(&mut self) {
         let params = &self.params;
         self.tracks
             .retain(|t| t.time_since_update < params[t.class].max_age);
+    }
 
-        // Birth: every instance with a 3D box left unmatched after the first stage.
+    /// Birth (docs/algorithm.md §6): every instance with a 3D box left unmatched after the
+    /// first stage starts a track.
+    fn birth(&mut self, frame: &FrameDetections, instances: &[Instance], matched: &[bool]) {
         let n_cams = self.cameras.len();
-        for (k, inst) in instances.iter().enumerate() {
-            if inst_matched[k] {
-                continue;
-            }
+        for (inst, _) in instances.iter().zip(matched).filter(|(_, m)| !**m) {
             let Some(d) = inst.det3d else { continue };
             let mut t = Track {
                 id: self.next_id,
                 class: inst.class,
-                kf: KalmanFilter::new(&self.model, &world3d[d]),
-                score: dets3d[d].score,
+                kf: KalmanFilter::new(&self.model, &frame.world3d[d]),
+                score: frame.dets3d[d].score,
                 hits: 1,
                 age: 1,
                 time_since_update: 0,
@@ -513,14 +568,17 @@ impl Tracker {
                 matched2d: None,
             };
             if let Some((c, j2)) = inst.det2d {
-                set_2d(&mut t, c, dets2d[c][j2].bbox);
+                set_2d(&mut t, c, frame.dets2d[c][j2].bbox);
             }
             self.next_id += 1;
             self.stats.tracks_born += 1;
             self.tracks.push(t);
         }
+    }
 
-        // Report.
+    /// Report (docs/algorithm.md §6): the tracks matched in this frame (or coasting for at
+    /// most `report_coasting` frames) that the score rule reports, with their reported score.
+    fn report(&self, frame: &FrameDetections, out: &mut Vec<TrackReport>) {
         for t in &self.tracks {
             let p = &self.params[t.class];
             let confirmed = t.hits >= p.min_hits
@@ -528,34 +586,15 @@ impl Tracker {
             if t.time_since_update > p.report_coasting {
                 continue;
             }
-            let score = match self.cfg.tracker.score_rule {
-                ScoreRule::Reference => {
-                    if !confirmed {
-                        continue;
-                    }
-                    if !p.score_decay_2d
-                        || !self.cfg.tracker.use_2d
-                        || t.time_since_2d_update < p.max_age_2d
-                    {
-                        t.score
-                    } else {
-                        t.score / (2.0 * f64::from(t.time_since_2d_update + 1 - p.max_age_2d))
-                    }
-                }
-                ScoreRule::HalveUnconfirmed => {
-                    if confirmed {
-                        t.score
-                    } else {
-                        t.score / 2.0
-                    }
-                }
+            let Some(score) = self.reported_score(t, p, confirmed) else {
+                continue;
             };
             let world = t.kf.state_box();
             out.push(TrackReport {
                 id: t.id,
                 class: t.class,
                 world,
-                ego: world.transformed(&ego_from_world),
+                ego: world.transformed(&frame.ego_from_world),
                 velocity: t.kf.velocity(),
                 score,
                 confirmed,
@@ -567,7 +606,28 @@ impl Tracker {
                 matched2d: t.matched2d,
             });
         }
-        Profile::lap(&mut self.profile, |t| &mut t.birth_report);
+    }
+
+    /// The score rule (docs/algorithm.md §6): `None` when the track is not reported. The
+    /// reference rule reports confirmed tracks with `s`, or
+    /// `s / (2 · (time_since_2d_update + 1 − Age_2d))` once the 2D evidence is `Age_2d` frames
+    /// old; the paper's rule halves the scores of unconfirmed tracks.
+    fn reported_score(&self, t: &Track, p: &ClassParams, confirmed: bool) -> Option<f64> {
+        match self.cfg.tracker.score_rule {
+            ScoreRule::Reference if !confirmed => None,
+            ScoreRule::Reference => {
+                let decays = p.score_decay_2d
+                    && self.cfg.tracker.use_2d
+                    && t.time_since_2d_update >= p.max_age_2d;
+                Some(if decays {
+                    t.score / (2.0 * f64::from(t.time_since_2d_update + 1 - p.max_age_2d))
+                } else {
+                    t.score
+                })
+            }
+            ScoreRule::HalveUnconfirmed if confirmed => Some(t.score),
+            ScoreRule::HalveUnconfirmed => Some(t.score / 2.0),
+        }
     }
 }
 
@@ -580,7 +640,44 @@ fn set_2d(t: &mut Track, c: usize, b: Box2D) {
     t.matched2d = Some((c, b));
 }
 
-/// The first stage's affinity (higher is better) when the pair is admissible.
+/// The first stage's affinities of detections (`None`: no 3D box) and predicted tracks, behind
+/// the spatial gate (docs/algorithm.md §2): as half-widths in x around the centres, both
+/// distances are at least |Δx| (the track a point, the detection ±θ); overlapping footprints
+/// are within the sum of their half-diagonals. With an infinite distance θ no gate applies.
+fn first_stage_affinities(
+    metric: FirstStageMetric,
+    theta: f64,
+    dets: &[Option<&Box3D>],
+    trks: &[&Box3D],
+) -> Affinity {
+    let pair = |i: usize, j: usize| first_stage_affinity(metric, dets[i]?, trks[j], theta);
+    if metric != FirstStageMetric::Iou3d && !theta.is_finite() {
+        return Affinity::build(dets.len(), trks.len(), pair);
+    }
+    let half_width = |b: &Box3D, is_det: bool| match metric {
+        FirstStageMetric::Iou3d => 0.5 * b.size[0].hypot(b.size[1]) * (1.0 + 1e-9),
+        _ if is_det => theta,
+        _ => 0.0,
+    };
+    let span = |b: &Box3D, is_det: bool| {
+        let w = half_width(b, is_det);
+        (b.center[0] - w, b.center[0] + w)
+    };
+    Affinity::gated(
+        dets.len(),
+        trks.len(),
+        trks.iter().enumerate().map(|(j, b)| {
+            let (lo, hi) = span(b, false);
+            (j, lo, hi)
+        }),
+        |i| dets[i].map(|b| span(b, true)),
+        pair,
+    )
+}
+
+/// The first stage's affinity (higher is better) when the pair is admissible:
+/// `−d` for the scaled distance `d = ‖ρ_i − ρ_j‖ · (2 − cos Δθ)` or the ground-plane distance
+/// with `d ≤ θ`, the 3D IoU with `IoU ≥ θ`.
 fn first_stage_affinity(
     metric: FirstStageMetric,
     det: &Box3D,
