@@ -1,7 +1,7 @@
 //! The hand-computable scenes of `docs/evaluation.md` §C.2, under both protocols, plus a few
 //! cases pinning the input handling.
 
-use super::*;
+use eagermot::eval::*;
 use std::path::Path;
 
 /// One object line: KITTI tracking fields, the score appended when given.
@@ -583,7 +583,7 @@ fn files_on_disk_missing_and_malformed() {
     let mut t = text(&perfect(50));
     t.push_str("0 5 Spaceship 0 0 0 1 2 3 4 1 1 1 0 0 0 0 1\n");
     std::fs::write(res.join("0000.txt"), &t).unwrap();
-    let seqs = crate::dataset::kitti::split("0000,0001").unwrap();
+    let seqs = eagermot::dataset::kitti::split("0000,0001").unwrap();
     let r = evaluate_kitti(&d, &res, &seqs, &[Class::Car]).unwrap();
     assert_eq!(r.missing_results, vec!["0001".to_string()]);
     assert_eq!(r.skipped_unknown_type_lines, 1);
@@ -600,7 +600,7 @@ fn files_on_disk_missing_and_malformed() {
     let msg = e.to_string();
     assert!(msg.contains("0000.txt:52:"), "{msg}");
     // A missing ground truth is an error.
-    let seqs = crate::dataset::kitti::split("0002").unwrap();
+    let seqs = eagermot::dataset::kitti::split("0002").unwrap();
     assert!(evaluate_kitti(&d, &res, &seqs, &[Class::Car]).is_err());
     let _ = std::fs::remove_dir_all(&d);
 }

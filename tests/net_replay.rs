@@ -26,9 +26,8 @@ fn replay_lockstep(
     let (tracker, port) = lockstep_tracker(&site, &logs.join(format!("{seq}-tracker.log")));
     let rec = rt.block_on(async {
         let s = session(&site, port).await;
-        let r = Recorder::start(&s, &Keys::new("eagermot", site.clone()))
-            .await
-            .expect("recorder");
+        let r =
+            ztimeout!(Recorder::start(&s, &Keys::new("eagermot", site.clone()))).expect("recorder");
         (s, r)
     });
     let mut common = zenoh_flags(&site, None, &[port]);
@@ -62,7 +61,7 @@ fn replay_lockstep(
     let frames = rec.1.frames();
     drop(tracker);
     rt.block_on(async {
-        let _ = rec.0.close().await;
+        let _ = ztimeout!(rec.0.close());
     });
     frames
 }

@@ -63,9 +63,7 @@ fn run_nodes(
     let (tracker, port) = tracker_with(site, tracker_flags, &logs.join("tracker.log"));
     let (session, rec) = rt.block_on(async {
         let s = session(site, port).await;
-        let r = Recorder::start(&s, &Keys::new("eagermot", site))
-            .await
-            .expect("recorder");
+        let r = ztimeout!(Recorder::start(&s, &Keys::new("eagermot", site))).expect("recorder");
         (s, r)
     });
     let mut common = zenoh_flags(site, None, &[port]);
@@ -95,7 +93,7 @@ fn run_nodes(
     let frames = rec.frames();
     drop(tracker);
     rt.block_on(async {
-        let _ = session.close().await;
+        let _ = ztimeout!(session.close());
     });
     frames
 }

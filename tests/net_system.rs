@@ -54,9 +54,12 @@ fn offline(data: &Path, seq: &str) -> Report {
 }
 
 async fn status(s: &zenoh::Session, site: &str) -> Status {
-    let st = query_status(s, &Keys::new("eagermot", site), Duration::from_secs(2))
-        .await
-        .unwrap();
+    let st = ztimeout!(query_status(
+        s,
+        &Keys::new("eagermot", site),
+        Duration::from_secs(2)
+    ))
+    .unwrap();
     st.into_iter().next().expect("a status reply")
 }
 
@@ -108,9 +111,7 @@ fn real_time_with_offset_jitter_and_two_sites() {
     let b = start_tracker("rt_b", &out, &["--deadline-ms", "10000"]);
     let (sess, rec) = rt.block_on(async {
         let s = session("rt_a", a.port).await;
-        let r = Recorder::start(&s, &Keys::new("eagermot", "rt_a"))
-            .await
-            .unwrap();
+        let r = ztimeout!(Recorder::start(&s, &Keys::new("eagermot", "rt_a"))).unwrap();
         (s, r)
     });
     // Frame 0 well after the nodes are up, even on a loaded machine: a camera that reaches its
@@ -203,7 +204,7 @@ fn real_time_with_offset_jitter_and_two_sites() {
             "{cl}: real time {n:.2} vs offline {o:.2}"
         );
     }
-    rt.block_on(async { sess.close().await.ok() });
+    rt.block_on(async { ztimeout!(sess.close()).ok() });
 }
 
 fn batch3(sensor: &str, seq: u64, capture_ns: u64, boxes: Vec<Box3DMsg>) -> Boxes3DBatch {
@@ -253,7 +254,7 @@ fn bad_network_input_is_counted_and_changes_nothing() {
     let keys = Keys::new("eagermot", "bad");
     let (sess, rec) = rt.block_on(async {
         let x = session("bad", s.port).await;
-        let r = Recorder::start(&x, &keys).await.unwrap();
+        let r = ztimeout!(Recorder::start(&x, &keys)).unwrap();
         (x, r)
     });
     let cam = Proc::spawn(
@@ -379,20 +380,22 @@ fn bad_network_input_is_counted_and_changes_nothing() {
                 (lk.clone(), wire::encode(&dup_l)),
                 (ck.clone(), wire::encode(&dup_c)),
             ] {
-                sess.put(k, p)
-                    .congestion_control(zenoh::qos::CongestionControl::Block)
-                    .await
-                    .unwrap();
+                ztimeout!(
+                    sess.put(k, p)
+                        .congestion_control(zenoh::qos::CongestionControl::Block)
+                )
+                .unwrap();
                 n += 1;
             }
             for (k, p) in &payloads {
                 if round > 0 && p.len() > 1_000_000 {
                     continue; // the huge batch once is enough
                 }
-                sess.put(k, p.clone())
-                    .congestion_control(zenoh::qos::CongestionControl::Block)
-                    .await
-                    .unwrap();
+                ztimeout!(
+                    sess.put(k, p.clone())
+                        .congestion_control(zenoh::qos::CongestionControl::Block)
+                )
+                .unwrap();
                 n += 1;
             }
             tokio::time::sleep(Duration::from_millis(5)).await;
@@ -452,7 +455,7 @@ fn bad_network_input_is_counted_and_changes_nothing() {
         (5..=60).contains(&warn_lines),
         "{warn_lines} log lines for {injected} bad messages"
     );
-    rt.block_on(async { sess.close().await.ok() });
+    rt.block_on(async { ztimeout!(sess.close()).ok() });
 }
 
 /// A camera process killed mid-run: the tracker goes on 3D-only, reports the camera gone, and
@@ -469,7 +472,7 @@ fn camera_killed_and_restarted() {
     let keys = Keys::new("eagermot", "kill");
     let (sess, rec) = rt.block_on(async {
         let x = session("kill", s.port).await;
-        let r = Recorder::start(&x, &keys).await.unwrap();
+        let r = ztimeout!(Recorder::start(&x, &keys)).unwrap();
         (x, r)
     });
     let epoch = (now_ns() / 1_000_000_000 + 8) * 1_000_000_000;
@@ -545,5 +548,5 @@ fn camera_killed_and_restarted() {
         "status after restart: {st:?}, 3D-only steps {}..{back}",
         first_gap
     );
-    rt.block_on(async { sess.close().await.ok() });
+    rt.block_on(async { ztimeout!(sess.close()).ok() });
 }

@@ -124,11 +124,14 @@ fn nodes_talk_over_tls_with_passwords_and_strangers_are_refused() {
         )];
         args.cfg.extend(login(password));
         rt.block_on(async {
-            let s = args.open().await.expect("session");
-            let st = query_status(&s, &Keys::new("eagermot", site), Duration::from_secs(3))
-                .await
-                .unwrap_or_default();
-            s.close().await.ok();
+            let s = ztimeout!(args.open()).expect("session");
+            let st = ztimeout!(query_status(
+                &s,
+                &Keys::new("eagermot", site),
+                Duration::from_secs(3)
+            ))
+            .unwrap_or_default();
+            ztimeout!(s.close()).ok();
             st
         })
     };

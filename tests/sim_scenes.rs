@@ -1,8 +1,12 @@
 //! Tests of the simulator: determinism, ground-truth projection, the detector models, the
 //! dataset round trip, and tracking across the cameras of the surround rig.
 
-use super::*;
-use crate::tracking::tracker::{Tracker, UpdateKind};
+use eagermot::dataset::sim::*;
+use eagermot::tracking::geometry::Box3D;
+use eagermot::tracking::config::TrackerConfig;
+use eagermot::tracking::rig::Rig;
+use std::f64::consts::PI;
+use eagermot::tracking::tracker::{Tracker, UpdateKind};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 

@@ -259,9 +259,6 @@ pub fn evaluate_protocols(
 }
 
 #[cfg(test)]
-mod scene_tests;
-
-#[cfg(test)]
 mod tests {
     use super::*;
 
@@ -277,6 +274,39 @@ mod tests {
         assert_eq!(l[1].line_no, 4);
         let e = parse_eval_lines("0 1 Car 0 0", Path::new("t.txt")).unwrap_err();
         assert!(e.to_string().starts_with("t.txt:1:"));
+    }
+
+    #[test]
+    fn a_class_without_ground_truth_prints_a_dash() {
+        // Ground truth has a car only; the tracker also reports a cyclist and a pedestrian.
+        let gt = "0 1 Car 0 0 0 10 10 50 50 1.5 1.6 4 0 1.5 10 0\n";
+        let trk = "0 7 Car 0 0 0 10 10 50 50 1.5 1.6 4 0 1.5 10 0 1\n\
+                   0 8 Cyclist 0 0 0 60 10 80 50 1.7 0.6 1.8 3 1.5 10 0 1\n\
+                   0 9 Pedestrian 0 0 0 90 10 99 50 1.7 0.6 0.8 6 1.5 10 0 1\n";
+        let (gt, _) = parse_eval_lines(gt, Path::new("gt.txt")).unwrap();
+        let (trk, _) = parse_eval_lines(trk, Path::new("trk.txt")).unwrap();
+        let input = SequenceInput::new("0000", "gt.txt", gt, "trk.txt", Some(trk));
+        let report = evaluate_sequences(&[input], &Class::ALL).unwrap();
+        let table = report.table();
+        let row = |proto: &str, class: &str| {
+            let part = table.split(proto).nth(1).unwrap_or_default();
+            part.lines()
+                .find(|l| l.starts_with(class))
+                .unwrap_or_default()
+                .to_string()
+        };
+        let car = row("Protocol A", "car");
+        assert!(car.contains("100.00") && !car.contains('—'), "{table}");
+        for (proto, class) in [
+            ("Protocol A", "cyclist"),
+            ("Protocol A", "pedestrian"),
+            ("Protocol B", "pedestrian"),
+        ] {
+            let r = row(proto, class);
+            assert!(r.contains('—'), "{proto} {class}: {r:?}\n{table}");
+            assert!(!r.contains("inf") && !r.contains("0.00"), "{r:?}\n{table}");
+        }
+        assert!(!table.contains("inf"), "{table}");
     }
 
     #[test]

@@ -29,13 +29,17 @@ pub struct Report {
     pub skipped_unknown_type_lines: usize,
 }
 
-fn pct(v: f64) -> String {
-    if v.is_finite() {
+/// What a ratio column shows when it is undefined: the class has no ground truth in the
+/// evaluated sequences, or the value is not finite.
+const UNDEFINED: &str = "—";
+
+/// A ratio as a percentage with 2 decimals; [`UNDEFINED`] when `defined` is false or the
+/// value is not finite.
+fn pct(v: f64, defined: bool) -> String {
+    if defined && v.is_finite() {
         format!("{:.2}", v * 100.0)
-    } else if v < 0.0 {
-        "-inf".into()
     } else {
-        "n/a".into()
+        UNDEFINED.into()
     }
 }
 
@@ -51,7 +55,8 @@ impl Report {
     }
 
     /// A readable table: one row per class, in the column order of the papers; percentages
-    /// ×100 with 2 decimals.
+    /// ×100 with 2 decimals, `—` for a class without ground truth in the evaluated sequences
+    /// (its ratios are undefined; the counts are still shown).
     pub fn table(&self) -> String {
         let mut s = String::new();
         let _ = writeln!(
@@ -81,6 +86,8 @@ impl Report {
         for c in &self.classes {
             match &c.kitti3d {
                 Some(r) => {
+                    let has_gt = r.n_gt > 0;
+                    let pct = |v: f64| pct(v, has_gt);
                     let _ = writeln!(
                         s,
                         "{:<11} {:>7} {:>7} {:>7} {:>7} {:>7} {:>5} {:>6} {:>7} {:>7} {:>7} {:>9}",
@@ -124,6 +131,8 @@ impl Report {
             );
             for c in &self.classes {
                 if let Some(r) = &c.kitti2d {
+                    let has_gt = r.clr_tp + r.clr_fn > 0;
+                    let pct = |v: f64| pct(v, has_gt);
                     let _ = writeln!(
                         s,
                         "{:<11} {:>7} {:>7} {:>7} {:>7} {:>7} {:>7} {:>5} {:>6} {:>7} {:>5} {:>5}",

@@ -6,6 +6,21 @@ use std::path::Path;
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
+/// Awaits a future (or a Zenoh builder) for at most 30 s, the bound of one Zenoh operation
+/// (open, declare, put, get, close) in the tests, and panics, naming the expression, when it
+/// does not finish: a hung Zenoh session fails its test instead of hanging the run (Zenoh's own
+/// tests do the same with their `ztimeout!`).
+#[macro_export]
+macro_rules! ztimeout {
+    ($fut:expr) => {{
+        const ZENOH_TIMEOUT: std::time::Duration = std::time::Duration::from_secs(30);
+        match tokio::time::timeout(ZENOH_TIMEOUT, $fut).await {
+            Ok(v) => v,
+            Err(_) => panic!("timed out after {ZENOH_TIMEOUT:?}: {}", stringify!($fut)),
+        }
+    }};
+}
+
 /// A free TCP port on 127.0.0.1 (bound, then released).
 pub fn free_port() -> u16 {
     let l = std::net::TcpListener::bind("127.0.0.1:0").expect("bind 127.0.0.1:0");
@@ -115,7 +130,7 @@ pub fn runtime() -> tokio::runtime::Runtime {
 /// Opens a Zenoh session connected to `port` on loopback.
 pub async fn session(site: &str, port: u16) -> zenoh::Session {
     let args = eagermot::net::ZenohArgs::loopback(site, vec![], vec![endpoint(port)]);
-    args.open().await.expect("zenoh session")
+    crate::ztimeout!(args.open()).expect("zenoh session")
 }
 
 /// Waits until `cond` holds, polling, for at most `timeout`.

@@ -176,7 +176,8 @@ impl SimObject {
         self.yaw = wrap_angle(yaw);
     }
 
-    fn world_box(&self, ground_z: f64) -> Box3D {
+    /// The object's box in the world frame, standing on the ground plane `z = ground_z`.
+    pub fn world_box(&self, ground_z: f64) -> Box3D {
         Box3D::new(
             [self.x, self.y, ground_z + self.size[2] / 2.0],
             self.size,
@@ -725,6 +726,3 @@ impl std::fmt::Display for SimSummary {
         Ok(())
     }
 }
-
-#[cfg(test)]
-mod tests;
