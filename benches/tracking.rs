@@ -55,15 +55,12 @@ fn print_phases(what: &str, p: &PhaseTimes, frames: usize) {
 }
 
 fn crowd(repeat: usize) {
-    use eagermot::dataset::sim::{Sim, SimConfig};
+    use eagermot::dataset::sim::Sim;
     let n: usize = std::env::var("EAGERMOT_BENCH_CROWD_FRAMES")
         .ok()
         .and_then(|v| v.parse().ok())
         .unwrap_or(100);
-    let config = SimConfig::preset("crowd").unwrap_or_else(|e| panic!("{e}"));
-    let rig = eagermot::tracking::rig::Rig::named(config.rig.as_deref().unwrap_or("surround"))
-        .unwrap_or_else(|e| panic!("{e}"));
-    let sim = Sim::new(config, rig, 1);
+    let sim = Sim::from_preset("crowd", None, 1).unwrap_or_else(|e| panic!("{e}"));
     let sim_frames: Vec<_> = sim.frames(n).collect();
     let cfg = TrackerConfig::kitti();
     let frames: Vec<FrameInput> = sim_frames.iter().map(|f| f.to_input(&cfg)).collect();

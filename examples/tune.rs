@@ -8,9 +8,8 @@
 use eagermot::app::offline::kitti::track_and_evaluate;
 use eagermot::app::offline::sim::{SimScene, track_and_evaluate_scenes};
 use eagermot::dataset::kitti::{Sources, split};
-use eagermot::dataset::sim::{Dataset, Sim, SimConfig};
+use eagermot::dataset::sim::{Dataset, Sim};
 use eagermot::tracking::config::TrackerConfig;
-use eagermot::tracking::rig::Rig;
 use std::path::PathBuf;
 
 fn set(doc: &mut toml::Table, key: &str, value: &str) {
@@ -48,15 +47,8 @@ fn main() {
                 .iter()
                 .flat_map(|p| seeds.iter().map(move |s| (*p, *s)))
                 .map(|(p, s)| {
-                    let config = SimConfig::preset(p).expect("preset");
-                    let rig = Rig::named(config.rig.as_deref().unwrap_or("surround")).expect("rig");
-                    let sim = Sim::new(config.clone(), rig, s);
-                    let ds = Dataset {
-                        rig: sim.rig.clone(),
-                        config: Some(config.clone()),
-                        frames: sim.frames(config.frames).collect(),
-                    };
-                    (format!("{p}-{s}"), ds)
+                    let sim = Sim::from_preset(p, None, s).expect("preset");
+                    (format!("{p}-{s}"), sim.dataset(sim.config.frames))
                 })
                 .collect()
         })

@@ -322,16 +322,9 @@ struct SimArgs {
 }
 
 fn sim(a: SimArgs) -> Result<()> {
-    use eagermot::dataset::sim::{DatasetWriter, Sim, SimConfig, SimSummary};
-    let config = if a.preset.ends_with(".toml") {
-        SimConfig::from_file(std::path::Path::new(&a.preset))?
-    } else {
-        SimConfig::preset(&a.preset)?
-    };
-    let rig = match &a.rig {
-        Some(p) => eagermot::tracking::rig::Rig::from_file(p)?,
-        None => eagermot::tracking::rig::Rig::named(config.rig.as_deref().unwrap_or("surround"))?,
-    };
+    use eagermot::dataset::sim::{DatasetWriter, Sim, SimSummary};
+    let sim = Sim::from_preset(&a.preset, a.rig.as_deref(), a.seed)?;
+    let config = &sim.config;
     let frames = a.frames.unwrap_or(config.frames);
     let record = format!(
         "# eagermot sim --preset {} --seed {} --frames {frames}\n{}",
@@ -339,7 +332,6 @@ fn sim(a: SimArgs) -> Result<()> {
         a.seed,
         toml::to_string(&config).unwrap_or_default()
     );
-    let sim = Sim::new(config, rig, a.seed);
     let mut w = DatasetWriter::create(&a.out, &sim.rig, Some(&record))?;
     let mut summary = SimSummary::new(&sim.rig, sim.objects.len());
     for f in sim.frames(frames) {

@@ -33,13 +33,40 @@ pub enum Error {
         #[source]
         source: std::io::Error,
     },
+    /// A configuration file or value that does not parse or is out of range (names the field).
     #[error("configuration: {0}")]
     Config(String),
+    /// A data set that is incomplete or whose files disagree (a sequence without its image
+    /// size, no detection file, a scene without its sensor models).
     #[error("{0}")]
-    Invalid(String),
+    Data(String),
+    /// An argument or a call that cannot be served as given (a malformed `--min-score`, a
+    /// frame written out of order, a class a protocol does not evaluate).
+    #[error("{0}")]
+    Usage(String),
+    /// Zenoh refused an operation (opening a session, declaring, publishing, querying).
+    #[error("zenoh: {0}")]
+    Zenoh(String),
+    /// A peer did not answer or do what was waited for in time.
+    #[error("{0}")]
+    Timeout(String),
+    /// A background task ended abnormally.
+    #[error("{task} task: {msg}")]
+    Task { task: &'static str, msg: String },
+    #[error("binding a loopback port: {0}")]
+    Socket(#[source] std::io::Error),
+    #[error("assignment: {0}")]
+    Assignment(#[from] crate::tracking::assignment::AssignmentError),
+    #[error("json: {0}")]
+    Json(#[from] serde_json::Error),
 }
 
 impl Error {
+    /// A Zenoh error.
+    pub fn zenoh(e: impl std::fmt::Display) -> Self {
+        Error::Zenoh(e.to_string())
+    }
+
     pub fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
         Error::Io {
             path: path.into(),

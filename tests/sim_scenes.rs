@@ -2,12 +2,12 @@
 //! dataset round trip, and tracking across the cameras of the surround rig.
 
 use eagermot::dataset::sim::*;
-use eagermot::tracking::geometry::Box3D;
 use eagermot::tracking::config::TrackerConfig;
+use eagermot::tracking::geometry::Box3D;
 use eagermot::tracking::rig::Rig;
-use std::f64::consts::PI;
 use eagermot::tracking::tracker::{Tracker, UpdateKind};
 use std::collections::BTreeMap;
+use std::f64::consts::PI;
 use std::path::{Path, PathBuf};
 
 fn tmp(name: &str) -> PathBuf {

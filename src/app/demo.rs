@@ -10,12 +10,12 @@ use crate::app::offline::kitti::format_track_frames;
 use crate::app::offline::kitti::track_and_evaluate;
 use crate::app::replay::{ReplayOptions, replay_camera, replay_lidar};
 use crate::dataset::kitti::{Sources, load_sequence};
+use crate::error::{Error, Result};
 use crate::eval::{Class, Report, evaluate_kitti};
 use crate::net::args::ZenohArgs;
 use crate::net::monitor::{Recorder, format_status, query_status};
 use crate::net::service::{ServiceConfig, TrackerService};
 use crate::net::wire::Status;
-use anyhow::{Context, Result, anyhow};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::{Path, PathBuf};
 use std::time::Duration;
@@ -97,16 +97,9 @@ impl Source {
         cfg: &crate::tracking::config::TrackerConfig,
     ) -> Result<Self> {
         if let Some((preset, seed, frames)) = &o.sim {
-            let config = crate::dataset::sim::SimConfig::preset(preset)?;
-            let rig =
-                crate::tracking::rig::Rig::named(config.rig.as_deref().unwrap_or("surround"))?;
-            let n = frames.unwrap_or(config.frames);
-            let sim = crate::dataset::sim::Sim::new(config.clone(), rig, *seed);
-            let ds = Box::new(crate::dataset::sim::Dataset {
-                rig: sim.rig.clone(),
-                config: Some(config),
-                frames: sim.frames(n).collect(),
-            });
+            let sim = crate::dataset::sim::Sim::from_preset(preset, None, *seed)?;
+            let n = frames.unwrap_or(sim.config.frames);
+            let ds = Box::new(sim.dataset(n));
             return Ok(Source::Sim {
                 name: format!("{preset}-{seed}"),
                 ds,
@@ -174,11 +167,10 @@ impl Source {
             } => {
                 let seq = std::slice::from_ref(&sequence.name);
                 let results = work.join("results");
-                std::fs::create_dir_all(&results)?;
-                std::fs::write(
-                    results.join(format!("{}.txt", sequence.name)),
-                    format_track_frames(sequence, frames),
-                )?;
+                std::fs::create_dir_all(&results).map_err(|e| Error::io(&results, e))?;
+                let file = results.join(format!("{}.txt", sequence.name));
+                std::fs::write(&file, format_track_frames(sequence, frames))
+                    .map_err(|e| Error::io(&file, e))?;
                 let network = evaluate_kitti(data, &results, seq, &Class::ALL)?;
                 let (offline, _) = track_and_evaluate(sources, seq, cfg, &[])?;
                 Ok((network, offline))
@@ -210,17 +202,16 @@ pub fn write_bundled_data(dir: &Path) -> Result<()> {
     for (name, text) in FILES {
         let p = dir.join(name);
         if let Some(parent) = p.parent() {
-            std::fs::create_dir_all(parent)
-                .with_context(|| format!("creating {}", parent.display()))?;
+            std::fs::create_dir_all(parent).map_err(|e| Error::io(parent, e))?;
         }
-        std::fs::write(&p, text).with_context(|| format!("writing {}", p.display()))?;
+        std::fs::write(&p, text).map_err(|e| Error::io(&p, e))?;
     }
     Ok(())
 }
 
 fn free_port() -> Result<u16> {
-    let l = std::net::TcpListener::bind("127.0.0.1:0").context("binding a loopback port")?;
-    Ok(l.local_addr()?.port())
+    let l = std::net::TcpListener::bind("127.0.0.1:0").map_err(Error::Socket)?;
+    Ok(l.local_addr().map_err(Error::Socket)?.port())
 }
 
 /// Runs the demo; `work` is a scratch folder (the data copy and the results).
@@ -257,7 +248,8 @@ pub async fn run_demo(o: &DemoOptions, work: &Path) -> Result<DemoReport> {
     let lidar_session = peer().open().await?;
 
     let now = std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)?
+        .duration_since(std::time::UNIX_EPOCH)
+        .unwrap_or_default()
         .as_nanos() as u64;
     let ro = ReplayOptions {
         lockstep: o.lockstep,
@@ -318,9 +310,15 @@ pub async fn run_demo(o: &DemoOptions, work: &Path) -> Result<DemoReport> {
         bar.set_position(recorder.len() as u64);
         tokio::time::sleep(Duration::from_millis(100)).await;
     }
-    lidar_task.await.map_err(|e| anyhow!("lidar task: {e}"))??;
+    lidar_task.await.map_err(|e| Error::Task {
+        task: "lidar",
+        msg: e.to_string(),
+    })??;
     for t in cam_tasks {
-        t.await.map_err(|e| anyhow!("camera task: {e}"))??;
+        t.await.map_err(|e| Error::Task {
+            task: "camera",
+            msg: e.to_string(),
+        })??;
     }
     // The last frames may still be in flight to the monitor.
     for _ in 0..50 {
@@ -335,7 +333,7 @@ pub async fn run_demo(o: &DemoOptions, work: &Path) -> Result<DemoReport> {
         .await?
         .into_iter()
         .next()
-        .ok_or_else(|| anyhow!("the tracker did not answer the status query"))?;
+        .ok_or_else(|| Error::Timeout("the tracker did not answer the status query".into()))?;
     let frames = recorder.frames();
     tracker.stop().await?;
     for s in [&monitor, &tracker_session] {

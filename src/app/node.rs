@@ -1,6 +1,7 @@
 //! What every node binary does first: logging, and the shared replay arguments.
 
 use crate::dataset::kitti::{Sources, load_sequence};
+use crate::error::{Error, Result};
 use crate::tracking::config::TrackerConfig;
 use std::path::PathBuf;
 use std::time::Duration;
@@ -97,18 +98,21 @@ pub struct Replay {
 
 impl Replay {
     /// The index of the camera named `name`, or the only camera when `name` is `None`.
-    pub fn camera(&self, name: Option<&str>) -> anyhow::Result<usize> {
+    pub fn camera(&self, name: Option<&str>) -> Result<usize> {
         let names: Vec<&str> = self.cameras.iter().map(|c| c.name.as_str()).collect();
         match name {
             Some(n) => names.iter().position(|c| *c == n).ok_or_else(|| {
-                anyhow::anyhow!("no camera {n:?} in the rig (cameras: {})", names.join(", "))
+                Error::Usage(format!(
+                    "no camera {n:?} in the rig (cameras: {})",
+                    names.join(", ")
+                ))
             }),
             None if names.len() == 1 => Ok(0),
-            None => anyhow::bail!(
+            None => Err(Error::Usage(format!(
                 "the rig has {} cameras: choose one with --camera ({})",
                 names.len(),
                 names.join(", ")
-            ),
+            ))),
         }
     }
 }
@@ -120,7 +124,7 @@ impl ReplayArgs {
         det3d: Option<PathBuf>,
         det2d: Option<PathBuf>,
         with_2d: bool,
-    ) -> anyhow::Result<Replay> {
+    ) -> Result<Replay> {
         let cfg = match &self.params {
             Some(p) => TrackerConfig::from_file(p)?,
             None => TrackerConfig::kitti(),
@@ -136,20 +140,9 @@ impl ReplayArgs {
             });
         }
         if let Some(preset) = &self.sim_preset {
-            use crate::dataset::sim::{Sim, SimConfig};
-            let config = if preset.ends_with(".toml") {
-                SimConfig::from_file(std::path::Path::new(preset))?
-            } else {
-                SimConfig::preset(preset)?
-            };
-            let rig = match &self.rig {
-                Some(p) => crate::tracking::rig::Rig::from_file(p)?,
-                None => {
-                    crate::tracking::rig::Rig::named(config.rig.as_deref().unwrap_or("surround"))?
-                }
-            };
-            let n = self.sim_frames.unwrap_or(config.frames);
-            let sim = Sim::new(config, rig, self.sim_seed);
+            let sim =
+                crate::dataset::sim::Sim::from_preset(preset, self.rig.as_deref(), self.sim_seed)?;
+            let n = self.sim_frames.unwrap_or(sim.config.frames);
             return Ok(Replay {
                 frames: sim.frames(n).map(|f| f.to_input(&cfg)).collect(),
                 cameras: sim.rig.cameras(),
@@ -158,7 +151,7 @@ impl ReplayArgs {
             });
         }
         let (Some(data), Some(seq)) = (&self.data, &self.seq) else {
-            anyhow::bail!("give --data and --seq, or --sim");
+            return Err(Error::Usage("give --data and --seq, or --sim".into()));
         };
         let mut src = Sources::kitti(data);
         if let Some(d) = det3d {
@@ -213,8 +206,9 @@ mod tests {
         r: ReplayArgs,
     }
 
-    fn load(args: &[&str]) -> anyhow::Result<Replay> {
-        let cli = Cli::try_parse_from(std::iter::once("node").chain(args.iter().copied()))?;
+    fn load(args: &[&str]) -> Result<Replay> {
+        let cli = Cli::try_parse_from(std::iter::once("node").chain(args.iter().copied()))
+            .map_err(|e| Error::Usage(e.to_string()))?;
         cli.r.load(None, None, true)
     }
 

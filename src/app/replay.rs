@@ -3,13 +3,14 @@
 //! with the tracker (the next frame only after the tracks of the previous one are out), so that
 //! a networked run is exactly reproducible.
 
+use crate::error::{Error, Result};
+use crate::net::convert::{box2d_msg, box3d_msg};
 use crate::net::keys::Keys;
 use crate::net::monitor::query_status;
 use crate::net::publish::{CameraPublisher, LidarPublisher};
 use crate::net::wire::{self, Box2DMsg, Box3DMsg, Limits, Pose, TrackFrame};
 use crate::tracking::geometry::Camera;
 use crate::tracking::tracker::FrameInput;
-use anyhow::{Result, anyhow, bail};
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 use tokio::sync::mpsc;
 
@@ -117,17 +118,17 @@ pub async fn wait_for_tracker(
             .get(keys.alive("tracker", "*"))
             .timeout(Duration::from_millis(500))
             .await
-            .map_err(|e| anyhow!("{e}"))?;
+            .map_err(Error::zenoh)?;
         if let Ok(r) = replies.recv_async().await {
             if r.result().is_ok() {
                 return Ok(());
             }
         }
         if t0.elapsed() > timeout {
-            bail!(
+            return Err(Error::Timeout(format!(
                 "no tracker on {} after {timeout:?}",
                 keys.alive("tracker", "*")
-            );
+            )));
         }
         tokio::time::sleep(Duration::from_millis(100)).await;
     }
@@ -148,7 +149,9 @@ async fn wait_for_status(
             return Ok(());
         }
         if t0.elapsed() > timeout {
-            bail!("the tracker did not report {what} within {timeout:?}");
+            return Err(Error::Timeout(format!(
+                "the tracker did not report {what} within {timeout:?}"
+            )));
         }
         tokio::time::sleep(Duration::from_millis(50)).await;
     }
@@ -171,7 +174,7 @@ async fn track_seqs(
             }
         })
         .await
-        .map_err(|e| anyhow!("{e}"))?;
+        .map_err(Error::zenoh)?;
     Ok((sub, rx))
 }
 
@@ -185,8 +188,12 @@ async fn wait_track(
         match tokio::time::timeout_at(until, rx.recv()).await {
             Ok(Some(Some(s))) if s >= seq => return Ok(()),
             Ok(Some(_)) => {}
-            Ok(None) => bail!("track subscription closed"),
-            Err(_) => bail!("no track frame for sweep {seq} within {timeout:?}"),
+            Ok(None) => return Err(Error::zenoh("the track subscription closed")),
+            Err(_) => {
+                return Err(Error::Timeout(format!(
+                    "no track frame for sweep {seq} within {timeout:?}"
+                )));
+            }
         }
     }
 }
@@ -263,13 +270,7 @@ pub async fn replay_lidar(
         let boxes: Vec<Box3DMsg> = frame
             .dets3d
             .iter()
-            .map(|d| Box3DMsg {
-                class: class_names.get(d.class).cloned().unwrap_or_default(),
-                score: d.score,
-                center: d.bbox.center,
-                size: d.bbox.size,
-                yaw: d.bbox.yaw,
-            })
+            .filter_map(|d| box3d_msg(d, class_names))
             .collect();
         stats.boxes += boxes.len() as u64;
         let pose = frame
@@ -345,16 +346,7 @@ pub async fn replay_camera(
         let boxes: Vec<Box2DMsg> = frame
             .dets2d
             .get(cam_index)
-            .map(|v| {
-                v.iter()
-                    .map(|d| Box2DMsg {
-                        class: class_names.get(d.class).cloned().unwrap_or_default(),
-                        score: d.score,
-                        bbox: [d.bbox.x1, d.bbox.y1, d.bbox.x2, d.bbox.y2],
-                        mask: d.mask.clone(),
-                    })
-                    .collect()
-            })
+            .map(|v| v.iter().filter_map(|d| box2d_msg(d, class_names)).collect())
             .unwrap_or_default();
         stats.boxes += boxes.len() as u64;
         publ.publish(capture, boxes).await?;

@@ -4,7 +4,7 @@
 //! preprocessing of B.2, then HOTA (B.4), CLEAR (B.5) and Identity (B.6) per sequence,
 //! combined over the sequences as the reference does.
 
-use super::{Class, SequenceInput};
+use super::{Class, EvalLine, SequenceInput};
 use crate::error::{Error, ParseError, Result};
 use crate::tracking::assignment::maximize;
 use serde::Serialize;
@@ -133,52 +133,10 @@ fn names(class: Class) -> Option<(&'static str, &'static str)> {
 /// B.1 and B.2 for one sequence.
 fn preprocess(seq: &SequenceInput, class: Class) -> Result<SeqB> {
     let (c, d) = names(class)
-        .ok_or_else(|| Error::Invalid(format!("protocol B does not evaluate the class {class}")))?;
+        .ok_or_else(|| Error::Usage(format!("protocol B does not evaluate the class {class}")))?;
     let t_len = seq.n_frames as usize;
-    // Lines beyond the sequence are an error (ignore regions and lines with a non-negative id
-    // are the ones the reference keeps).
-    let beyond = seq
-        .gt
-        .iter()
-        .filter(|l| l.kind == "dontcare" || l.line.track_id >= 0)
-        .map(|l| (&seq.gt_path, l))
-        .chain(
-            seq.tracker
-                .iter()
-                .filter(|l| l.line.track_id >= 0)
-                .map(|l| (&seq.tracker_path, l)),
-        )
-        .find(|(_, l)| l.line.frame as usize >= t_len);
-    if let Some((path, l)) = beyond {
-        return Err(ParseError::new(
-            path,
-            l.line_no,
-            format!(
-                "frame {} is outside the sequence's {} frames",
-                l.line.frame, t_len
-            ),
-        )
-        .into());
-    }
-
-    // Per frame: GT candidates (index into seq.gt), ignore regions, tracker candidates.
-    let mut gt_c: Vec<Vec<usize>> = vec![Vec::new(); t_len];
-    let mut regions: Vec<Vec<[f64; 4]>> = vec![Vec::new(); t_len];
-    let mut trk_c: Vec<Vec<usize>> = vec![Vec::new(); t_len];
-    for (i, l) in seq.gt.iter().enumerate() {
-        let f = l.line.frame as usize;
-        if l.kind == "dontcare" {
-            regions[f].push(l.line.bbox);
-        } else if l.line.track_id >= 0 && (l.kind == c || l.kind == d) {
-            gt_c[f].push(i);
-        }
-    }
-    for (i, l) in seq.tracker.iter().enumerate() {
-        if l.line.track_id >= 0 && l.kind == c {
-            trk_c[l.line.frame as usize].push(i);
-        }
-    }
-
+    check_frames(seq, t_len)?;
+    let (gt_c, regions, trk_c) = candidates(seq, c, d, t_len);
     let mut gt_id_of: HashMap<i64, usize> = HashMap::new();
     let mut trk_id_of: HashMap<i64, usize> = HashMap::new();
     let mut frames = Vec::with_capacity(t_len);
@@ -192,33 +150,7 @@ fn preprocess(seq: &SequenceInput, class: Class) -> Result<SeqB> {
                 sim[r * m + k] = iou2d(&seq.gt[g].line.bbox, &seq.tracker[t].line.bbox);
             }
         }
-        let mut matched = vec![false; m];
-        let mut remove = vec![false; m];
-        if n > 0 && m > 0 {
-            let w: Vec<f64> = sim
-                .iter()
-                .map(|&s| if s < 0.5 - EPS { 0.0 } else { s })
-                .collect();
-            let pairs = maximize(&w, n, m).map_err(|e| Error::Invalid(format!("{e}")))?;
-            for (r, k) in pairs {
-                if w[r * m + k] > EPS {
-                    matched[k] = true;
-                    let g = &seq.gt[gs[r]];
-                    if g.kind == d || as_int(g.line.occ) > 2 || as_int(g.line.trunc) > 0 {
-                        remove[k] = true;
-                    }
-                }
-            }
-        }
-        for k in 0..m {
-            if matched[k] {
-                continue;
-            }
-            let b = &seq.tracker[ts[k]].line.bbox;
-            if b[3] - b[1] <= 25.0 + EPS || regions[f].iter().any(|rg| ioa(b, rg) > 0.5 + EPS) {
-                remove[k] = true;
-            }
-        }
+        let remove = removed_tracker_boxes(seq, gs, ts, &sim, &regions[f], d)?;
         let keep_gt: Vec<usize> = (0..n)
             .filter(|&r| {
                 let g = &seq.gt[gs[r]];
@@ -226,44 +158,26 @@ fn preprocess(seq: &SequenceInput, class: Class) -> Result<SeqB> {
             })
             .collect();
         let keep_trk: Vec<usize> = (0..m).filter(|&k| !remove[k]).collect();
-
-        // Ids must be unique per frame after preprocessing.
-        let mut gt_ids = Vec::with_capacity(keep_gt.len());
-        for &r in &keep_gt {
-            let l = &seq.gt[gs[r]];
-            let next = gt_id_of.len();
-            let id = *gt_id_of.entry(l.line.track_id).or_insert(next);
-            if gt_ids.contains(&id) {
-                return Err(ParseError::new(
-                    &seq.gt_path,
-                    l.line_no,
-                    format!(
-                        "ground-truth id {} occurs twice in frame {f}",
-                        l.line.track_id
-                    ),
-                )
-                .into());
-            }
-            gt_ids.push(id);
-        }
-        let mut trk_ids = Vec::with_capacity(keep_trk.len());
-        for &k in &keep_trk {
-            let l = &seq.tracker[ts[k]];
-            let next = trk_id_of.len();
-            let id = *trk_id_of.entry(l.line.track_id).or_insert(next);
-            if trk_ids.contains(&id) {
-                return Err(ParseError::new(
-                    &seq.tracker_path,
-                    l.line_no,
-                    format!(
-                        "track id {} occurs twice in frame {f} for {class}",
-                        l.line.track_id
-                    ),
-                )
-                .into());
-            }
-            trk_ids.push(id);
-        }
+        let gt_lines = keep_gt.iter().map(|&r| &seq.gt[gs[r]]);
+        let gt_ids = frame_ids(
+            gt_lines,
+            &mut gt_id_of,
+            &seq.gt_path,
+            "ground-truth id",
+            f,
+            "",
+        )?;
+        let trk_lines = keep_trk.iter().map(|&k| &seq.tracker[ts[k]]);
+        let for_class = format!(" for {class}");
+        let trk_path = &seq.tracker_path;
+        let trk_ids = frame_ids(
+            trk_lines,
+            &mut trk_id_of,
+            trk_path,
+            "track id",
+            f,
+            &for_class,
+        )?;
         let mk = keep_trk.len();
         let mut ksim = Vec::with_capacity(keep_gt.len() * mk);
         for &r in &keep_gt {
@@ -288,6 +202,134 @@ fn preprocess(seq: &SequenceInput, class: Class) -> Result<SeqB> {
     })
 }
 
+/// B.1: a line beyond the sequence's frames is an error (of the lines the reference keeps:
+/// ignore regions and lines with a non-negative id).
+fn check_frames(seq: &SequenceInput, t_len: usize) -> Result<()> {
+    let beyond = seq
+        .gt
+        .iter()
+        .filter(|l| l.kind == "dontcare" || l.line.track_id >= 0)
+        .map(|l| (&seq.gt_path, l))
+        .chain(
+            seq.tracker
+                .iter()
+                .filter(|l| l.line.track_id >= 0)
+                .map(|l| (&seq.tracker_path, l)),
+        )
+        .find(|(_, l)| l.line.frame as usize >= t_len);
+    match beyond {
+        Some((path, l)) => Err(ParseError::new(
+            path,
+            l.line_no,
+            format!(
+                "frame {} is outside the sequence's {} frames",
+                l.line.frame, t_len
+            ),
+        )
+        .into()),
+        None => Ok(()),
+    }
+}
+
+/// Per frame: the ground-truth candidates of the class `c` or its neighbour `d` (indices into
+/// `seq.gt`), the ignore regions, and the tracker candidates of `c` (indices into
+/// `seq.tracker`).
+#[allow(clippy::type_complexity)]
+fn candidates(
+    seq: &SequenceInput,
+    c: &str,
+    d: &str,
+    t_len: usize,
+) -> (Vec<Vec<usize>>, Vec<Vec<[f64; 4]>>, Vec<Vec<usize>>) {
+    let mut gt_c: Vec<Vec<usize>> = vec![Vec::new(); t_len];
+    let mut regions: Vec<Vec<[f64; 4]>> = vec![Vec::new(); t_len];
+    let mut trk_c: Vec<Vec<usize>> = vec![Vec::new(); t_len];
+    for (i, l) in seq.gt.iter().enumerate() {
+        let f = l.line.frame as usize;
+        if l.kind == "dontcare" {
+            regions[f].push(l.line.bbox);
+        } else if l.line.track_id >= 0 && (l.kind == c || l.kind == d) {
+            gt_c[f].push(i);
+        }
+    }
+    for (i, l) in seq.tracker.iter().enumerate() {
+        if l.line.track_id >= 0 && l.kind == c {
+            trk_c[l.line.frame as usize].push(i);
+        }
+    }
+    (gt_c, regions, trk_c)
+}
+
+/// B.2 for one frame: which tracker boxes are removed — those matched (IoU ≥ 0.5, optimal) to
+/// a neighbour-class, occluded or truncated ground-truth box, and unmatched ones that are too
+/// small or mostly inside an ignore region. `sim` is the IoU of GT `gs[r]` and tracker `ts[k]`
+/// at `r · |ts| + k`.
+fn removed_tracker_boxes(
+    seq: &SequenceInput,
+    gs: &[usize],
+    ts: &[usize],
+    sim: &[f64],
+    regions: &[[f64; 4]],
+    d: &str,
+) -> Result<Vec<bool>> {
+    let (n, m) = (gs.len(), ts.len());
+    let mut matched = vec![false; m];
+    let mut remove = vec![false; m];
+    if n > 0 && m > 0 {
+        let w: Vec<f64> = sim
+            .iter()
+            .map(|&s| if s < 0.5 - EPS { 0.0 } else { s })
+            .collect();
+        let pairs = maximize(&w, n, m)?;
+        for (r, k) in pairs {
+            if w[r * m + k] > EPS {
+                matched[k] = true;
+                let g = &seq.gt[gs[r]];
+                if g.kind == d || as_int(g.line.occ) > 2 || as_int(g.line.trunc) > 0 {
+                    remove[k] = true;
+                }
+            }
+        }
+    }
+    for k in 0..m {
+        if matched[k] {
+            continue;
+        }
+        let b = &seq.tracker[ts[k]].line.bbox;
+        if b[3] - b[1] <= 25.0 + EPS || regions.iter().any(|rg| ioa(b, rg) > 0.5 + EPS) {
+            remove[k] = true;
+        }
+    }
+    Ok(remove)
+}
+
+/// The dense ids (by first appearance, `id_of`) of one frame's kept lines; an id twice in the
+/// frame is an error at its line (B.2: ids are unique per frame after preprocessing), worded
+/// "`what` N occurs twice in frame F`suffix`".
+fn frame_ids<'a>(
+    lines: impl Iterator<Item = &'a EvalLine>,
+    id_of: &mut HashMap<i64, usize>,
+    path: &std::path::Path,
+    what: &str,
+    frame: usize,
+    suffix: &str,
+) -> Result<Vec<usize>> {
+    let mut ids = Vec::new();
+    for l in lines {
+        let next = id_of.len();
+        let id = *id_of.entry(l.line.track_id).or_insert(next);
+        if ids.contains(&id) {
+            let msg = format!(
+                "{what} {} occurs twice in frame {frame}{suffix}",
+                l.line.track_id
+            );
+            return Err(ParseError::new(path, l.line_no, msg).into());
+        }
+        ids.push(id);
+    }
+    Ok(ids)
+}
+
 #[derive(Default)]
 struct HotaAcc {
     tp: [u64; N_ALPHA],
@@ -300,6 +342,8 @@ struct HotaAcc {
     asspr_w: [f64; N_ALPHA],
 }
 
+/// HOTA (B.4) of one sequence, added to `acc`: the global alignment, the per-α matches, then
+/// the association scores of the matched id pairs.
 fn hota_sequence(s: &SeqB, acc: &mut HotaAcc) -> Result<()> {
     if s.n_trk_dets == 0 {
         for a in 0..N_ALPHA {
@@ -313,19 +357,69 @@ fn hota_sequence(s: &SeqB, acc: &mut HotaAcc) -> Result<()> {
         }
         return Ok(());
     }
+    let al = global_alignment(s);
+    let m = hota_matches(s, &al, acc)?;
+    let mut ass = [0.0f64; N_ALPHA];
+    let mut assre = [0.0f64; N_ALPHA];
+    let mut asspr = [0.0f64; N_ALPHA];
+    for (&(i, j), c) in &m.counts {
+        for a in 0..N_ALPHA {
+            let mc = c[a] as f64;
+            if c[a] == 0 {
+                continue;
+            }
+            let (g, t) = (al.gt_count[i] as f64, al.trk_count[j] as f64);
+            ass[a] += mc * (mc / (g + t - mc).max(1.0));
+            assre[a] += mc * (mc / g.max(1.0));
+            asspr[a] += mc * (mc / t.max(1.0));
+        }
+    }
+    for a in 0..N_ALPHA {
+        let t = m.tp[a] as f64;
+        let tmax = t.max(1.0);
+        acc.tp[a] += m.tp[a];
+        acc.assa_w[a] += ass[a] / tmax * t;
+        acc.assre_w[a] += assre[a] / tmax * t;
+        acc.asspr_w[a] += asspr[a] / tmax * t;
+        acc.loca_w[a] += m.loc[a].max(1e-10) / t.max(1e-10) * t;
+    }
+    Ok(())
+}
+
+/// HOTA's global alignment of one sequence: how often each id occurs, and the alignment score
+/// of every (GT id, tracker id) pair from their potential matches over the frames.
+struct Alignment {
+    /// `score[g · n_trk_ids + t]`.
+    score: Vec<f64>,
+    gt_count: Vec<u64>,
+    trk_count: Vec<u64>,
+}
+
+/// HOTA's per-α matches of one sequence (on the aligned similarity, optimal per frame): TP
+/// count and summed similarity per α, and the matches of every id pair per α. FN and FP go
+/// into `acc` directly.
+struct HotaMatches {
+    tp: [u64; N_ALPHA],
+    loc: [f64; N_ALPHA],
+    counts: HashMap<(usize, usize), [u64; N_ALPHA]>,
+}
+
+/// The global alignment (B.4): potential matches `sim / (row sum + column sum − sim)` summed
+/// per id pair, then `A = pot / (n_g + n_t − pot)`.
+fn global_alignment(s: &SeqB) -> Alignment {
     let (ng, nt) = (s.n_gt_ids, s.n_trk_ids);
     let mut pot = vec![0.0f64; ng * nt];
     let mut gc = vec![0u64; ng];
     let mut tc = vec![0u64; nt];
     for fr in &s.frames {
         let (n, m) = (fr.gt.len(), fr.trk.len());
+        for &g in &fr.gt {
+            gc[g] += 1;
+        }
+        for &t in &fr.trk {
+            tc[t] += 1;
+        }
         if n == 0 || m == 0 {
-            for &g in &fr.gt {
-                gc[g] += 1;
-            }
-            for &t in &fr.trk {
-                tc[t] += 1;
-            }
             continue;
         }
         let rs: Vec<f64> = fr.sim.chunks_exact(m).map(|row| row.iter().sum()).collect();
@@ -344,24 +438,31 @@ fn hota_sequence(s: &SeqB, acc: &mut HotaAcc) -> Result<()> {
                 }
             }
         }
-        for &g in &fr.gt {
-            gc[g] += 1;
-        }
-        for &t in &fr.trk {
-            tc[t] += 1;
-        }
     }
-    let mut align = vec![0.0f64; ng * nt];
+    let mut score = vec![0.0f64; ng * nt];
     for i in 0..ng {
         for j in 0..nt {
             let p = pot[i * nt + j];
-            align[i * nt + j] = p / ((gc[i] + tc[j]) as f64 - p);
+            score[i * nt + j] = p / ((gc[i] + tc[j]) as f64 - p);
         }
     }
+    Alignment {
+        score,
+        gt_count: gc,
+        trk_count: tc,
+    }
+}
+
+/// The per-frame matches of HOTA (B.4): optimal on `alignment × similarity`, a pair counting
+/// at α when its similarity is ≥ α.
+fn hota_matches(s: &SeqB, al: &Alignment, acc: &mut HotaAcc) -> Result<HotaMatches> {
+    let nt = s.n_trk_ids;
     let alpha = alphas();
-    let mut tp = [0u64; N_ALPHA];
-    let mut loc = [0.0f64; N_ALPHA];
-    let mut counts: HashMap<(usize, usize), [u64; N_ALPHA]> = HashMap::new();
+    let mut out = HotaMatches {
+        tp: [0u64; N_ALPHA],
+        loc: [0.0f64; N_ALPHA],
+        counts: HashMap::new(),
+    };
     for fr in &s.frames {
         let (n, m) = (fr.gt.len(), fr.trk.len());
         if n == 0 {
@@ -379,50 +480,28 @@ fn hota_sequence(s: &SeqB, acc: &mut HotaAcc) -> Result<()> {
         let mut score = vec![0.0f64; n * m];
         for i in 0..n {
             for j in 0..m {
-                score[i * m + j] = align[fr.gt[i] * nt + fr.trk[j]] * fr.sim[i * m + j];
+                score[i * m + j] = al.score[fr.gt[i] * nt + fr.trk[j]] * fr.sim[i * m + j];
             }
         }
-        let pairs = maximize(&score, n, m).map_err(|e| Error::Invalid(format!("{e}")))?;
-        for (a, &al) in alpha.iter().enumerate() {
+        let pairs = maximize(&score, n, m)?;
+        for (a, &alpha_a) in alpha.iter().enumerate() {
             let mut k = 0u64;
             for &(i, j) in &pairs {
                 let v = fr.sim[i * m + j];
-                if v >= al - EPS {
+                if v >= alpha_a - EPS {
                     k += 1;
-                    loc[a] += v;
-                    counts.entry((fr.gt[i], fr.trk[j])).or_insert([0; N_ALPHA])[a] += 1;
+                    out.loc[a] += v;
+                    out.counts
+                        .entry((fr.gt[i], fr.trk[j]))
+                        .or_insert([0; N_ALPHA])[a] += 1;
                 }
             }
-            tp[a] += k;
+            out.tp[a] += k;
             acc.fn_[a] += n as u64 - k;
             acc.fp[a] += m as u64 - k;
         }
     }
-    let mut ass = [0.0f64; N_ALPHA];
-    let mut assre = [0.0f64; N_ALPHA];
-    let mut asspr = [0.0f64; N_ALPHA];
-    for (&(i, j), c) in &counts {
-        for a in 0..N_ALPHA {
-            let mc = c[a] as f64;
-            if c[a] == 0 {
-                continue;
-            }
-            let (g, t) = (gc[i] as f64, tc[j] as f64);
-            ass[a] += mc * (mc / (g + t - mc).max(1.0));
-            assre[a] += mc * (mc / g.max(1.0));
-            asspr[a] += mc * (mc / t.max(1.0));
-        }
-    }
-    for a in 0..N_ALPHA {
-        let t = tp[a] as f64;
-        let tmax = t.max(1.0);
-        acc.tp[a] += tp[a];
-        acc.assa_w[a] += ass[a] / tmax * t;
-        acc.assre_w[a] += assre[a] / tmax * t;
-        acc.asspr_w[a] += asspr[a] / tmax * t;
-        acc.loca_w[a] += loc[a].max(1e-10) / t.max(1e-10) * t;
-    }
-    Ok(())
+    Ok(out)
 }
 
 #[derive(Default)]
@@ -480,7 +559,7 @@ fn clear_sequence(s: &SeqB, acc: &mut ClearAcc) -> Result<()> {
                 };
             }
         }
-        let pairs = maximize(&score, n, m).map_err(|e| Error::Invalid(format!("{e}")))?;
+        let pairs = maximize(&score, n, m)?;
         let pairs: Vec<(usize, usize)> = pairs
             .into_iter()
             .filter(|&(i, j)| score[i * m + j] > EPS)
@@ -562,7 +641,7 @@ fn identity_sequence(s: &SeqB, acc: &mut IdAcc) -> Result<()> {
             }
         }
     }
-    let pairs = maximize(&pot, ng, nt).map_err(|e| Error::Invalid(format!("{e}")))?;
+    let pairs = maximize(&pot, ng, nt)?;
     let idtp: u64 = pairs.iter().map(|&(i, j)| pot[i * nt + j] as u64).sum();
     acc.idtp += idtp;
     acc.idfn += s.n_gt_dets as u64 - idtp;

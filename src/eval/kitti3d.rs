@@ -10,7 +10,7 @@
 
 use super::{Class, EvalLine, SequenceInput};
 use crate::dataset::kitti::label::TrackingLine;
-use crate::error::{Error, Result};
+use crate::error::Result;
 use crate::tracking::assignment::linear_sum_assignment;
 use crate::tracking::geometry::convex_intersection_area;
 use serde::Serialize;
@@ -223,19 +223,7 @@ struct SeqA {
 
 /// Prepares one sequence for a class; `Err(note)` when the reference would skip the class.
 fn prepare(seq: &SequenceInput, class: Class) -> std::result::Result<SeqA, String> {
-    let neighbour = neighbour_type(class);
-    // Frames 0..=END are evaluated (A.1).
-    let mut n_eval = seq.n_frames as usize + 1;
-    if let Some(m) = seq
-        .gt
-        .iter()
-        .filter(|l| selected(class, &l.kind))
-        .map(|l| l.line.frame as usize + 1)
-        .max()
-    {
-        n_eval = n_eval.max(m);
-    }
-
+    let n_eval = evaluated_frames(seq, class);
     let mut frames: Vec<FrameA> = (0..n_eval)
         .map(|_| FrameA {
             gt: Vec::new(),
@@ -244,8 +232,67 @@ fn prepare(seq: &SequenceInput, class: Class) -> std::result::Result<SeqA, Strin
         })
         .collect();
     let mut dc: Vec<Vec<[f64; 4]>> = vec![Vec::new(); n_eval];
+    let gt = load_gt(seq, class, &mut frames, &mut dc);
+    let sel = select_tracker_lines(seq, class)?;
+    let trk = load_tracker(sel, class, &mut frames, &dc);
+    for fr in frames.iter_mut() {
+        let m = fr.trk.len();
+        let mut cost = Vec::with_capacity(fr.gt.len() * m);
+        for &g in &fr.gt {
+            for &t in &fr.trk {
+                cost.push(1.0 - iou3d(&gt.boxes[g], &trk.boxes[t]));
+            }
+        }
+        fr.cost = cost;
+    }
+    Ok(SeqA {
+        gts: gt.gts,
+        trks: trk.trks,
+        tracks: trk.tracks,
+        frames,
+        objects: gt.objects,
+    })
+}
+
+/// The ground truth of a class in one sequence, as [`prepare`] builds it.
+struct GtLoad {
+    gts: Vec<Gt>,
+    boxes: Vec<KittiBox3>,
+    /// GT box indices of each object, in frame order.
+    objects: Vec<Vec<usize>>,
+}
+
+/// The tracker boxes of a class in one sequence, as [`prepare`] builds them.
+struct TrkLoad {
+    trks: Vec<Trk>,
+    boxes: Vec<KittiBox3>,
+    /// Tracker box indices of each track.
+    tracks: Vec<Vec<usize>>,
+}
+
+/// How many frames are evaluated: frames 0..=END (A.1), or up to the last GT frame of the
+/// class if that is later.
+fn evaluated_frames(seq: &SequenceInput, class: Class) -> usize {
+    let last_gt = seq
+        .gt
+        .iter()
+        .filter(|l| selected(class, &l.kind))
+        .map(|l| l.line.frame as usize + 1)
+        .max();
+    (seq.n_frames as usize + 1).max(last_gt.unwrap_or(0))
+}
+
+/// The class's ground truth (A.2, A.3): boxes into their frames, DontCare regions into `dc`,
+/// the ignored flag (occluded, truncated or the neighbour class), boxes grouped by object.
+fn load_gt(
+    seq: &SequenceInput,
+    class: Class,
+    frames: &mut [FrameA],
+    dc: &mut [Vec<[f64; 4]>],
+) -> GtLoad {
+    let neighbour = neighbour_type(class);
     let mut gts = Vec::new();
-    let mut gt_boxes = Vec::new();
+    let mut boxes = Vec::new();
     let mut gt_frame: Vec<usize> = Vec::new();
     let mut objects: Vec<Vec<usize>> = Vec::new();
     let mut obj_of: HashMap<i64, usize> = HashMap::new();
@@ -269,14 +316,26 @@ fn prepare(seq: &SequenceInput, class: Class) -> std::result::Result<SeqA, Strin
         gts.push(Gt {
             ignored: as_int(t.occ) > 2 || as_int(t.trunc) > 0 || Some(l.kind.as_str()) == neighbour,
         });
-        gt_boxes.push(KittiBox3::from_line(t));
+        boxes.push(KittiBox3::from_line(t));
         gt_frame.push(f);
     }
     // Objects must list their boxes in frame order; GT files are not necessarily sorted.
     for o in objects.iter_mut() {
         o.sort_by_key(|&i| (gt_frame[i], i));
     }
+    GtLoad {
+        gts,
+        boxes,
+        objects,
+    }
+}
 
+/// The class's tracker lines (A.2) in frame order, file order within a frame; a (frame, id)
+/// twice is the note of a skipped class (A.1).
+fn select_tracker_lines(
+    seq: &SequenceInput,
+    class: Class,
+) -> std::result::Result<Vec<&EvalLine>, String> {
     let mut sel: Vec<&EvalLine> = Vec::new();
     let mut seen: HashMap<(u32, i64), usize> = HashMap::new();
     for l in seq.tracker.iter().filter(|l| selected(class, &l.kind)) {
@@ -295,10 +354,22 @@ fn prepare(seq: &SequenceInput, class: Class) -> std::result::Result<SeqA, Strin
         }
         sel.push(l);
     }
-    // Frame order, file order within a frame.
     sel.sort_by_key(|l| l.line.frame);
+    Ok(sel)
+}
+
+/// The tracker boxes into their frames (those beyond the evaluated frames only count towards
+/// score averages, A.1), grouped by track, with the ignorable flag (A.3: neighbour class, at
+/// most 25 px high, or mostly inside a DontCare region).
+fn load_tracker(
+    sel: Vec<&EvalLine>,
+    class: Class,
+    frames: &mut [FrameA],
+    dc: &[Vec<[f64; 4]>],
+) -> TrkLoad {
+    let neighbour = neighbour_type(class);
     let mut trks = Vec::with_capacity(sel.len());
-    let mut trk_boxes = Vec::with_capacity(sel.len());
+    let mut boxes = Vec::with_capacity(sel.len());
     let mut tracks: Vec<Vec<usize>> = Vec::new();
     let mut track_of: HashMap<i64, usize> = HashMap::new();
     for l in sel {
@@ -311,8 +382,8 @@ fn prepare(seq: &SequenceInput, class: Class) -> std::result::Result<SeqA, Strin
         tracks[track].push(idx);
         let f = t.frame as usize;
         let mut ignorable = false;
-        if f < n_eval {
-            frames[f].trk.push(idx);
+        if let Some(fr) = frames.get_mut(f) {
+            fr.trk.push(idx);
             let height = (t.bbox[1] - t.bbox[3]).abs();
             ignorable = Some(l.kind.as_str()) == neighbour
                 || height <= 25.0
@@ -324,26 +395,13 @@ fn prepare(seq: &SequenceInput, class: Class) -> std::result::Result<SeqA, Strin
             ignorable,
             valid: false,
         });
-        trk_boxes.push(KittiBox3::from_line(t));
+        boxes.push(KittiBox3::from_line(t));
     }
-
-    for fr in frames.iter_mut() {
-        let m = fr.trk.len();
-        let mut cost = Vec::with_capacity(fr.gt.len() * m);
-        for &g in &fr.gt {
-            for &t in &fr.trk {
-                cost.push(1.0 - iou3d(&gt_boxes[g], &trk_boxes[t]));
-            }
-        }
-        fr.cost = cost;
-    }
-    Ok(SeqA {
-        gts,
+    TrkLoad {
         trks,
+        boxes,
         tracks,
-        frames,
-        objects,
-    })
+    }
 }
 
 #[derive(Debug, Default, Clone)]
@@ -438,8 +496,7 @@ fn run_pass(seqs: &mut [SeqA], tau: f64, max_cost: f64) -> Result<PassStats> {
                         sub.push(if x <= max_cost { x } else { big });
                     }
                 }
-                let pairs = linear_sum_assignment(&sub, n, m)
-                    .map_err(|e| Error::Invalid(format!("protocol A: {e}")))?;
+                let pairs = linear_sum_assignment(&sub, n, m)?;
                 for (i, k) in pairs {
                     let c = sub[i * m + k];
                     if c > max_cost {

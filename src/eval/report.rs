@@ -1,7 +1,7 @@
 //! The evaluation report: per-class results of both protocols, a readable table and JSON.
 
 use super::{Class, Kitti2dResult, Kitti3dResult};
-use crate::error::{Error, Result};
+use crate::error::Result;
 use serde::Serialize;
 use std::fmt::Write as _;
 
@@ -51,7 +51,7 @@ impl Report {
 
     /// Pretty-printed JSON.
     pub fn to_json(&self) -> Result<String> {
-        serde_json::to_string_pretty(self).map_err(|e| Error::Invalid(format!("json: {e}")))
+        Ok(serde_json::to_string_pretty(self)?)
     }
 
     /// A readable table: one row per class, in the column order of the papers; percentages
@@ -66,6 +66,17 @@ impl Report {
             self.sequences.join(" ")
         );
         let _ = writeln!(s);
+        self.table_3d(&mut s);
+        if self.classes.iter().any(|c| c.kitti2d.is_some()) {
+            let _ = writeln!(s);
+            self.table_2d(&mut s);
+        }
+        self.notes(&mut s);
+        s
+    }
+
+    /// The Protocol A rows.
+    fn table_3d(&self, s: &mut String) {
         let _ = writeln!(s, "Protocol A: KITTI 3D MOT (AB3DMOT), 3D IoU 0.25");
         let _ = writeln!(
             s,
@@ -84,74 +95,75 @@ impl Report {
             "precision"
         );
         for c in &self.classes {
-            match &c.kitti3d {
-                Some(r) => {
-                    let has_gt = r.n_gt > 0;
-                    let pct = |v: f64| pct(v, has_gt);
-                    let _ = writeln!(
-                        s,
-                        "{:<11} {:>7} {:>7} {:>7} {:>7} {:>7} {:>5} {:>6} {:>7} {:>7} {:>7} {:>9}",
-                        c.class.name(),
-                        pct(r.samota),
-                        pct(r.amota),
-                        pct(r.amotp),
-                        pct(r.mota),
-                        pct(r.motp),
-                        r.ids,
-                        r.frag,
-                        r.fp,
-                        r.fn_,
-                        pct(r.recall),
-                        pct(r.precision)
-                    );
-                }
-                None => {
-                    let _ = writeln!(s, "{:<11} skipped", c.class.name());
-                }
-            }
+            let Some(r) = &c.kitti3d else {
+                let _ = writeln!(s, "{:<11} skipped", c.class.name());
+                continue;
+            };
+            let has_gt = r.n_gt > 0;
+            let pct = |v: f64| pct(v, has_gt);
+            let _ = writeln!(
+                s,
+                "{:<11} {:>7} {:>7} {:>7} {:>7} {:>7} {:>5} {:>6} {:>7} {:>7} {:>7} {:>9}",
+                c.class.name(),
+                pct(r.samota),
+                pct(r.amota),
+                pct(r.amotp),
+                pct(r.mota),
+                pct(r.motp),
+                r.ids,
+                r.frag,
+                r.fp,
+                r.fn_,
+                pct(r.recall),
+                pct(r.precision)
+            );
         }
-        if self.classes.iter().any(|c| c.kitti2d.is_some()) {
-            let _ = writeln!(s);
-            let _ = writeln!(s, "Protocol B: KITTI 2D box (TrackEval)");
+    }
+
+    /// The Protocol B rows.
+    fn table_2d(&self, s: &mut String) {
+        let _ = writeln!(s, "Protocol B: KITTI 2D box (TrackEval)");
+        let _ = writeln!(
+            s,
+            "{:<11} {:>7} {:>7} {:>7} {:>7} {:>7} {:>7} {:>5} {:>6} {:>7} {:>5} {:>5}",
+            "class",
+            "HOTA",
+            "DetA",
+            "AssA",
+            "LocA",
+            "MOTA",
+            "MOTP",
+            "IDSW",
+            "Frag",
+            "IDF1",
+            "MT",
+            "ML"
+        );
+        for c in &self.classes {
+            let Some(r) = &c.kitti2d else { continue };
+            let has_gt = r.clr_tp + r.clr_fn > 0;
+            let pct = |v: f64| pct(v, has_gt);
             let _ = writeln!(
                 s,
                 "{:<11} {:>7} {:>7} {:>7} {:>7} {:>7} {:>7} {:>5} {:>6} {:>7} {:>5} {:>5}",
-                "class",
-                "HOTA",
-                "DetA",
-                "AssA",
-                "LocA",
-                "MOTA",
-                "MOTP",
-                "IDSW",
-                "Frag",
-                "IDF1",
-                "MT",
-                "ML"
+                c.class.name(),
+                pct(r.hota),
+                pct(r.deta),
+                pct(r.assa),
+                pct(r.loca),
+                pct(r.mota),
+                pct(r.motp),
+                r.idsw,
+                r.frag,
+                pct(r.idf1),
+                r.mt,
+                r.ml
             );
-            for c in &self.classes {
-                if let Some(r) = &c.kitti2d {
-                    let has_gt = r.clr_tp + r.clr_fn > 0;
-                    let pct = |v: f64| pct(v, has_gt);
-                    let _ = writeln!(
-                        s,
-                        "{:<11} {:>7} {:>7} {:>7} {:>7} {:>7} {:>7} {:>5} {:>6} {:>7} {:>5} {:>5}",
-                        c.class.name(),
-                        pct(r.hota),
-                        pct(r.deta),
-                        pct(r.assa),
-                        pct(r.loca),
-                        pct(r.mota),
-                        pct(r.motp),
-                        r.idsw,
-                        r.frag,
-                        pct(r.idf1),
-                        r.mt,
-                        r.ml
-                    );
-                }
-            }
         }
+    }
+
+    /// Notes: how Protocol A scored or skipped a class, missing result files, unknown types.
+    fn notes(&self, s: &mut String) {
         let notes: Vec<String> = self
             .classes
             .iter()
@@ -180,6 +192,5 @@ impl Report {
                 self.skipped_unknown_type_lines
             );
         }
-        s
     }
 }

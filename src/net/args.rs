@@ -1,6 +1,7 @@
 //! Zenoh's usual command-line flags, shared by every node (flattened into each binary's
 //! arguments), and the session they open.
 
+use crate::error::{Error, Result};
 use std::path::PathBuf;
 
 /// `--mode`, `--connect`, `--listen`, `--config`, `--no-multicast-scouting`, `--cfg KEY:VALUE`,
@@ -61,16 +62,15 @@ impl ZenohArgs {
     }
 
     /// The Zenoh configuration these flags describe.
-    pub fn zenoh_config(&self) -> anyhow::Result<zenoh::Config> {
+    pub fn zenoh_config(&self) -> Result<zenoh::Config> {
         let mut c = match &self.config {
-            Some(p) => {
-                zenoh::Config::from_file(p).map_err(|e| anyhow::anyhow!("{}: {e}", p.display()))?
-            }
+            Some(p) => zenoh::Config::from_file(p)
+                .map_err(|e| Error::Config(format!("{}: {e}", p.display())))?,
             None => zenoh::Config::default(),
         };
         let set = |c: &mut zenoh::Config, k: &str, v: String| {
             c.insert_json5(k, &v)
-                .map_err(|e| anyhow::anyhow!("zenoh config {k}={v}: {e}"))
+                .map_err(|e| Error::Config(format!("zenoh config {k}={v}: {e}")))
         };
         set(&mut c, "mode", format!("{:?}", self.mode))?;
         if !self.connect.is_empty() {
@@ -93,18 +93,18 @@ impl ZenohArgs {
         for kv in &self.cfg {
             let (k, v) = kv
                 .split_once(':')
-                .ok_or_else(|| anyhow::anyhow!("--cfg expects KEY:VALUE, got {kv:?}"))?;
+                .ok_or_else(|| Error::Usage(format!("--cfg expects KEY:VALUE, got {kv:?}")))?;
             set(&mut c, k, v.to_string())?;
         }
         Ok(c)
     }
 
     /// Opens the session.
-    pub async fn open(&self) -> anyhow::Result<zenoh::Session> {
+    pub async fn open(&self) -> Result<zenoh::Session> {
         let c = self.zenoh_config()?;
         zenoh::open(c)
             .await
-            .map_err(|e| anyhow::anyhow!("opening the zenoh session: {e}"))
+            .map_err(|e| Error::zenoh(format!("opening the session: {e}")))
     }
 
     pub fn keys(&self) -> super::keys::Keys {

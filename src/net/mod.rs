@@ -3,6 +3,7 @@
 //! users' own detectors, monitors and queries, and the flags every node shares.
 
 pub mod args;
+pub mod convert;
 pub mod keys;
 pub mod monitor;
 pub mod publish;

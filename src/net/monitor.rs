@@ -1,8 +1,8 @@
 //! Monitors: query or watch the tracks and the status of one site or all (`site = "*"`).
 
 use super::keys::Keys;
+use crate::error::{Error, Result};
 use crate::net::wire::{self, Limits, Status, TrackFrame};
-use anyhow::{Result, anyhow};
 use std::fmt::Write as _;
 use std::time::Duration;
 
@@ -25,7 +25,7 @@ pub async fn query_tracks(
         .consolidation(zenoh::query::ConsolidationMode::None)
         .timeout(timeout)
         .await
-        .map_err(|e| anyhow!("{e}"))?;
+        .map_err(Error::zenoh)?;
     let mut out = Vec::new();
     let limits = Limits::default();
     while let Ok(r) = replies.recv_async().await {
@@ -40,7 +40,7 @@ pub async fn query_tracks(
                     .try_to_string()
                     .map(|s| s.into_owned())
                     .unwrap_or_default();
-                return Err(anyhow!("query {sel}: {msg}"));
+                return Err(Error::Zenoh(format!("query {sel}: {msg}")));
             }
         }
     }
@@ -58,7 +58,7 @@ pub async fn query_status(
         .get(keys.status())
         .timeout(timeout)
         .await
-        .map_err(|e| anyhow!("{e}"))?;
+        .map_err(Error::zenoh)?;
     let mut out = Vec::new();
     while let Ok(r) = replies.recv_async().await {
         if let Ok(s) = r.result() {
@@ -163,7 +163,7 @@ impl Recorder {
                 }
             })
             .await
-            .map_err(|e| anyhow!("{e}"))?;
+            .map_err(Error::zenoh)?;
         Ok(Self { frames, _sub: sub })
     }
 

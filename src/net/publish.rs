@@ -14,13 +14,13 @@
 //! # Ok(()) }
 //! ```
 
+use super::convert::calib_from_camera;
 use super::keys::Keys;
-use super::service::calib_from_camera;
+use crate::error::{Error, Result};
 use crate::net::wire::{
     self, Box2DMsg, Box3DMsg, Boxes2DBatch, Boxes3DBatch, Pose, SCHEMA_VERSION,
 };
 use crate::tracking::geometry::Camera;
-use anyhow::{Result, anyhow};
 use zenoh::bytes::Encoding;
 
 /// What both publishers share: the batch publisher, the next sequence number and the sensor's
@@ -43,12 +43,12 @@ impl SensorPublisher {
             .declare_publisher(key)
             .encoding(Encoding::APPLICATION_CBOR)
             .await
-            .map_err(|e| anyhow!("{e}"))?;
+            .map_err(Error::zenoh)?;
         let token = session
             .liveliness()
             .declare_token(token_key)
             .await
-            .map_err(|e| anyhow!("{e}"))?;
+            .map_err(Error::zenoh)?;
         Ok(Self {
             sensor: sensor.to_string(),
             seq: 0,
@@ -64,7 +64,7 @@ impl SensorPublisher {
         self.publisher
             .put(wire::encode(&batch))
             .await
-            .map_err(|e| anyhow!("{e}"))?;
+            .map_err(Error::zenoh)?;
         self.seq += 1;
         Ok(seq)
     }
@@ -127,7 +127,7 @@ impl CameraPublisher {
         let q = session
             .declare_queryable(keys.camera_calib(sensor))
             .await
-            .map_err(|e| anyhow!("{e}"))?;
+            .map_err(Error::zenoh)?;
         let key = keys.camera_calib(sensor);
         let bytes = wire::encode(&calib_from_camera(&camera));
         let calib = tokio::spawn(async move {

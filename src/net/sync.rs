@@ -48,9 +48,8 @@ fn ms(v: f64) -> Duration {
 }
 
 /// Why a batch was not used. Counted per kind in the status.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, serde::Serialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Drop {
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub enum DropReason {
     /// The same sequence number again.
     DuplicateSeq,
     /// A sequence number below the last one seen.
@@ -65,6 +64,21 @@ pub enum Drop {
     Unmatched,
     /// Dropped because too many sweeps were waiting.
     Overflow,
+}
+
+impl DropReason {
+    /// The key under which the status counts it (`Status.rejected`, docs/wire.md §4.2).
+    pub fn kind(self) -> &'static str {
+        match self {
+            DropReason::DuplicateSeq => "duplicate_seq",
+            DropReason::OutOfOrderSeq => "out_of_order_seq",
+            DropReason::Late => "late",
+            DropReason::Future => "future",
+            DropReason::UnknownCamera => "unknown_camera",
+            DropReason::Unmatched => "unmatched",
+            DropReason::Overflow => "overflow",
+        }
+    }
 }
 
 /// A batch with what the synchroniser needs to know of it.
@@ -116,7 +130,7 @@ pub struct Synchroniser<L, C> {
     sweeps: VecDeque<Stamped<L>>,
     last_step_ns: Option<u64>,
     /// Drops by kind, all sensors.
-    pub drops: BTreeMap<Drop, u64>,
+    pub drops: BTreeMap<DropReason, u64>,
     pub lidar_batches: u64,
 }
 
@@ -194,36 +208,37 @@ impl<L, C> Synchroniser<L, C> {
         self.lidar_last_seq.remove(sensor);
     }
 
-    fn count(&mut self, d: Drop) {
+    fn count(&mut self, d: DropReason) {
         *self.drops.entry(d).or_insert(0) += 1;
     }
 
-    fn count_cam(&mut self, cam: usize, d: Drop) {
+    fn count_cam(&mut self, cam: usize, d: DropReason) {
         self.count(d);
         if let Some(c) = self.cams.get_mut(cam) {
-            let key = serde_json::to_value(d)
-                .ok()
-                .and_then(|v| v.as_str().map(str::to_string))
-                .unwrap_or_default();
-            *c.counters.dropped.entry(key).or_insert(0) += 1;
+            *c.counters.dropped.entry(d.kind().to_string()).or_insert(0) += 1;
         }
     }
 
-    fn check_time(&self, capture_ns: u64, wall_ns: u64) -> Result<(), Drop> {
+    fn check_time(&self, capture_ns: u64, wall_ns: u64) -> Result<(), DropReason> {
         let max_future = (self.cfg.max_future_ms * 1e6) as u64;
         if capture_ns > wall_ns.saturating_add(max_future) {
-            return Err(Drop::Future);
+            return Err(DropReason::Future);
         }
         Ok(())
     }
 
     /// Counts a rejection that happened before the synchroniser (e.g. unknown camera).
-    pub fn reject(&mut self, d: Drop) {
+    pub fn reject(&mut self, d: DropReason) {
         self.count(d);
     }
 
     /// A LiDAR sweep arrived.
-    pub fn push_lidar(&mut self, sensor: &str, s: Stamped<L>, wall_ns: u64) -> Result<(), Drop> {
+    pub fn push_lidar(
+        &mut self,
+        sensor: &str,
+        s: Stamped<L>,
+        wall_ns: u64,
+    ) -> Result<(), DropReason> {
         let r = self.accept_lidar(sensor, &s, wall_ns);
         if let Err(d) = r {
             self.count(d);
@@ -241,43 +256,48 @@ impl<L, C> Synchroniser<L, C> {
         self.sweeps.insert(pos, s);
         while self.sweeps.len() > self.cfg.max_pending.max(1) {
             self.sweeps.pop_front();
-            self.count(Drop::Overflow);
+            self.count(DropReason::Overflow);
         }
         Ok(())
     }
 
-    fn accept_lidar(&self, sensor: &str, s: &Stamped<L>, wall_ns: u64) -> Result<(), Drop> {
+    fn accept_lidar(&self, sensor: &str, s: &Stamped<L>, wall_ns: u64) -> Result<(), DropReason> {
         if let Some(&last) = self.lidar_last_seq.get(sensor) {
             if s.seq == last {
-                return Err(Drop::DuplicateSeq);
+                return Err(DropReason::DuplicateSeq);
             }
             if s.seq < last {
-                return Err(Drop::OutOfOrderSeq);
+                return Err(DropReason::OutOfOrderSeq);
             }
         }
         self.check_time(s.capture_ns, wall_ns)?;
         if self.last_step_ns.is_some_and(|t| s.capture_ns <= t) {
-            return Err(Drop::Late);
+            return Err(DropReason::Late);
         }
         Ok(())
     }
 
     /// A camera batch arrived from the camera with index `cam`.
-    pub fn push_camera(&mut self, cam: usize, s: Stamped<C>, wall_ns: u64) -> Result<(), Drop> {
+    pub fn push_camera(
+        &mut self,
+        cam: usize,
+        s: Stamped<C>,
+        wall_ns: u64,
+    ) -> Result<(), DropReason> {
         let Some(state) = self.cams.get(cam) else {
-            self.count(Drop::UnknownCamera);
-            return Err(Drop::UnknownCamera);
+            self.count(DropReason::UnknownCamera);
+            return Err(DropReason::UnknownCamera);
         };
         let tol = (self.cfg.tolerance_ms * 1e6) as u64;
         let verdict = match state.last_seq {
-            Some(last) if s.seq == last => Err(Drop::DuplicateSeq),
-            Some(last) if s.seq < last => Err(Drop::OutOfOrderSeq),
+            Some(last) if s.seq == last => Err(DropReason::DuplicateSeq),
+            Some(last) if s.seq < last => Err(DropReason::OutOfOrderSeq),
             _ => self.check_time(s.capture_ns, wall_ns).and_then(|_| {
                 if self
                     .last_step_ns
                     .is_some_and(|t| s.capture_ns.saturating_add(tol) < t)
                 {
-                    Err(Drop::Late)
+                    Err(DropReason::Late)
                 } else {
                     Ok(())
                 }
@@ -311,7 +331,7 @@ impl<L, C> Synchroniser<L, C> {
         while self.cams[cam].pending.len() > cap {
             self.cams[cam].pending.pop_front();
             self.cam_msgs[cam].pop_front();
-            self.count_cam(cam, Drop::Overflow);
+            self.count_cam(cam, DropReason::Overflow);
         }
         Ok(())
     }
@@ -380,7 +400,7 @@ impl<L, C> Synchroniser<L, C> {
             k += 1;
         }
         for _ in 0..unmatched {
-            self.count_cam(cam, Drop::Unmatched);
+            self.count_cam(cam, DropReason::Unmatched);
         }
         if out.is_some() {
             self.cams[cam].counters.fused += 1;
@@ -489,8 +509,11 @@ mod tests {
         let f = s.poll(t3 + Duration::from_millis(101)).unwrap();
         assert!(f.cameras.is_empty());
         // The camera's batch for 200 ms arrives now: late.
-        assert_eq!(s.push_camera(c, st(2, 140, t3, 102), WALL), Err(Drop::Late));
-        assert_eq!(s.drops[&Drop::Late], 1);
+        assert_eq!(
+            s.push_camera(c, st(2, 140, t3, 102), WALL),
+            Err(DropReason::Late)
+        );
+        assert_eq!(s.drops[&DropReason::Late], 1);
     }
 
     #[test]
@@ -501,24 +524,24 @@ mod tests {
         s.push_lidar("l", st(5, 0, t0, 1), WALL).unwrap();
         assert_eq!(
             s.push_lidar("l", st(5, 10, t0, 1), WALL),
-            Err(Drop::DuplicateSeq)
+            Err(DropReason::DuplicateSeq)
         );
         assert_eq!(
             s.push_lidar("l", st(4, 10, t0, 1), WALL),
-            Err(Drop::OutOfOrderSeq)
+            Err(DropReason::OutOfOrderSeq)
         );
         assert_eq!(
             s.push_lidar("l", st(6, 3_600_000, t0, 1), WALL),
-            Err(Drop::Future)
+            Err(DropReason::Future)
         );
         s.push_camera(c, st(1, 0, t0, 1), WALL).unwrap();
         assert_eq!(
             s.push_camera(c, st(1, 0, t0, 1), WALL),
-            Err(Drop::DuplicateSeq)
+            Err(DropReason::DuplicateSeq)
         );
         assert_eq!(
             s.push_camera(9, st(1, 0, t0, 1), WALL),
-            Err(Drop::UnknownCamera)
+            Err(DropReason::UnknownCamera)
         );
         // A camera that went away starts its sequence numbers afresh.
         s.camera_gone(c);

@@ -84,28 +84,6 @@ impl Pose {
         translation: [0.0; 3],
         rotation: [1.0, 0.0, 0.0, 0.0],
     };
-
-    /// As a homogeneous 4×4 matrix (the quaternion is normalised).
-    pub fn to_matrix(&self) -> nalgebra::Matrix4<f64> {
-        let [w, x, y, z] = self.rotation;
-        let q = nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(w, x, y, z));
-        let t = nalgebra::Translation3::new(
-            self.translation[0],
-            self.translation[1],
-            self.translation[2],
-        );
-        nalgebra::Isometry3::from_parts(t, q).to_homogeneous()
-    }
-
-    /// From a homogeneous matrix whose upper-left 3×3 is (close to) a rotation.
-    pub fn from_matrix(m: &nalgebra::Matrix4<f64>) -> Pose {
-        let r = nalgebra::Rotation3::from_matrix(&m.fixed_view::<3, 3>(0, 0).into_owned());
-        let q = nalgebra::UnitQuaternion::from_rotation_matrix(&r);
-        Pose {
-            translation: [m[(0, 3)], m[(1, 3)], m[(2, 3)]],
-            rotation: [q.w, q.i, q.j, q.k],
-        }
-    }
 }
 
 /// An oriented 3D box on the wire.

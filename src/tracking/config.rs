@@ -21,13 +21,6 @@ pub enum FirstStageMetric {
     GroundDistance,
 }
 
-impl FirstStageMetric {
-    /// Whether a smaller value is a better match (a distance) or a larger one (an IoU).
-    pub fn is_distance(self) -> bool {
-        !matches!(self, FirstStageMetric::Iou3d)
-    }
-}
-
 /// How pairs are matched in fusion and both association stages.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]

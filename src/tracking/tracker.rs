@@ -141,9 +141,10 @@ impl PhaseTimes {
 /// Selects the field of one phase in [`PhaseTimes`].
 type Phase = fn(&mut PhaseTimes) -> &mut Duration;
 
-/// One frame's detections after the checks and score filters (docs/algorithm.md §0), with the
-/// frame's time step and poses.
-struct FrameDetections {
+/// One frame as the steps see it: the detections after the checks and score filters
+/// (docs/algorithm.md §0), the frame's time step and pose, then the fused instances (§1) and
+/// the tracks' predicted boxes (§2).
+struct Frame {
     /// Seconds since the previous frame (0 for the first, or a time that did not advance).
     dt: f64,
     ego_from_world: Matrix4<f64>,
@@ -153,6 +154,10 @@ struct FrameDetections {
     world3d: Vec<Box3D>,
     /// Kept 2D detections per camera (none when `use_2d` is off).
     dets2d: Vec<Vec<Detection2D>>,
+    /// Fusion's instances.
+    instances: Vec<Instance>,
+    /// Every track's predicted box, tracking frame (by track index).
+    predicted: Vec<Box3D>,
 }
 
 /// Which tracks and instances have been matched in this frame.
@@ -258,26 +263,26 @@ impl Tracker {
     /// docs/algorithm.md in order, each timed as its own phase when profiling is on.
     pub fn step_into(&mut self, input: &FrameInput, out: &mut Vec<TrackReport>) {
         out.clear();
-        let frame = self.timed(|t| &mut t.input, |s| s.filter_inputs(input));
-        let instances = self.timed(|t| &mut t.fusion, |s| s.fusion(&frame));
-        let predicted = self.timed(|t| &mut t.predict, |s| s.predict(frame.dt));
+        let mut frame = self.timed(|t| &mut t.input, |s| s.filter_inputs(input));
+        frame.instances = self.timed(|t| &mut t.fusion, |s| s.fusion(&frame));
+        frame.predicted = self.timed(|t| &mut t.predict, |s| s.predict(frame.dt));
         let mut matched = Matched {
             tracks: vec![false; self.tracks.len()],
-            instances: vec![false; instances.len()],
+            instances: vec![false; frame.instances.len()],
         };
         self.timed(
             |t| &mut t.first_stage,
-            |s| s.first_stage(&frame, &instances, &predicted, &mut matched),
+            |s| s.first_stage(&frame, &mut matched),
         );
         self.timed(
             |t| &mut t.second_stage,
-            |s| s.second_stage(&frame, &instances, &predicted, &mut matched),
+            |s| s.second_stage(&frame, &mut matched),
         );
         self.timed(
             |t| &mut t.birth_report,
             |s| {
                 s.death();
-                s.birth(&frame, &instances, &matched.instances);
+                s.birth(&frame, &matched.instances);
                 s.report(&frame, out);
             },
         );
@@ -296,7 +301,7 @@ impl Tracker {
     /// Inputs (docs/algorithm.md §0): the time step, the ego pose, the detections' checks and
     /// score filters (`score > det_score` in 3D, `score > seg_score` in 2D), 3D boxes into the
     /// world frame. Detections of an unknown class or with non-finite values are counted.
-    fn filter_inputs(&mut self, input: &FrameInput) -> FrameDetections {
+    fn filter_inputs(&mut self, input: &FrameInput) -> Frame {
         self.frame_count += 1;
         self.stats.frames += 1;
         let dt = match self.last_time {
@@ -348,17 +353,19 @@ impl Tracker {
             .iter()
             .map(|d| d.bbox.transformed(&ego_pose))
             .collect();
-        FrameDetections {
+        Frame {
             dt,
             ego_from_world: ego_pose.try_inverse().unwrap_or_else(Matrix4::identity),
             dets3d,
             world3d,
             dets2d,
+            instances: Vec::new(),
+            predicted: Vec::new(),
         }
     }
 
     /// Fusion (docs/algorithm.md §1), in the ego frame where the cameras are calibrated.
-    fn fusion(&self, frame: &FrameDetections) -> Vec<Instance> {
+    fn fusion(&self, frame: &Frame) -> Vec<Instance> {
         fuse(
             &frame.dets3d,
             &frame.dets2d,
@@ -386,13 +393,8 @@ impl Tracker {
 
     /// First association stage (docs/algorithm.md §2), per class: instances with a 3D box ↔
     /// tracks, on the configured metric and θ_3d; each match updates its track (§4).
-    fn first_stage(
-        &mut self,
-        frame: &FrameDetections,
-        instances: &[Instance],
-        predicted: &[Box3D],
-        matched: &mut Matched,
-    ) {
+    fn first_stage(&mut self, frame: &Frame, matched: &mut Matched) {
+        let (instances, predicted) = (&frame.instances, &frame.predicted);
         for class in 0..self.params.len() {
             let trk_idx: Vec<usize> = (0..self.tracks.len())
                 .filter(|&k| self.tracks[k].class == class)
@@ -422,7 +424,7 @@ impl Tracker {
 
     /// State update from a 3D match (docs/algorithm.md §4): Kalman update with the box, the
     /// detection's score, and the 2D box of a fused instance.
-    fn update_3d(&mut self, track: usize, inst: &Instance, frame: &FrameDetections) {
+    fn update_3d(&mut self, track: usize, inst: &Instance, frame: &Frame) {
         let Some(d) = inst.det3d else { return };
         let t = &mut self.tracks[track];
         t.kf.update(&self.model, &frame.world3d[d]);
@@ -440,13 +442,8 @@ impl Tracker {
     /// tracks left from the first stage, by IoU ≥ θ_2d with the track's projection in each
     /// camera (or its last 2D box there). A track matched in several cameras keeps the camera
     /// where its box is largest; each match updates its track (§4).
-    fn second_stage(
-        &mut self,
-        frame: &FrameDetections,
-        instances: &[Instance],
-        predicted: &[Box3D],
-        matched: &mut Matched,
-    ) {
+    fn second_stage(&mut self, frame: &Frame, matched: &mut Matched) {
+        let instances = &frame.instances;
         for class in 0..self.params.len() {
             let left: Vec<usize> = (0..self.tracks.len())
                 .filter(|&k| self.tracks[k].class == class && !matched.tracks[k])
@@ -454,7 +451,7 @@ impl Tracker {
             if left.is_empty() {
                 continue;
             }
-            let best = self.second_stage_matches(class, &left, frame, instances, predicted);
+            let best = self.second_stage_matches(class, &left, frame);
             for (j, b) in best.iter().enumerate() {
                 let Some((c, ii, _)) = *b else { continue };
                 let Some((_, jd)) = instances[ii].det2d else {
@@ -473,10 +470,9 @@ impl Tracker {
         &self,
         class: usize,
         left: &[usize],
-        frame: &FrameDetections,
-        instances: &[Instance],
-        predicted: &[Box3D],
+        frame: &Frame,
     ) -> Vec<Option<(usize, usize, f64)>> {
+        let (instances, predicted) = (&frame.instances, &frame.predicted);
         let theta = self.params[class].second_stage_iou;
         let mut best: Vec<Option<(usize, usize, f64)>> = vec![None; left.len()];
         let left_ego: Vec<Box3D> = left
@@ -550,9 +546,9 @@ impl Tracker {
 
     /// Birth (docs/algorithm.md §6): every instance with a 3D box left unmatched after the
     /// first stage starts a track.
-    fn birth(&mut self, frame: &FrameDetections, instances: &[Instance], matched: &[bool]) {
+    fn birth(&mut self, frame: &Frame, matched: &[bool]) {
         let n_cams = self.cameras.len();
-        for (inst, _) in instances.iter().zip(matched).filter(|(_, m)| !**m) {
+        for (inst, _) in frame.instances.iter().zip(matched).filter(|(_, m)| !**m) {
             let Some(d) = inst.det3d else { continue };
             let mut t = Track {
                 id: self.next_id,
@@ -578,7 +574,7 @@ impl Tracker {
 
     /// Report (docs/algorithm.md §6): the tracks matched in this frame (or coasting for at
     /// most `report_coasting` frames) that the score rule reports, with their reported score.
-    fn report(&self, frame: &FrameDetections, out: &mut Vec<TrackReport>) {
+    fn report(&self, frame: &Frame, out: &mut Vec<TrackReport>) {
         for t in &self.tracks {
             let p = &self.params[t.class];
             let confirmed = t.hits >= p.min_hits

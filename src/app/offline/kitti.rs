@@ -3,12 +3,11 @@
 use crate::dataset::kitti::sequence::{Sequence, kitti_type, push_kitti_line};
 use crate::dataset::kitti::{Sources, load_sequence, track_sequence, write_results};
 use crate::error::Result;
+use crate::net::convert::received_tracks;
 use crate::net::wire::TrackFrame;
 use crate::tracking::config::TrackerConfig;
-use crate::tracking::geometry::Box3D;
 use indicatif::{ProgressBar, ProgressStyle};
-use nalgebra::Matrix4;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::time::Duration;
 
 /// Options of an offline KITTI run.
@@ -29,17 +28,17 @@ pub fn parse_min_score(spec: &str, config: &TrackerConfig) -> Result<Vec<f64>> {
     let mut v = vec![f64::NEG_INFINITY; config.classes.len()];
     for part in spec.split(',').map(str::trim).filter(|p| !p.is_empty()) {
         let (name, val) = part.split_once('=').ok_or_else(|| {
-            crate::Error::Invalid(format!("--min-score: expected class=value, got {part:?}"))
+            crate::Error::Usage(format!("--min-score: expected class=value, got {part:?}"))
         })?;
         let i = config
             .class_index(name.trim())
-            .ok_or_else(|| crate::Error::Invalid(format!("--min-score: unknown class {name:?}")))?;
+            .ok_or_else(|| crate::Error::Usage(format!("--min-score: unknown class {name:?}")))?;
         v[i] = val
             .trim()
             .parse::<f64>()
             .ok()
             .filter(|x| !x.is_nan())
-            .ok_or_else(|| crate::Error::Invalid(format!("--min-score: not a number: {val:?}")))?;
+            .ok_or_else(|| crate::Error::Usage(format!("--min-score: not a number: {val:?}")))?;
     }
     Ok(v)
 }
@@ -162,38 +161,14 @@ pub fn track_and_evaluate(
     Ok((evaluate_sequences(&inputs, &Class::ALL)?, sum))
 }
 
-/// The data folder next to the project (`../shared/data/kitti`), if it exists.
-pub fn default_kitti_data() -> Option<PathBuf> {
-    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data/kitti");
-    p.is_dir().then_some(p)
-}
-
 /// Formats track frames received over the network as KITTI lines: the frame number is the
 /// LiDAR batch's sequence number (the replay numbers sweeps by frame), the ego-frame box the
 /// world box brought back with the frame's ego pose.
 pub fn format_track_frames(seq: &Sequence, frames: &[TrackFrame]) -> String {
     let mut s = String::new();
-    for f in frames {
-        let Some(frame) = f.lidar_seq.and_then(|v| u32::try_from(v).ok()) else {
-            continue;
-        };
-        let ego_from_world = f
-            .ego_pose
-            .to_matrix()
-            .try_inverse()
-            .unwrap_or_else(Matrix4::identity);
-        for t in &f.tracks {
-            let world = Box3D::new(t.center, t.size, t.yaw);
-            push_kitti_line(
-                &mut s,
-                seq,
-                frame,
-                t.id,
-                &kitti_type(&t.class),
-                &world.transformed(&ego_from_world),
-                t.score,
-            );
-        }
+    for t in received_tracks(frames) {
+        let ty = kitti_type(t.class);
+        push_kitti_line(&mut s, seq, t.frame, t.id, &ty, &t.ego, t.score);
     }
     s
 }

@@ -22,6 +22,7 @@ use crate::dataset::kitti::sequence::kitti_type;
 use crate::dataset::sim::{Dataset, GtObject, SimClass, SimConfig, SimFrame};
 use crate::error::{Error, Result};
 use crate::eval::{Class, Report, SequenceInput, evaluate_protocols, parse_eval_lines};
+use crate::net::convert::received_tracks;
 use crate::tracking::config::TrackerConfig;
 use crate::tracking::geometry::{Box2D, Box3D, Camera, wrap_angle};
 use crate::tracking::tracker::{TrackReport, Tracker, TrackerStats, UpdateKind};
@@ -68,7 +69,7 @@ impl<'a> SimScene<'a> {
     pub fn new(name: impl Into<String>, ds: &'a Dataset) -> Result<Self> {
         let name = name.into();
         let Some(cfg) = &ds.config else {
-            return Err(Error::Invalid(format!(
+            return Err(Error::Data(format!(
                 "scene {name}: no sim.toml, the evaluation needs the sensor models' ranges"
             )));
         };
@@ -228,24 +229,8 @@ pub fn format_tracks(
 pub fn format_track_frames(scene: &SimScene, frames: &[crate::net::wire::TrackFrame]) -> SceneText {
     format_lines(
         scene,
-        frames.iter().flat_map(|f| {
-            let frame = f.lidar_seq.and_then(|v| usize::try_from(v).ok());
-            let ego_from_world = f
-                .ego_pose
-                .to_matrix()
-                .try_inverse()
-                .unwrap_or_else(nalgebra::Matrix4::identity);
-            f.tracks.iter().filter_map(move |t| {
-                let world = Box3D::new(t.center, t.size, t.yaw);
-                Some((
-                    frame?,
-                    t.id,
-                    kitti_type(&t.class),
-                    world.transformed(&ego_from_world),
-                    t.score,
-                ))
-            })
-        }),
+        received_tracks(frames)
+            .map(|t| (t.frame as usize, t.id, kitti_type(t.class), t.ego, t.score)),
     )
 }
 
@@ -323,7 +308,7 @@ pub fn scene_name(dir: &Path) -> Result<String> {
         .and_then(|n| n.to_str())
         .map(str::to_string)
         .ok_or_else(|| {
-            Error::Invalid(format!(
+            Error::Usage(format!(
                 "{}: no folder name to name the scene",
                 dir.display()
             ))
@@ -338,7 +323,7 @@ pub fn scene_inputs(
 ) -> Result<(SequenceInput, Vec<SequenceInput>)> {
     let gt = format_gt(scene);
     let n_frames = u32::try_from(scene.ds.frames.len())
-        .map_err(|_| Error::Invalid(format!("scene {}: too many frames", scene.name)))?;
+        .map_err(|_| Error::Data(format!("scene {}: too many frames", scene.name)))?;
     let make = |name: String, gt_text: &str, trk: &(PathBuf, Option<String>)| {
         let gt_path = PathBuf::from(format!("<ground truth of {name}>"));
         let (gt_lines, _) = parse_eval_lines(gt_text, &gt_path)?;
@@ -359,7 +344,7 @@ pub fn scene_inputs(
         Ok::<_, Error>(s)
     };
     if tracks.len() != scene.cameras.len() + 1 {
-        return Err(Error::Invalid(format!(
+        return Err(Error::Data(format!(
             "scene {}: {} result files for {} cameras",
             scene.name,
             tracks.len(),

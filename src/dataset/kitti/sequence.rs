@@ -58,7 +58,7 @@ pub fn load_sequence(src: &Sources, seq: &str, cfg: &TrackerConfig) -> Result<Se
     let sizes_path = src.data.join("image_sizes.txt");
     let sizes = read_image_sizes(&sizes_path)?;
     let &(w, h) = sizes.get(seq).ok_or_else(|| {
-        Error::Invalid(format!(
+        Error::Data(format!(
             "{}: no line for sequence {seq}",
             sizes_path.display()
         ))
@@ -110,7 +110,7 @@ pub fn load_sequence(src: &Sources, seq: &str, cfg: &TrackerConfig) -> Result<Se
         }
     }
     if !any3d {
-        return Err(Error::Invalid(format!(
+        return Err(Error::Data(format!(
             "{}: no 3D detection file for sequence {seq} in any class folder",
             src.det3d.display()
         )));

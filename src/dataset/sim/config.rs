@@ -246,6 +246,24 @@ impl SimConfig {
         Self::from_toml(text).map_err(|e| Error::Config(format!("preset {name}: {e}")))
     }
 
+    /// A preset by name ([`PRESETS`]) or, for a name ending in `.toml`, a scene file.
+    pub fn load(preset: &str) -> Result<Self> {
+        if preset.ends_with(".toml") {
+            Self::from_file(Path::new(preset))
+        } else {
+            Self::preset(preset)
+        }
+    }
+
+    /// The rig of this scene: the file `rig_file` when given, else the shipped rig the scene
+    /// names (default `surround`).
+    pub fn rig(&self, rig_file: Option<&Path>) -> Result<crate::tracking::rig::Rig> {
+        match rig_file {
+            Some(p) => crate::tracking::rig::Rig::from_file(p),
+            None => crate::tracking::rig::Rig::named(self.rig.as_deref().unwrap_or("surround")),
+        }
+    }
+
     /// Reads and checks a TOML file.
     pub fn from_file(path: &Path) -> Result<Self> {
         let text = crate::error::read_to_string(path)?;

@@ -70,7 +70,7 @@ impl DatasetWriter {
     /// Writes one frame (frames must come in order 0, 1, 2, …).
     pub fn write_frame(&mut self, f: &SimFrame) -> Result<()> {
         if f.index != self.frames {
-            return Err(Error::Invalid(format!(
+            return Err(Error::Usage(format!(
                 "frame {} written after {} frames",
                 f.index, self.frames
             )));

@@ -19,6 +19,7 @@ pub mod rng;
 pub use config::{CameraModel, EgoConfig, GroupConfig, LidarModel, Motion, SimClass, SimConfig};
 pub use io::{Dataset, DatasetWriter, read_dataset};
 
+use crate::error::Result;
 use crate::tracking::config::TrackerConfig;
 use crate::tracking::detection::{Detection2D, Detection3D};
 use crate::tracking::geometry::{Box2D, Box3D, Camera, wrap_angle};
@@ -27,6 +28,7 @@ use crate::tracking::tracker::FrameInput;
 use nalgebra::Matrix4;
 use rng::Rng;
 use std::f64::consts::PI;
+use std::path::Path;
 
 /// A simulated 3D detection (ego frame).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -212,6 +214,23 @@ pub struct Sim {
 }
 
 impl Sim {
+    /// The simulator of a preset or scene file ([`SimConfig::load`]) on its rig
+    /// ([`SimConfig::rig`]: `rig_file`, or the one the scene names).
+    pub fn from_preset(preset: &str, rig_file: Option<&Path>, seed: u64) -> Result<Self> {
+        let config = SimConfig::load(preset)?;
+        let rig = config.rig(rig_file)?;
+        Ok(Self::new(config, rig, seed))
+    }
+
+    /// The first `frames` frames as a dataset (what `eagermot sim` writes, in memory).
+    pub fn dataset(&self, frames: usize) -> Dataset {
+        Dataset {
+            rig: self.rig.clone(),
+            config: Some(self.config.clone()),
+            frames: self.frames(frames).collect(),
+        }
+    }
+
     /// Spawns the configured groups with the seed.
     pub fn new(config: SimConfig, rig: Rig, seed: u64) -> Self {
         let mut rng = Rng::stream(seed, u64::MAX, 0);

@@ -1,0 +1,356 @@
+//! The service's inputs: the subscriptions (detection batches, liveliness), the channels they
+//! feed, and each message decoded, checked and handed to the synchroniser.
+
+use super::limits::{CALIB_QUERY_TIMEOUT, MAX_CAMERAS, MAX_SENSOR_NAMES, MIN_QUEUE};
+use super::state::{LidarFrame, State, wall_ns};
+use super::zerr;
+use crate::error::Result;
+use crate::net::convert::{camera_from_calib, detection2d, detection3d};
+use crate::net::keys::Keys;
+use crate::net::sync::{DropReason, Stamped};
+use crate::net::wire::{self, Boxes2DBatch, Boxes3DBatch, CameraCalib};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::time::Instant;
+use tokio::sync::mpsc;
+use zenoh::sample::SampleKind;
+
+/// A detection batch as it arrived.
+pub enum Input {
+    Lidar {
+        key: String,
+        bytes: Vec<u8>,
+        arrival: Instant,
+    },
+    Camera {
+        key: String,
+        bytes: Vec<u8>,
+        arrival: Instant,
+    },
+    /// A message over the size limit, not copied.
+    Oversize { len: usize },
+}
+
+/// Rare control events, on their own unbounded channel so that none is lost to a full data
+/// queue.
+pub enum Control {
+    Calib { sensor: String, bytes: Vec<u8> },
+    CameraAlive { sensor: String, present: bool },
+    LidarAlive { sensor: String, present: bool },
+}
+
+/// The declared subscriptions and the receiving ends of their channels. Dropping it
+/// undeclares the subscriptions.
+pub struct Inputs {
+    pub data: mpsc::Receiver<Input>,
+    pub control: mpsc::UnboundedReceiver<Control>,
+    /// For calibration replies (see [`ask_calib`]).
+    pub control_tx: mpsc::UnboundedSender<Control>,
+    /// Batches dropped because the data queue was full.
+    pub overflow: Arc<AtomicU64>,
+    _subscribers: Vec<zenoh::pubsub::Subscriber<()>>,
+}
+
+impl Inputs {
+    /// Subscribes to the site's `lidar/*/boxes3d`, `camera/*/boxes2d` and the cameras' and
+    /// LiDARs' liveliness tokens. Batches go through a queue of `queue` messages (fuller:
+    /// dropped and counted); messages over `max_bytes` are not copied.
+    pub async fn declare(
+        session: &zenoh::Session,
+        keys: &Keys,
+        queue: usize,
+        max_bytes: usize,
+    ) -> Result<Inputs> {
+        let (tx, data) = mpsc::channel::<Input>(queue.max(MIN_QUEUE));
+        let overflow = Arc::new(AtomicU64::new(0));
+        let mut subscribers = Vec::new();
+        for (camera, key) in [
+            (false, keys.lidar_boxes("*")),
+            (true, keys.camera_boxes("*")),
+        ] {
+            let callback = batch_callback(tx.clone(), overflow.clone(), camera, max_bytes);
+            let sub = session
+                .declare_subscriber(key)
+                .callback(callback)
+                .await
+                .map_err(zerr)?;
+            subscribers.push(sub);
+        }
+        let (control_tx, control_rx) = mpsc::unbounded_channel::<Control>();
+        for role in ["camera", "lidar"] {
+            let ctl = control_tx.clone();
+            let sub = session
+                .liveliness()
+                .declare_subscriber(keys.alive(role, "*"))
+                .history(true)
+                .callback(move |s: zenoh::sample::Sample| {
+                    let sensor = s.key_expr().as_str().rsplit('/').next();
+                    let sensor = sensor.unwrap_or("").to_string();
+                    let present = s.kind() == SampleKind::Put;
+                    let _ = ctl.send(if role == "camera" {
+                        Control::CameraAlive { sensor, present }
+                    } else {
+                        Control::LidarAlive { sensor, present }
+                    });
+                })
+                .await
+                .map_err(zerr)?;
+            subscribers.push(sub);
+        }
+        Ok(Inputs {
+            data,
+            control: control_rx,
+            control_tx,
+            overflow,
+            _subscribers: subscribers,
+        })
+    }
+}
+
+/// The callback of a batch subscription: the sample into the data queue, or counted when the
+/// queue is full.
+fn batch_callback(
+    tx: mpsc::Sender<Input>,
+    overflow: Arc<AtomicU64>,
+    camera: bool,
+    max_bytes: usize,
+) -> impl Fn(zenoh::sample::Sample) + Send + Sync + 'static {
+    move |sample: zenoh::sample::Sample| {
+        let len = sample.payload().len();
+        let input = if len > max_bytes {
+            Input::Oversize { len }
+        } else {
+            let key = sample.key_expr().as_str().to_string();
+            let bytes = sample.payload().to_bytes().into_owned();
+            let arrival = Instant::now();
+            if camera {
+                Input::Camera {
+                    key,
+                    bytes,
+                    arrival,
+                }
+            } else {
+                Input::Lidar {
+                    key,
+                    bytes,
+                    arrival,
+                }
+            }
+        };
+        if tx.try_send(input).is_err() {
+            overflow.fetch_add(1, Ordering::Relaxed);
+        }
+    }
+}
+
+/// Asks the camera `sensor` (`*`: every camera) for its calibration; the replies come back as
+/// [`Control::Calib`].
+pub fn ask_calib(
+    session: &zenoh::Session,
+    keys: &Keys,
+    sensor: &str,
+    tx: &mpsc::UnboundedSender<Control>,
+) {
+    let session = session.clone();
+    let sel = keys.camera_calib(sensor);
+    let tx = tx.clone();
+    tokio::spawn(async move {
+        let Ok(replies) = session.get(&sel).timeout(CALIB_QUERY_TIMEOUT).await else {
+            return;
+        };
+        while let Ok(r) = replies.recv_async().await {
+            if let Ok(sample) = r.result() {
+                let sensor = Keys::sensor_of(sample.key_expr().as_str())
+                    .unwrap_or("")
+                    .to_string();
+                let bytes = sample.payload().to_bytes().into_owned();
+                let _ = tx.send(Control::Calib { sensor, bytes });
+            }
+        }
+    });
+}
+
+impl State {
+    /// Handles a detection batch; returns a camera whose calibration should be asked for.
+    pub fn on_input(&mut self, m: Input) -> Option<String> {
+        match m {
+            Input::Lidar {
+                key,
+                bytes,
+                arrival,
+            } => {
+                self.on_lidar(&key, &bytes, arrival);
+                None
+            }
+            Input::Camera {
+                key,
+                bytes,
+                arrival,
+            } => self.on_camera(&key, &bytes, arrival),
+            Input::Oversize { len } => {
+                self.rejections.reject("too_large", &format!("{len} bytes"));
+                None
+            }
+        }
+    }
+
+    /// Handles a control event; returns a camera whose calibration should be asked for.
+    pub fn on_control(&mut self, c: Control) -> Option<String> {
+        match c {
+            Control::Calib { sensor, bytes } => {
+                self.on_calib(&sensor, &bytes);
+                None
+            }
+            Control::CameraAlive { sensor, present } => self.on_alive(&sensor, present),
+            Control::LidarAlive { sensor, present } => {
+                if !present {
+                    self.sync.lidar_gone(&sensor);
+                }
+                None
+            }
+        }
+    }
+
+    /// The tracker's class index of a class name, or the message is counted `unknown_class`.
+    fn class_of(&mut self, name: &str, key: &str) -> Option<usize> {
+        let c = self.stepper.tracker.config().class_index(name);
+        if c.is_none() {
+            let detail = format!("{key}: class {name:?}");
+            self.rejections.reject("unknown_class", &detail);
+        }
+        c
+    }
+
+    /// A batch decoded and checked to come from the sensor its key names; else counted.
+    fn decode_batch<M: wire::Message>(
+        &mut self,
+        key: &str,
+        bytes: &[u8],
+        sensor: fn(&M) -> &str,
+    ) -> Option<M> {
+        let b: M = match wire::decode(bytes, &self.limits) {
+            Ok(b) => b,
+            Err(e) => {
+                self.rejections.decode_error(key, &e);
+                return None;
+            }
+        };
+        if Keys::sensor_of(key) != Some(sensor(&b)) {
+            let detail = format!("{key}: sensor {:?} does not match the key", sensor(&b));
+            self.rejections.reject("invalid_value", &detail);
+            return None;
+        }
+        Some(b)
+    }
+
+    /// A LiDAR sweep: decoded, its classes resolved, into the synchroniser.
+    fn on_lidar(&mut self, key: &str, bytes: &[u8], arrival: Instant) {
+        let Some(b) = self.decode_batch(key, bytes, |b: &Boxes3DBatch| b.sensor.as_str()) else {
+            return;
+        };
+        let mut dets = Vec::with_capacity(b.boxes.len());
+        for m in &b.boxes {
+            if let Some(class) = self.class_of(&m.class, key) {
+                dets.push(detection3d(m, class));
+            }
+        }
+        let s = Stamped {
+            seq: b.seq,
+            capture_ns: b.capture_ns,
+            arrival,
+            msg: LidarFrame {
+                ego_pose: b.ego_pose.to_matrix(),
+                dets,
+            },
+        };
+        if let Err(d) = self.sync.push_lidar(&b.sensor, s, wall_ns()) {
+            self.rejections.sync_drop(key, d);
+        }
+    }
+
+    /// A camera batch: decoded, its classes resolved, into the synchroniser. A batch of a
+    /// camera without calibration is dropped; returns the camera when its calibration should
+    /// be asked for (at most every `CALIB_RETRY` per camera).
+    fn on_camera(&mut self, key: &str, bytes: &[u8], arrival: Instant) -> Option<String> {
+        let b = self.decode_batch(key, bytes, |b: &Boxes2DBatch| b.sensor.as_str())?;
+        let Some(&cam) = self.cameras.index.get(&b.sensor) else {
+            self.sync.reject(DropReason::UnknownCamera);
+            self.rejections.sync_drop(key, DropReason::UnknownCamera);
+            return self.cameras.should_ask_calib(&b.sensor).then_some(b.sensor);
+        };
+        let mut dets = Vec::with_capacity(b.boxes.len());
+        for m in &b.boxes {
+            if let Some(class) = self.class_of(&m.class, key) {
+                dets.push(detection2d(m, class));
+            }
+        }
+        let s = Stamped {
+            seq: b.seq,
+            capture_ns: b.capture_ns,
+            arrival,
+            msg: dets,
+        };
+        if let Err(d) = self.sync.push_camera(cam, s, wall_ns()) {
+            self.rejections.sync_drop(key, d);
+        }
+        None
+    }
+
+    /// A camera's calibration: a new camera joins the tracker's rig and the synchroniser (at
+    /// most [`MAX_CAMERAS`]); a known one is recalibrated.
+    fn on_calib(&mut self, sensor: &str, bytes: &[u8]) {
+        let c: CameraCalib = match wire::decode(bytes, &self.limits) {
+            Ok(c) => c,
+            Err(e) => {
+                let key = self.keys.camera_calib(sensor);
+                return self.rejections.decode_error(&key, &e);
+            }
+        };
+        if c.sensor != sensor {
+            let detail = format!("calibration of {sensor:?} names {:?}", c.sensor);
+            return self.rejections.reject("invalid_value", &detail);
+        }
+        let cam = camera_from_calib(&c);
+        if let Some(&i) = self.cameras.index.get(sensor) {
+            return self.stepper.tracker.set_camera(i, cam);
+        }
+        if self.cameras.names.len() >= MAX_CAMERAS {
+            return self.rejections.reject("too_many_cameras", sensor);
+        }
+        let i = self.stepper.tracker.add_camera(cam);
+        let j = self.sync.add_camera();
+        debug_assert_eq!(i, j);
+        self.cameras.add(sensor);
+        if self.cameras.tokens.contains(sensor) {
+            self.sync.camera_present(i);
+        }
+        tracing::info!("camera {sensor} calibrated ({}×{})", c.width, c.height);
+    }
+
+    /// A camera's liveliness token appeared or went; returns a camera whose calibration should
+    /// be asked for.
+    fn on_alive(&mut self, sensor: &str, present: bool) -> Option<String> {
+        if present {
+            if self.cameras.tokens.len() < MAX_SENSOR_NAMES {
+                self.cameras.tokens.insert(sensor.to_string());
+            }
+        } else {
+            self.cameras.tokens.remove(sensor);
+        }
+        match (self.cameras.index.get(sensor).copied(), present) {
+            (Some(i), true) => {
+                self.sync.camera_present(i);
+                tracing::info!("camera {sensor} is back");
+                Some(sensor.to_string())
+            }
+            (Some(i), false) => {
+                self.sync.camera_gone(i);
+                self.cameras.gone[i] += 1;
+                tracing::warn!("camera {sensor} went away");
+                None
+            }
+            (None, true) => Some(sensor.to_string()),
+            (None, false) => None,
+        }
+    }
+}
