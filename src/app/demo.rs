@@ -247,46 +247,17 @@ pub async fn run_demo(o: &DemoOptions, work: &Path) -> Result<DemoReport> {
     }
     let lidar_session = peer().open().await?;
 
-    let now = std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .unwrap_or_default()
-        .as_nanos() as u64;
-    let ro = ReplayOptions {
-        lockstep: o.lockstep,
-        rate_hz: o.rate_hz,
-        epoch_ns: if o.lockstep {
-            None
-        } else {
-            Some((now / 1_000_000_000 + 3) * 1_000_000_000)
-        },
-        timeout: Duration::from_secs(30),
-        ..Default::default()
-    };
+    let ro = replay_options(o);
     let frames_in = std::sync::Arc::new(frames_in);
     let names = std::sync::Arc::new(names);
-    let mut cam_tasks = Vec::with_capacity(cameras.len());
-    for (c, (cam, session)) in cameras.iter().zip(camera_sessions).enumerate() {
-        // In real time the KITTI camera comes 30 ms ± 10 ms after the sweep, the simulated
-        // rig's cameras 10–30 ms ± 5 ms: within the 50 ms tolerance of config/tracker.toml.
-        let (offset_ms, jitter_ms) = match (o.lockstep, &source) {
-            (true, _) => (0.0, 0.0),
-            (false, Source::Kitti { .. }) => (30.0, 10.0),
-            (false, Source::Sim { .. }) => (10.0 + 4.0 * c as f64, 5.0),
-        };
-        let cam_opts = ReplayOptions {
-            sensor: cam.name.clone(),
-            offset_ms,
-            jitter_ms,
-            seed: 1 + c as u64,
-            ..ro.clone()
-        };
-        let (k, f, nm, cam) = (keys.clone(), frames_in.clone(), names.clone(), cam.clone());
-        cam_tasks.push(tokio::spawn(async move {
-            let r = replay_camera(&session, &k, &f, c, cam, &nm, &cam_opts).await;
-            let _ = session.close().await;
-            r
-        }));
-    }
+    let replay = CameraReplays {
+        keys: &keys,
+        frames: &frames_in,
+        names: &names,
+        options: &ro,
+        kitti: matches!(source, Source::Kitti { .. }),
+    };
+    let cam_tasks = replay.spawn(&cameras, camera_sessions);
     let lidar_opts = ReplayOptions {
         sensor: lidar_name,
         wait_cameras: cameras.len(),
@@ -296,16 +267,7 @@ pub async fn run_demo(o: &DemoOptions, work: &Path) -> Result<DemoReport> {
     let lidar_task =
         tokio::spawn(async move { replay_lidar(&lidar_session, &k2, &f2, &n2, &lidar_opts).await });
 
-    let bar = if o.progress {
-        let b = ProgressBar::new(n as u64);
-        b.set_style(
-            ProgressStyle::with_template("{bar:40} {pos}/{len} track frames {msg}")
-                .unwrap_or_else(|_| ProgressStyle::default_bar()),
-        );
-        b
-    } else {
-        ProgressBar::hidden()
-    };
+    let bar = progress_bar(o.progress, n);
     while !lidar_task.is_finished() {
         bar.set_position(recorder.len() as u64);
         tokio::time::sleep(Duration::from_millis(100)).await;
@@ -348,6 +310,84 @@ pub async fn run_demo(o: &DemoOptions, work: &Path) -> Result<DemoReport> {
         status,
         frames: frames.len(),
     })
+}
+
+/// The replay options shared by the demo's LiDAR and cameras: lock-step, or real time from an
+/// epoch 3 s ahead (so that every replay is up before its first frame).
+fn replay_options(o: &DemoOptions) -> ReplayOptions {
+    let now = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .unwrap_or_default()
+        .as_nanos() as u64;
+    ReplayOptions {
+        lockstep: o.lockstep,
+        rate_hz: o.rate_hz,
+        epoch_ns: if o.lockstep {
+            None
+        } else {
+            Some((now / 1_000_000_000 + 3) * 1_000_000_000)
+        },
+        timeout: Duration::from_secs(30),
+        ..Default::default()
+    }
+}
+
+/// What the demo's camera replays share.
+struct CameraReplays<'a> {
+    keys: &'a crate::net::keys::Keys,
+    frames: &'a std::sync::Arc<Vec<crate::tracking::tracker::FrameInput>>,
+    names: &'a std::sync::Arc<Vec<String>>,
+    options: &'a ReplayOptions,
+    /// The KITTI camera (else a simulated rig's).
+    kitti: bool,
+}
+
+impl CameraReplays<'_> {
+    /// One replay task per camera, each on its own session (closed when it ends). In real
+    /// time the KITTI camera comes 30 ms ± 10 ms after the sweep, the simulated rig's cameras
+    /// 10–30 ms ± 5 ms: within the 50 ms tolerance of config/tracker.toml.
+    fn spawn(
+        &self,
+        cameras: &[crate::tracking::geometry::Camera],
+        sessions: Vec<zenoh::Session>,
+    ) -> Vec<tokio::task::JoinHandle<Result<crate::app::replay::ReplayStats>>> {
+        let mut tasks = Vec::with_capacity(cameras.len());
+        for (c, (cam, session)) in cameras.iter().zip(sessions).enumerate() {
+            let (offset_ms, jitter_ms) = match (self.options.lockstep, self.kitti) {
+                (true, _) => (0.0, 0.0),
+                (false, true) => (30.0, 10.0),
+                (false, false) => (10.0 + 4.0 * c as f64, 5.0),
+            };
+            let opts = ReplayOptions {
+                sensor: cam.name.clone(),
+                offset_ms,
+                jitter_ms,
+                seed: 1 + c as u64,
+                ..self.options.clone()
+            };
+            let (k, f, nm) = (self.keys.clone(), self.frames.clone(), self.names.clone());
+            let cam = cam.clone();
+            tasks.push(tokio::spawn(async move {
+                let r = replay_camera(&session, &k, &f, c, cam, &nm, &opts).await;
+                let _ = session.close().await;
+                r
+            }));
+        }
+        tasks
+    }
+}
+
+/// A progress bar of `n` track frames, hidden when `show` is off.
+fn progress_bar(show: bool, n: usize) -> ProgressBar {
+    if !show {
+        return ProgressBar::hidden();
+    }
+    let b = ProgressBar::new(n as u64);
+    b.set_style(
+        ProgressStyle::with_template("{bar:40} {pos}/{len} track frames {msg}")
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    b
 }
 
 /// Prints the demo's report.

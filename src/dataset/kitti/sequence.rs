@@ -2,7 +2,9 @@
 //! writing the results in the KITTI tracking format.
 
 use super::calib::{Calib, read_image_sizes};
-use super::detections::{Skipped, by_frame, read_det2d, read_det3d};
+use super::detections::{
+    CamDetection2D, CamDetection3D, Skipped, by_frame, read_det2d, read_det3d,
+};
 use super::oxts::{read_oxts, velo_poses};
 use crate::error::{Error, Result};
 use crate::tracking::config::TrackerConfig;
@@ -75,48 +77,9 @@ pub fn load_sequence(src: &Sources, seq: &str, cfg: &TrackerConfig) -> Result<Se
         ));
         Vec::new()
     };
-
-    let mut skipped = Skipped::default();
-    let mut d3: Vec<(usize, super::detections::CamDetection3D)> = Vec::new();
-    let mut d2: Vec<(usize, super::detections::CamDetection2D)> = Vec::new();
-    let mut any3d = false;
-    for (ci, class) in cfg.class_names().iter().enumerate() {
-        match read_det3d(&src.det3d, class, seq)? {
-            Some((d, s)) => {
-                any3d = true;
-                skipped.merge(s);
-                d3.extend(d.into_iter().map(|x| (ci, x)));
-            }
-            None => warnings.push(format!(
-                "{}: no 3D detections for class {class}",
-                src.det3d.join(class).join(format!("{seq}.txt")).display()
-            )),
-        }
-        if let Some(dir) = &src.det2d {
-            match read_det2d(dir, class, seq)? {
-                Some((d, s)) => {
-                    skipped.merge(s);
-                    d2.extend(d.into_iter().map(|x| (ci, x)));
-                }
-                None if !dir.join(class).is_dir() => warnings.push(format!(
-                    "{}: no such folder, class {class} is tracked without 2D detections",
-                    dir.join(class).display()
-                )),
-                None => warnings.push(format!(
-                    "{}: no 2D detections for class {class}",
-                    dir.join(class).join(format!("{seq}.txt")).display()
-                )),
-            }
-        }
-    }
-    if !any3d {
-        return Err(Error::Data(format!(
-            "{}: no 3D detection file for sequence {seq} in any class folder",
-            src.det3d.display()
-        )));
-    }
-    let by3 = by_frame(&d3, |x| x.1.frame);
-    let by2 = by_frame(&d2, |x| x.1.frame);
+    let dets = read_detections(src, seq, cfg, &mut warnings)?;
+    let by3 = by_frame(&dets.d3, |x| x.1.frame);
+    let by2 = by_frame(&dets.d2, |x| x.1.frame);
     let label_frames = label_frame_count(&src.data.join("label_02").join(format!("{seq}.txt")));
     let n_frames = [
         poses.len() as u32,
@@ -135,37 +98,26 @@ pub fn load_sequence(src: &Sources, seq: &str, cfg: &TrackerConfig) -> Result<Se
         ));
     }
     let frames = (0..n_frames)
-        .map(|f| {
-            let pose = poses.get(f as usize).or(poses.last()).copied();
-            let dets3d = by3
-                .get(&f)
-                .map(|v| {
-                    v.iter()
-                        .map(|(c, d)| Detection3D {
-                            bbox: calib.cam_box_to_ego(d.xyz, d.hwl, d.ry),
-                            class: *c,
-                            score: d.score,
-                        })
-                        .collect()
-                })
-                .unwrap_or_default();
-            let cam0: Vec<Detection2D> = by2
-                .get(&f)
-                .map(|v| {
-                    v.iter()
-                        .map(|(c, d)| {
-                            let [x1, y1, x2, y2] = d.bbox;
-                            Detection2D::new(Box2D::new(x1, y1, x2, y2), *c, d.score)
-                        })
-                        .collect()
-                })
-                .unwrap_or_default();
-            FrameInput {
-                time: f64::from(f) * cfg.tracker.frame_period,
-                ego_pose: pose,
-                dets3d,
-                dets2d: vec![cam0],
-            }
+        .map(|f| FrameInput {
+            time: f64::from(f) * cfg.tracker.frame_period,
+            ego_pose: poses.get(f as usize).or(poses.last()).copied(),
+            dets3d: by3.get(&f).map_or_else(Vec::new, |v| {
+                v.iter()
+                    .map(|(c, d)| Detection3D {
+                        bbox: calib.cam_box_to_ego(d.xyz, d.hwl, d.ry),
+                        class: *c,
+                        score: d.score,
+                    })
+                    .collect()
+            }),
+            dets2d: vec![by2.get(&f).map_or_else(Vec::new, |v| {
+                v.iter()
+                    .map(|(c, d)| {
+                        let [x1, y1, x2, y2] = d.bbox;
+                        Detection2D::new(Box2D::new(x1, y1, x2, y2), *c, d.score)
+                    })
+                    .collect()
+            })],
         })
         .collect();
     Ok(Sequence {
@@ -174,9 +126,67 @@ pub fn load_sequence(src: &Sources, seq: &str, cfg: &TrackerConfig) -> Result<Se
         camera,
         poses,
         frames,
-        skipped,
+        skipped: dets.skipped,
         warnings,
     })
+}
+
+/// A sequence's detections of every class, with their class index.
+struct ClassDetections {
+    d3: Vec<(usize, CamDetection3D)>,
+    d2: Vec<(usize, CamDetection2D)>,
+    skipped: Skipped,
+}
+
+/// Reads the 3D (and, with a 2D folder, 2D) detection files of every configured class; a
+/// missing file or folder is a warning, no 3D file for any class an error.
+fn read_detections(
+    src: &Sources,
+    seq: &str,
+    cfg: &TrackerConfig,
+    warnings: &mut Vec<String>,
+) -> Result<ClassDetections> {
+    let mut out = ClassDetections {
+        d3: Vec::new(),
+        d2: Vec::new(),
+        skipped: Skipped::default(),
+    };
+    let mut any3d = false;
+    for (ci, class) in cfg.class_names().iter().enumerate() {
+        match read_det3d(&src.det3d, class, seq)? {
+            Some((d, s)) => {
+                any3d = true;
+                out.skipped.merge(s);
+                out.d3.extend(d.into_iter().map(|x| (ci, x)));
+            }
+            None => warnings.push(format!(
+                "{}: no 3D detections for class {class}",
+                src.det3d.join(class).join(format!("{seq}.txt")).display()
+            )),
+        }
+        let Some(dir) = &src.det2d else { continue };
+        match read_det2d(dir, class, seq)? {
+            Some((d, s)) => {
+                out.skipped.merge(s);
+                out.d2.extend(d.into_iter().map(|x| (ci, x)));
+            }
+            None if !dir.join(class).is_dir() => warnings.push(format!(
+                "{}: no such folder, class {class} is tracked without 2D detections",
+                dir.join(class).display()
+            )),
+            None => warnings.push(format!(
+                "{}: no 2D detections for class {class}",
+                dir.join(class).join(format!("{seq}.txt")).display()
+            )),
+        }
+    }
+    if !any3d {
+        return Err(Error::Data(format!(
+            "{}: no 3D detection file for sequence {seq} in any class folder",
+            src.det3d.display()
+        )));
+    }
+    Ok(out)
 }
 
 /// The number of frames a label file covers (max frame + 1), 0 when absent or unreadable.

@@ -282,44 +282,33 @@ impl SimConfig {
         if let Some(r) = &self.rig {
             crate::tracking::rig::Rig::named(r).map_err(|e| format!("rig: {e}"))?;
         }
-        let pos = |f: &str, v: f64| {
-            if v.is_finite() && v > 0.0 {
-                Ok(())
-            } else {
-                Err(format!("{f} must be positive and finite, is {v}"))
-            }
-        };
-        let nonneg = |f: &str, v: f64| {
-            if v.is_finite() && v >= 0.0 {
-                Ok(())
-            } else {
-                Err(format!("{f} must be ≥ 0 and finite, is {v}"))
-            }
-        };
-        let prob = |f: &str, v: f64| {
-            if (0.0..=1.0).contains(&v) {
-                Ok(())
-            } else {
-                Err(format!("{f} is a probability in [0, 1], is {v}"))
-            }
-        };
-        let finite = |f: &str, v: f64| {
-            if v.is_finite() {
-                Ok(())
-            } else {
-                Err(format!("{f} must be finite, is {v}"))
-            }
-        };
-        let range = |f: &str, r: [f64; 2]| {
-            if r[0].is_finite() && r[1].is_finite() && r[0] <= r[1] {
-                Ok(())
-            } else {
-                Err(format!("{f} must be [min, max] with min ≤ max, is {r:?}"))
-            }
-        };
         pos("frame_period", self.frame_period)?;
         finite("ego.speed", self.ego.speed)?;
         finite("ego.yaw_rate", self.ego.yaw_rate)?;
+        self.validate_sensors()?;
+        // Bounds that keep a typo from asking for all the memory there is.
+        let objects: usize = self.groups.iter().map(|g| g.count).sum();
+        if objects > MAX_OBJECTS {
+            return Err(format!(
+                "groups: {objects} objects in all; at most {MAX_OBJECTS}"
+            ));
+        }
+        for (f, v) in [
+            ("lidar.false_positives", self.lidar.false_positives),
+            ("camera.false_positives", self.camera.false_positives),
+        ] {
+            if v > MAX_FALSE_POSITIVES {
+                return Err(format!("{f}: {v} per frame; at most {MAX_FALSE_POSITIVES}"));
+            }
+        }
+        for (i, g) in self.groups.iter().enumerate() {
+            g.validate(i)?;
+        }
+        Ok(())
+    }
+
+    /// Checks the LiDAR and camera detector models.
+    fn validate_sensors(&self) -> std::result::Result<(), String> {
         let l = &self.lidar;
         pos("lidar.range", l.range)?;
         for (f, v) in [
@@ -362,47 +351,82 @@ impl SimConfig {
         ] {
             nonneg(f, v)?;
         }
-        // Bounds that keep a typo from asking for all the memory there is.
-        let objects: usize = self.groups.iter().map(|g| g.count).sum();
-        if objects > MAX_OBJECTS {
-            return Err(format!(
-                "groups: {objects} objects in all; at most {MAX_OBJECTS}"
-            ));
-        }
-        for (f, v) in [
-            ("lidar.false_positives", l.false_positives),
-            ("camera.false_positives", c.false_positives),
-        ] {
-            if v > MAX_FALSE_POSITIVES {
-                return Err(format!("{f}: {v} per frame; at most {MAX_FALSE_POSITIVES}"));
+        Ok(())
+    }
+}
+
+impl GroupConfig {
+    /// Checks the group at index `i` of `groups`.
+    fn validate(&self, i: usize) -> std::result::Result<(), String> {
+        let f = |name: &str| format!("groups[{i}].{name}");
+        range(&f("x"), self.x)?;
+        range(&f("y"), self.y)?;
+        range(&f("heading_deg"), self.heading_deg)?;
+        range(&f("speed"), self.speed)?;
+        range(&f("yaw_rate"), self.yaw_rate)?;
+        range(&f("stop_time"), self.stop_time)?;
+        nonneg(&f("speed"), self.speed[0])?;
+        pos(&f("decel"), self.decel)?;
+        if let Some(w) = self.wrap {
+            range(&f("wrap"), w)?;
+            if w[1] - w[0] < 1.0 {
+                return Err(format!("{} must span at least 1 m, is {w:?}", f("wrap")));
             }
         }
-        for (i, g) in self.groups.iter().enumerate() {
-            let f = |name: &str| format!("groups[{i}].{name}");
-            range(&f("x"), g.x)?;
-            range(&f("y"), g.y)?;
-            range(&f("heading_deg"), g.heading_deg)?;
-            range(&f("speed"), g.speed)?;
-            range(&f("yaw_rate"), g.yaw_rate)?;
-            range(&f("stop_time"), g.stop_time)?;
-            nonneg(&f("speed"), g.speed[0])?;
-            pos(&f("decel"), g.decel)?;
-            if let Some(w) = g.wrap {
-                range(&f("wrap"), w)?;
-                if w[1] - w[0] < 1.0 {
-                    return Err(format!("{} must span at least 1 m, is {w:?}", f("wrap")));
-                }
-            }
-            if !(0.0..0.9).contains(&g.size_jitter) {
-                return Err(format!("{} must be in [0, 0.9)", f("size_jitter")));
-            }
-            if let Some(s) = g.size {
-                for v in s {
-                    pos(&f("size"), v)?;
-                }
+        if !(0.0..0.9).contains(&self.size_jitter) {
+            return Err(format!("{} must be in [0, 0.9)", f("size_jitter")));
+        }
+        if let Some(s) = self.size {
+            for v in s {
+                pos(&f("size"), v)?;
             }
         }
         Ok(())
+    }
+}
+
+/// `v` positive and finite, else an error naming the field `f`.
+fn pos(f: &str, v: f64) -> std::result::Result<(), String> {
+    if v.is_finite() && v > 0.0 {
+        Ok(())
+    } else {
+        Err(format!("{f} must be positive and finite, is {v}"))
+    }
+}
+
+/// `v` ≥ 0 and finite.
+fn nonneg(f: &str, v: f64) -> std::result::Result<(), String> {
+    if v.is_finite() && v >= 0.0 {
+        Ok(())
+    } else {
+        Err(format!("{f} must be ≥ 0 and finite, is {v}"))
+    }
+}
+
+/// `v` a probability in [0, 1].
+fn prob(f: &str, v: f64) -> std::result::Result<(), String> {
+    if (0.0..=1.0).contains(&v) {
+        Ok(())
+    } else {
+        Err(format!("{f} is a probability in [0, 1], is {v}"))
+    }
+}
+
+/// `v` finite.
+fn finite(f: &str, v: f64) -> std::result::Result<(), String> {
+    if v.is_finite() {
+        Ok(())
+    } else {
+        Err(format!("{f} must be finite, is {v}"))
+    }
+}
+
+/// `r` a finite `[min, max]` with min ≤ max.
+fn range(f: &str, r: [f64; 2]) -> std::result::Result<(), String> {
+    if r[0].is_finite() && r[1].is_finite() && r[0] <= r[1] {
+        Ok(())
+    } else {
+        Err(format!("{f} must be [min, max] with min ≤ max, is {r:?}"))
     }
 }
 
