@@ -4,6 +4,10 @@
 //! deterministic degraded tracker of `docs/evaluation.md` §C.3 is generated into a temporary
 //! directory first. DATA_DIR defaults to `../shared/data/kitti`.
 
+#[path = "../tests/common/degraded.rs"]
+mod degraded;
+
+use degraded::{GtBox, degraded_lines};
 use eagermot::dataset::kitti::split;
 use eagermot::eval::{Class, evaluate_kitti};
 use std::path::PathBuf;
@@ -60,34 +64,16 @@ fn degraded(text: &str) -> anyhow::Result<String> {
         for (i, x) in v.iter_mut().enumerate() {
             *x = f[6 + i].parse()?;
         }
-        let [x1, y1, x2, y2, h, w, l, x, y, z, ry] = v;
-        if (fr + k) % 7 != 0 {
-            let id = if fr < 100 { k } else { k + 1000 };
-            let score = (1 + k % 5) as f64 + 0.1 * (fr % 3) as f64;
-            lines.push((
-                fr,
-                format!(
-                    "{fr} {id} {kind} {trunc} {occ} {alpha} {:.6} {y1:.6} {:.6} {y2:.6} {h:.6} {w:.6} {l:.6} {:.6} {y:.6} {:.6} {ry:.6} {score:.6}",
-                    x1 + 3.0,
-                    x2 + 3.0,
-                    x + 0.1,
-                    z + 0.15
-                ),
-            ));
-        }
-        if (fr + k) % 11 == 0 {
-            let score = 0.5 + 0.1 * (fr % 2) as f64;
-            lines.push((
-                fr,
-                format!(
-                    "{fr} {} {kind} {trunc} {occ} {alpha} {:.6} {y1:.6} {:.6} {y2:.6} {h:.6} {w:.6} {l:.6} {:.6} {y:.6} {z:.6} {ry:.6} {score:.6}",
-                    k + 5000,
-                    x1 + 150.0,
-                    x2 + 150.0,
-                    x + 5.0
-                ),
-            ));
-        }
+        let g = GtBox {
+            frame: fr,
+            id: k,
+            kind,
+            trunc,
+            occ,
+            alpha,
+            v,
+        };
+        lines.extend(degraded_lines(&g).into_iter().map(|l| (fr, l)));
     }
     lines.sort_by_key(|(fr, _)| *fr);
     Ok(lines.into_iter().map(|(_, l)| l + "\n").collect())

@@ -5,6 +5,10 @@
 //! The data is expected at `../shared/data/kitti` relative to the crate root. Without it the
 //! tests are skipped with a message, unless `CI` is set, then they fail.
 
+#[path = "common/degraded.rs"]
+mod degraded;
+
+use degraded::{GtBox, degraded_lines};
 use eagermot::dataset::kitti::split;
 use eagermot::eval::{Class, Report, evaluate_kitti};
 use std::fmt::Write as _;
@@ -75,33 +79,16 @@ fn perfect_line(f: &[&str]) -> Vec<String> {
     vec![g.join(" ")]
 }
 
-fn degraded_lines(f: &[&str]) -> Vec<String> {
-    let (fr, k) = (int(f[0]), int(f[1]));
-    let (kind, trunc, occ, alpha) = (f[2], int(f[3]), int(f[4]), f[5]);
-    let [x1, y1, x2, y2, h, w, l, x, y, z, ry] = std::array::from_fn(|i| num(f[6 + i]));
-    let mut out = Vec::new();
-    if (fr + k) % 7 != 0 {
-        let id = if fr < 100 { k } else { k + 1000 };
-        let score = (1 + k % 5) as f64 + 0.1 * (fr % 3) as f64;
-        out.push(format!(
-            "{fr} {id} {kind} {trunc} {occ} {alpha} {:.6} {y1:.6} {:.6} {y2:.6} {h:.6} {w:.6} {l:.6} {:.6} {y:.6} {:.6} {ry:.6} {score:.6}",
-            x1 + 3.0,
-            x2 + 3.0,
-            x + 0.1,
-            z + 0.15
-        ));
-    }
-    if (fr + k) % 11 == 0 {
-        let score = 0.5 + 0.1 * (fr % 2) as f64;
-        out.push(format!(
-            "{fr} {} {kind} {trunc} {occ} {alpha} {:.6} {y1:.6} {:.6} {y2:.6} {h:.6} {w:.6} {l:.6} {:.6} {y:.6} {z:.6} {ry:.6} {score:.6}",
-            k + 5000,
-            x1 + 150.0,
-            x2 + 150.0,
-            x + 5.0
-        ));
-    }
-    out
+fn degraded_of(f: &[&str]) -> Vec<String> {
+    degraded_lines(&GtBox {
+        frame: int(f[0]),
+        id: int(f[1]),
+        kind: f[2],
+        trunc: int(f[3]),
+        occ: int(f[4]),
+        alpha: f[5],
+        v: std::array::from_fn(|i| num(f[6 + i])),
+    })
 }
 
 /// Collects mismatches so that one run shows all of them.
@@ -205,7 +192,7 @@ fn val_perfect_copy() {
 fn val_degraded_tracker() {
     let Some(data) = data_dir() else { return };
     let dir = temp_dir("degraded");
-    write_results(&data, &dir, degraded_lines);
+    write_results(&data, &dir, degraded_of);
     let r = run(&data, &dir);
     let mut c = Check::default();
     #[allow(clippy::type_complexity)]

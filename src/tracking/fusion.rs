@@ -122,6 +122,17 @@ mod tests {
         crate::tracking::geometry::test_camera(name, yaw)
     }
 
+    /// Greedy fusion with the KITTI parameters.
+    fn fuse_greedy(
+        d3: &[Detection3D],
+        d2: &[Vec<Detection2D>],
+        cams: &[Camera],
+        multi: MultiCameraFusion,
+    ) -> Vec<Instance> {
+        let params = TrackerConfig::kitti().class_params();
+        fuse(d3, d2, cams, &params, Matching::Greedy, multi)
+    }
+
     fn det3(x: f64, y: f64, class: usize) -> Detection3D {
         Detection3D {
             bbox: Box3D::new([x, y, 0.0], [4.0, 1.8, 1.5], 0.0),
@@ -144,14 +155,7 @@ mod tests {
             Detection2D::new(p0, ped, 0.95),
             Detection2D::new(Box2D::new(10.0, 10.0, 20.0, 20.0), car, 0.9),
         ]];
-        let inst = fuse(
-            &d3,
-            &d2,
-            &cams,
-            &cfg.class_params(),
-            Matching::Greedy,
-            MultiCameraFusion::ReturnToPool,
-        );
+        let inst = fuse_greedy(&d3, &d2, &cams, MultiCameraFusion::ReturnToPool);
         assert_eq!(inst.len(), 4);
         assert_eq!(inst[0].det2d, Some((0, 0)));
         assert!(inst[0].is_fused());
@@ -173,14 +177,7 @@ mod tests {
         let d3 = vec![det3(10.0, 0.0, car), det3(10.0, 0.0, car)];
         let p = cams[0].project_box(&d3[0].bbox).unwrap();
         let d2 = vec![vec![Detection2D::new(p, car, 0.9)]];
-        let inst = fuse(
-            &d3,
-            &d2,
-            &cams,
-            &cfg.class_params(),
-            Matching::Greedy,
-            MultiCameraFusion::ReturnToPool,
-        );
+        let inst = fuse_greedy(&d3, &d2, &cams, MultiCameraFusion::ReturnToPool);
         assert_eq!(inst[0].det2d, Some((0, 0)));
         assert_eq!(inst[1].det2d, None);
         assert_eq!(inst.len(), 2);
@@ -204,28 +201,13 @@ mod tests {
             vec![Detection2D::new(pf, car, 0.9)],
             vec![Detection2D::new(pl, car, 0.9)],
         ];
-        let params = cfg.class_params();
-        let inst = fuse(
-            &d3,
-            &d2,
-            &cams,
-            &params,
-            Matching::Greedy,
-            MultiCameraFusion::ReturnToPool,
-        );
+        let inst = fuse_greedy(&d3, &d2, &cams, MultiCameraFusion::ReturnToPool);
         assert_eq!(inst[0].det2d, Some((1, 0)));
         // Ours: the front camera's box goes back to the 2D-only pool ...
         assert_eq!(inst.len(), 2);
         assert_eq!(inst[1].det2d, Some((0, 0)));
         // ... the reference drops it.
-        let inst = fuse(
-            &d3,
-            &d2,
-            &cams,
-            &params,
-            Matching::Greedy,
-            MultiCameraFusion::Drop,
-        );
+        let inst = fuse_greedy(&d3, &d2, &cams, MultiCameraFusion::Drop);
         assert_eq!(inst.len(), 1);
     }
 }

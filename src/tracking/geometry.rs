@@ -336,6 +336,25 @@ pub(crate) fn test_uniform(mut seed: u64) -> impl FnMut() -> f64 {
     }
 }
 
+/// From a sensor body frame (REP-103: x forward, y left, z up) to a camera's optical frame
+/// (x right, y down, z forward).
+pub fn optical_from_body() -> Matrix4<f64> {
+    #[rustfmt::skip]
+    let m = Matrix4::new(
+        0.0, -1.0, 0.0, 0.0,
+        0.0, 0.0, -1.0, 0.0,
+        1.0, 0.0, 0.0, 0.0,
+        0.0, 0.0, 0.0, 1.0,
+    );
+    m
+}
+
+/// `|a − b| ≤ tol` (tests).
+#[cfg(test)]
+pub(crate) fn close(a: f64, b: f64, tol: f64) -> bool {
+    (a - b).abs() <= tol
+}
+
 /// A test camera at the ego origin, turned by `yaw` about z and looking along its +x:
 /// focal length 500 px, principal point (600, 200), 1200×400 px (±50° horizontally).
 #[cfg(test)]
@@ -349,13 +368,7 @@ pub(crate) fn test_camera(name: &str, yaw: f64) -> Camera {
         0.0, 0.0, 1.0, 0.0,
         0.0, 0.0, 0.0, 1.0,
     );
-    #[rustfmt::skip]
-    let optical = Matrix4::new(
-        0.0, -1.0, 0.0, 0.0,
-        0.0, 0.0, -1.0, 0.0,
-        1.0, 0.0, 0.0, 0.0,
-        0.0, 0.0, 0.0, 1.0,
-    );
+    let optical = optical_from_body();
     #[rustfmt::skip]
     let p = Matrix3x4::new(
         500.0, 0.0, 600.0, 0.0,
@@ -368,10 +381,6 @@ pub(crate) fn test_camera(name: &str, yaw: f64) -> Camera {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    fn close(a: f64, b: f64, tol: f64) -> bool {
-        (a - b).abs() <= tol
-    }
 
     #[test]
     fn iou2d_cases() {

@@ -126,13 +126,7 @@ impl CameraSpec {
             0.0, self.fy, self.cy, 0.0,
             0.0, 0.0, 1.0, 0.0,
         );
-        #[rustfmt::skip]
-        let optical = Matrix4::new(
-            0.0, -1.0, 0.0, 0.0,
-            0.0, 0.0, -1.0, 0.0,
-            1.0, 0.0, 0.0, 0.0,
-            0.0, 0.0, 0.0, 1.0,
-        );
+        let optical = crate::tracking::geometry::optical_from_body();
         let body_from_ego = self
             .pose
             .ego_from_body()
@@ -300,9 +294,7 @@ impl Rig {
 mod tests {
     use super::*;
 
-    fn close(a: f64, b: f64, tol: f64) -> bool {
-        (a - b).abs() <= tol
-    }
+    use crate::tracking::geometry::close;
 
     /// A point 20 m along each camera's optical axis projects onto its principal point.
     #[test]
