@@ -18,6 +18,11 @@ impl RateLimitedLog {
         }
     }
 
+    /// The least time between two lines of one kind.
+    pub fn interval(&self) -> Duration {
+        self.interval
+    }
+
     /// Records one occurrence; returns the line to log now, if any.
     pub fn record(&mut self, kind: &str, detail: &str, now: Instant) -> Option<String> {
         let e = self

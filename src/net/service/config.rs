@@ -7,6 +7,7 @@ use crate::net::wire::Limits;
 use crate::tracking::config::TrackerConfig;
 use serde::Deserialize;
 use std::path::Path;
+use std::time::Duration;
 
 /// The service's own settings (`[service]` of the tracker node's configuration).
 #[derive(Debug, Clone, PartialEq, Deserialize)]
@@ -31,6 +32,18 @@ pub struct ServiceParams {
     pub queue: usize,
     /// This tracker's name in its liveliness token.
     pub name: String,
+}
+
+impl ServiceParams {
+    /// `log_interval_s` as a duration, clamped to 0.01…3600 s (not a number: 0.01 s).
+    pub fn log_interval(&self) -> Duration {
+        let s = self.log_interval_s;
+        Duration::from_secs_f64(if s.is_nan() {
+            0.01
+        } else {
+            s.clamp(0.01, 3600.0)
+        })
+    }
 }
 
 impl Default for ServiceParams {

@@ -43,8 +43,6 @@ mod limits {
     pub const CALIB_QUERY_TIMEOUT: Duration = Duration::from_secs(2);
     /// The loop wakes at least this often (status refresh, camera time-outs).
     pub const TICK: Duration = Duration::from_millis(200);
-    /// The same kind of bad input is logged at most once per this interval.
-    pub const LOG_INTERVAL: Duration = Duration::from_millis(100);
 }
 
 /// A Zenoh error as the library's.

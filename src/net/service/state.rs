@@ -280,7 +280,7 @@ impl State {
             limits: cfg.limits(),
             sync: Synchroniser::new(sync),
             cameras: Cameras::default(),
-            rejections: Rejections::new(overflow, super::limits::LOG_INTERVAL),
+            rejections: Rejections::new(overflow, cfg.service.log_interval()),
             latencies: Latencies::default(),
             stepper: Stepper {
                 tracker: Tracker::new(cfg.tracker.clone(), Vec::new()).with_first_id(first_id),
@@ -329,6 +329,24 @@ impl State {
             cameras,
             rejected: self.rejections.by_kind(&self.sync.drops),
             latency: self.latencies.status(),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `[service] log_interval_s` sets the rate limiter of the bad-input log, clamped.
+    #[test]
+    fn log_interval_s_takes_effect() {
+        for (v, want_ms) in [(2.0, 2000), (0.0, 10), (1e9, 3_600_000), (f64::NAN, 10)] {
+            let mut cfg = ServiceConfig::kitti();
+            cfg.service.log_interval_s = v;
+            let keys = Keys::new("eagermot", "t");
+            let st = State::new(&cfg, keys, Arc::new(AtomicU64::new(0)), 1);
+            let got = st.rejections.log.interval();
+            assert_eq!(got, Duration::from_millis(want_ms), "log_interval_s = {v}");
         }
     }
 }
