@@ -95,10 +95,7 @@ pub fn format_tracks(frames: &[TrackFrame]) -> String {
                 t.center[1],
                 t.yaw,
                 speed,
-                serde_json::to_value(t.update)
-                    .ok()
-                    .and_then(|v| v.as_str().map(str::to_string))
-                    .unwrap_or_default(),
+                t.update.name(),
                 t.camera.as_deref().unwrap_or("-")
             );
         }

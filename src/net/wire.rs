@@ -168,6 +168,18 @@ pub enum UpdateMsg {
     Predicted,
 }
 
+impl UpdateMsg {
+    /// The name as on the wire (`born`, `3d`, `2d`, `predicted`).
+    pub fn name(self) -> &'static str {
+        match self {
+            UpdateMsg::Born => "born",
+            UpdateMsg::ThreeD => "3d",
+            UpdateMsg::TwoD => "2d",
+            UpdateMsg::Predicted => "predicted",
+        }
+    }
+}
+
 /// One track in a track frame.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -484,6 +496,15 @@ mod tests {
             decode::<Boxes3DBatch>(&bytes, &Limits::default()).unwrap(),
             b
         );
+    }
+
+    #[test]
+    fn update_names_are_the_wire_names() {
+        use UpdateMsg::*;
+        for u in [Born, ThreeD, TwoD, Predicted] {
+            let wire = serde_json::to_value(u).unwrap();
+            assert_eq!(wire.as_str(), Some(u.name()));
+        }
     }
 
     #[test]
