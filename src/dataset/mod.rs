@@ -1,6 +1,58 @@
 //! Datasets: their files read into the tracker's frames (with the rig's cameras), and tracking
 //! results written in their formats. KITTI tracking (`kitti`) and the project's simulator
-//! (`sim`, which writes its scenes in KITTI's formats).
+//! (`sim`, which writes its scenes in KITTI's formats). Each scene is a [`Scene`]: its name,
+//! cameras and frames, tracked the same way by [`track_scene`].
 
 pub mod kitti;
 pub mod sim;
+
+use crate::tracking::config::TrackerConfig;
+use crate::tracking::geometry::Camera;
+use crate::tracking::tracker::{FrameInput, TrackReport, Tracker, TrackerStats};
+use std::borrow::Cow;
+use std::time::{Duration, Instant};
+
+/// What every dataset gives the tracker: a named scene (a KITTI sequence, a simulated scene),
+/// the cameras of its rig, and its frames as the tracker takes them.
+pub trait Scene {
+    fn name(&self) -> &str;
+    /// The rig's cameras, in the order of `FrameInput::dets2d`.
+    fn cameras(&self) -> Vec<Camera>;
+    /// The frames, with the tracker configuration's class indices.
+    fn inputs(&self, cfg: &TrackerConfig) -> Cow<'_, [FrameInput]>;
+}
+
+/// A scene as a fresh tracker reported it.
+#[derive(Debug, Clone)]
+pub struct Tracked {
+    /// Reported tracks per frame.
+    pub frames: Vec<Vec<TrackReport>>,
+    /// Time spent inside the tracker's steps (loading excluded).
+    pub tracker_time: Duration,
+    pub stats: TrackerStats,
+    /// Distinct track ids reported.
+    pub tracks: usize,
+}
+
+/// Tracks a scene with a fresh tracker over its cameras, frame by frame.
+pub fn track_scene(scene: &impl Scene, cfg: &TrackerConfig) -> Tracked {
+    let inputs = scene.inputs(cfg);
+    let mut tracker = Tracker::new(cfg.clone(), scene.cameras());
+    let mut frames = Vec::with_capacity(inputs.len());
+    let mut elapsed = Duration::ZERO;
+    for f in inputs.iter() {
+        let t0 = Instant::now();
+        let out = tracker.step(f);
+        elapsed += t0.elapsed();
+        frames.push(out);
+    }
+    let mut ids: Vec<u64> = frames.iter().flatten().map(|t| t.id).collect();
+    ids.sort_unstable();
+    ids.dedup();
+    Tracked {
+        frames,
+        tracker_time: elapsed,
+        stats: tracker.stats(),
+        tracks: ids.len(),
+    }
+}

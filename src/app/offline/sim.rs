@@ -19,16 +19,17 @@
 //! `<out>/<camera>/<scene>.txt` (2D).
 
 use crate::dataset::kitti::sequence::kitti_type;
-use crate::dataset::sim::{Dataset, GtObject, SimClass, SimConfig, SimFrame};
+use crate::dataset::sim::{Dataset, GtObject, SimClass, SimConfig};
 use crate::error::{Error, Result};
 use crate::eval::{Class, Report, SequenceInput, evaluate_protocols, parse_eval_lines};
 use crate::net::convert::received_tracks;
 use crate::tracking::config::TrackerConfig;
 use crate::tracking::geometry::{Box2D, Box3D, Camera, wrap_angle};
-use crate::tracking::tracker::{TrackReport, Tracker, TrackerStats, UpdateKind};
+use crate::tracking::tracker::{FrameInput, TrackReport, TrackerStats, UpdateKind};
+use std::borrow::Cow;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 /// Which ground-truth objects a sensor of the simulated rig could see (from `sim.toml`).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -201,6 +202,20 @@ pub fn format_gt(scene: &SimScene) -> SceneText {
         }
     }
     t
+}
+
+impl crate::dataset::Scene for SimScene<'_> {
+    fn name(&self) -> &str {
+        &self.name
+    }
+
+    fn cameras(&self) -> Vec<Camera> {
+        self.cameras.clone()
+    }
+
+    fn inputs(&self, cfg: &TrackerConfig) -> Cow<'_, [FrameInput]> {
+        Cow::Owned(self.ds.frames.iter().map(|f| f.to_input(cfg)).collect())
+    }
 }
 
 /// Tracker output of a scene (`frames[k]`: the tracks reported at frame `k`) as KITTI result
@@ -412,30 +427,13 @@ pub fn track_scene(
     cfg: &TrackerConfig,
     min_score: &[f64],
 ) -> (Vec<Vec<TrackReport>>, SimTrackSummary) {
-    track_frames(&scene.ds.frames, &scene.ds.rig, scene.vis, cfg, min_score)
-}
-
-/// [`track_scene`] on frames in memory.
-pub fn track_frames(
-    frames: &[SimFrame],
-    rig: &crate::tracking::rig::Rig,
-    vis: Visibility,
-    cfg: &TrackerConfig,
-    min_score: &[f64],
-) -> (Vec<Vec<TrackReport>>, SimTrackSummary) {
-    let mut tracker = Tracker::new(cfg.clone(), rig.cameras());
-    let inputs: Vec<_> = frames.iter().map(|f| f.to_input(cfg)).collect();
-    let mut out = Vec::with_capacity(frames.len());
-    let t0 = Instant::now();
-    for input in &inputs {
-        out.push(tracker.step(input));
-    }
-    let tracker_time = t0.elapsed();
-    let l = rig.lidar.pose.translation;
+    let tracked = crate::dataset::track_scene(scene, cfg);
+    let mut out = tracked.frames;
+    let (l, vis) = (scene.ds.rig.lidar.pose.translation, scene.vis);
     let mut sum = SimTrackSummary {
-        frames: frames.len(),
-        stats: tracker.stats(),
-        tracker_time,
+        frames: out.len(),
+        stats: tracked.stats,
+        tracker_time: tracked.tracker_time,
         ..Default::default()
     };
     let mut ids = std::collections::BTreeSet::new();

@@ -6,15 +6,17 @@ use super::detections::{
     CamDetection2D, CamDetection3D, Skipped, by_frame, read_det2d, read_det3d,
 };
 use super::oxts::{read_oxts, velo_poses};
+use crate::dataset::{Scene, track_scene};
 use crate::error::{Error, Result};
 use crate::tracking::config::TrackerConfig;
 use crate::tracking::detection::{Detection2D, Detection3D};
 use crate::tracking::geometry::{Box2D, Box3D, Camera, wrap_angle};
-use crate::tracking::tracker::{FrameInput, TrackReport, Tracker, TrackerStats};
+use crate::tracking::tracker::{FrameInput, TrackReport, TrackerStats};
 use nalgebra::Matrix4;
+use std::borrow::Cow;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 /// Where a run reads from.
 #[derive(Debug, Clone)]
@@ -215,26 +217,30 @@ pub struct SequenceResult {
     pub tracks: usize,
 }
 
-/// Runs a fresh tracker over a sequence.
-pub fn track_sequence(seq: &Sequence, cfg: &TrackerConfig) -> SequenceResult {
-    let mut tracker = Tracker::new(cfg.clone(), vec![seq.camera.clone()]);
-    let mut frames = Vec::with_capacity(seq.frames.len());
-    let mut elapsed = Duration::ZERO;
-    for f in &seq.frames {
-        let t0 = Instant::now();
-        let out = tracker.step(f);
-        elapsed += t0.elapsed();
-        frames.push(out);
+impl Scene for Sequence {
+    fn name(&self) -> &str {
+        &self.name
     }
-    let mut ids: Vec<u64> = frames.iter().flatten().map(|t| t.id).collect();
-    ids.sort_unstable();
-    ids.dedup();
+
+    fn cameras(&self) -> Vec<Camera> {
+        vec![self.camera.clone()]
+    }
+
+    /// Loaded with the configuration's classes already (see [`load_sequence`]).
+    fn inputs(&self, _cfg: &TrackerConfig) -> Cow<'_, [FrameInput]> {
+        Cow::Borrowed(&self.frames)
+    }
+}
+
+/// Runs a fresh tracker over a sequence ([`track_scene`]).
+pub fn track_sequence(seq: &Sequence, cfg: &TrackerConfig) -> SequenceResult {
+    let t = track_scene(seq, cfg);
     SequenceResult {
         name: seq.name.clone(),
-        frames,
-        tracker_time: elapsed,
-        stats: tracker.stats(),
-        tracks: ids.len(),
+        frames: t.frames,
+        tracker_time: t.tracker_time,
+        stats: t.stats,
+        tracks: t.tracks,
     }
 }
 
