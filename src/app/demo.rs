@@ -7,7 +7,7 @@
 //! simulator's ground truth (`crate::app::offline::sim`).
 
 use crate::app::offline::kitti::format_track_frames;
-use crate::app::offline::kitti::track_and_evaluate;
+use crate::app::offline::kitti::track_and_evaluate_loaded;
 use crate::app::replay::{ReplayOptions, replay_camera, replay_lidar};
 use crate::dataset::kitti::{Sources, load_sequence};
 use crate::error::{Error, Result};
@@ -81,7 +81,6 @@ pub struct DemoOptions {
 enum Source {
     Kitti {
         data: PathBuf,
-        sources: Sources,
         sequence: Box<crate::dataset::kitti::Sequence>,
     },
     Sim {
@@ -113,13 +112,8 @@ impl Source {
                 (d, SEQ.to_string())
             }
         };
-        let sources = Sources::kitti(&data);
-        let sequence = Box::new(load_sequence(&sources, &seq, cfg)?);
-        Ok(Source::Kitti {
-            data,
-            sources,
-            sequence,
-        })
+        let sequence = Box::new(load_sequence(&Sources::kitti(&data), &seq, cfg)?);
+        Ok(Source::Kitti { data, sequence })
     }
 
     fn name(&self) -> String {
@@ -160,11 +154,7 @@ impl Source {
         work: &Path,
     ) -> Result<(Report, Report)> {
         match self {
-            Source::Kitti {
-                data,
-                sources,
-                sequence,
-            } => {
+            Source::Kitti { data, sequence } => {
                 let seq = std::slice::from_ref(&sequence.name);
                 let results = work.join("results");
                 std::fs::create_dir_all(&results).map_err(|e| Error::io(&results, e))?;
@@ -172,7 +162,8 @@ impl Source {
                 std::fs::write(&file, format_track_frames(sequence, frames))
                     .map_err(|e| Error::io(&file, e))?;
                 let network = evaluate_kitti(data, &results, seq, &Class::ALL)?;
-                let (offline, _) = track_and_evaluate(sources, seq, cfg, &[])?;
+                let loaded = std::slice::from_ref(sequence.as_ref());
+                let (offline, _) = track_and_evaluate_loaded(loaded, data, cfg, &[])?;
                 Ok((network, offline))
             }
             Source::Sim { name, ds } => {

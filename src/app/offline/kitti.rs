@@ -124,14 +124,28 @@ pub fn track_and_evaluate(
     config: &TrackerConfig,
     min_score: &[f64],
 ) -> Result<(crate::eval::Report, TrackSummary)> {
+    let loaded: Vec<Sequence> = sequences
+        .iter()
+        .map(|seq| load_sequence(sources, seq, config))
+        .collect::<Result<_>>()?;
+    track_and_evaluate_loaded(&loaded, &sources.data, config, min_score)
+}
+
+/// [`track_and_evaluate`] on sequences already loaded, against `<data>/label_02`.
+pub fn track_and_evaluate_loaded(
+    sequences: &[Sequence],
+    data: &std::path::Path,
+    config: &TrackerConfig,
+    min_score: &[f64],
+) -> Result<(crate::eval::Report, TrackSummary)> {
     use crate::eval::{Class, SequenceInput, evaluate_sequences, parse_eval_lines};
     let names = config.class_names();
     let mut inputs = Vec::with_capacity(sequences.len());
     let mut sum = TrackSummary::default();
     let mut time = Duration::ZERO;
-    for seq in sequences {
-        let s = load_sequence(sources, seq, config)?;
-        let mut r = track_sequence(&s, config);
+    for s in sequences {
+        let seq = &s.name;
+        let mut r = track_sequence(s, config);
         apply_min_score(&mut r, min_score);
         time += r.tracker_time;
         sum.sequences += 1;
@@ -139,10 +153,10 @@ pub fn track_and_evaluate(
         sum.tracks += r.tracks as u64;
         sum.reported_track_frames += r.frames.iter().map(|f| f.len() as u64).sum::<u64>();
         sum.updates_2d += r.stats.updates_2d;
-        let text = crate::dataset::kitti::sequence::format_results(&s, &r, &names);
+        let text = crate::dataset::kitti::sequence::format_results(s, &r, &names);
         let out_name = std::path::PathBuf::from(format!("<memory>/{seq}.txt"));
         let (lines, _) = parse_eval_lines(&text, &out_name)?;
-        let gt_path = sources.data.join("label_02").join(format!("{seq}.txt"));
+        let gt_path = data.join("label_02").join(format!("{seq}.txt"));
         let (gt, _) = parse_eval_lines(&crate::error::read_to_string(&gt_path)?, &gt_path)?;
         inputs.push(SequenceInput::new(
             seq.clone(),
