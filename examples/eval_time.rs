@@ -55,25 +55,8 @@ fn degraded(text: &str) -> anyhow::Result<String> {
         if f.len() < 17 || !matches!(f[2], "Car" | "Pedestrian" | "Cyclist") {
             continue;
         }
-        let fr: i64 = f[0].parse()?;
-        let k: i64 = f[1].parse()?;
-        let trunc = f[3].parse::<f64>()? as i64;
-        let occ = f[4].parse::<f64>()? as i64;
-        let (kind, alpha) = (f[2], f[5]);
-        let mut v = [0.0f64; 11];
-        for (i, x) in v.iter_mut().enumerate() {
-            *x = f[6 + i].parse()?;
-        }
-        let g = GtBox {
-            frame: fr,
-            id: k,
-            kind,
-            trunc,
-            occ,
-            alpha,
-            v,
-        };
-        lines.extend(degraded_lines(&g).into_iter().map(|l| (fr, l)));
+        let g = GtBox::parse(&f).map_err(anyhow::Error::msg)?;
+        lines.extend(degraded_lines(&g).into_iter().map(|l| (g.frame, l)));
     }
     lines.sort_by_key(|(fr, _)| *fr);
     Ok(lines.into_iter().map(|(_, l)| l + "\n").collect())

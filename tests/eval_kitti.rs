@@ -80,15 +80,7 @@ fn perfect_line(f: &[&str]) -> Vec<String> {
 }
 
 fn degraded_of(f: &[&str]) -> Vec<String> {
-    degraded_lines(&GtBox {
-        frame: int(f[0]),
-        id: int(f[1]),
-        kind: f[2],
-        trunc: int(f[3]),
-        occ: int(f[4]),
-        alpha: f[5],
-        v: std::array::from_fn(|i| num(f[6 + i])),
-    })
+    degraded_lines(&GtBox::parse(f).unwrap())
 }
 
 /// Collects mismatches so that one run shows all of them.

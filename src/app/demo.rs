@@ -138,11 +138,7 @@ impl Source {
                 vec![sequence.camera.clone()],
                 "velodyne".into(),
             ),
-            Source::Sim { ds, .. } => (
-                ds.frames.iter().map(|f| f.to_input(cfg)).collect(),
-                ds.rig.cameras(),
-                ds.rig.lidar.name.clone(),
-            ),
+            Source::Sim { ds, .. } => (ds.inputs(cfg), ds.rig.cameras(), ds.rig.lidar.name.clone()),
         }
     }
 

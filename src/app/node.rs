@@ -131,7 +131,7 @@ impl ReplayArgs {
         };
         if let Some(dir) = &self.sim {
             let ds = crate::dataset::sim::read_dataset(dir)?;
-            let frames = ds.frames.iter().map(|f| f.to_input(&cfg)).collect();
+            let frames = ds.inputs(&cfg);
             return Ok(Replay {
                 frames,
                 cameras: ds.rig.cameras(),

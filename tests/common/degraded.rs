@@ -14,6 +14,33 @@ pub struct GtBox<'a> {
     pub v: [f64; 11],
 }
 
+impl<'a> GtBox<'a> {
+    /// The fields of a ground-truth line split on spaces (at least 17); integers may be
+    /// written as floats (`0.0`).
+    pub fn parse(f: &[&'a str]) -> Result<GtBox<'a>, String> {
+        if f.len() < 17 {
+            return Err(format!("{} fields, expected 17", f.len()));
+        }
+        let num = |i: usize| {
+            f[i].parse::<f64>()
+                .map_err(|_| format!("field {i} is not a number: {:?}", f[i]))
+        };
+        let mut v = [0.0f64; 11];
+        for (i, x) in v.iter_mut().enumerate() {
+            *x = num(6 + i)?;
+        }
+        Ok(GtBox {
+            frame: num(0)? as i64,
+            id: num(1)? as i64,
+            kind: f[2],
+            trunc: num(3)? as i64,
+            occ: num(4)? as i64,
+            alpha: f[5],
+            v,
+        })
+    }
+}
+
 /// The degraded tracker's result lines for one ground-truth box: the box shifted (3 px, 0.1 m
 /// and 0.15 m) unless `(frame + id) % 7 == 0`, its id changed after frame 100, a score from the
 /// id and frame; and a false positive 150 px / 5 m away when `(frame + id) % 11 == 0`.

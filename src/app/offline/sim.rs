@@ -214,7 +214,7 @@ impl crate::dataset::Scene for SimScene<'_> {
     }
 
     fn inputs(&self, cfg: &TrackerConfig) -> Cow<'_, [FrameInput]> {
-        Cow::Owned(self.ds.frames.iter().map(|f| f.to_input(cfg)).collect())
+        Cow::Owned(self.ds.inputs(cfg))
     }
 }
 

@@ -17,8 +17,10 @@
 
 use super::{GtObject, SimClass, SimDet2D, SimDet3D, SimFrame};
 use crate::error::{Error, ParseError, Result};
+use crate::tracking::config::TrackerConfig;
 use crate::tracking::geometry::{Box2D, Box3D};
 use crate::tracking::rig::Rig;
+use crate::tracking::tracker::FrameInput;
 use nalgebra::Matrix4;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -167,6 +169,13 @@ pub struct Dataset {
     /// `None` when the folder has no `sim.toml`.
     pub config: Option<super::SimConfig>,
     pub frames: Vec<SimFrame>,
+}
+
+impl Dataset {
+    /// The frames as the tracker takes them, with `cfg`'s class indices.
+    pub fn inputs(&self, cfg: &TrackerConfig) -> Vec<FrameInput> {
+        self.frames.iter().map(|f| f.to_input(cfg)).collect()
+    }
 }
 
 /// One line's fields, with the file and line for errors.

@@ -3,8 +3,7 @@
 
 use super::limits::{CALIB_QUERY_TIMEOUT, MAX_CAMERAS, MAX_SENSOR_NAMES, MIN_QUEUE};
 use super::state::{LidarFrame, State, wall_ns};
-use super::zerr;
-use crate::error::Result;
+use crate::error::{Error, Result};
 use crate::net::convert::{camera_from_calib, detection2d, detection3d};
 use crate::net::keys::Keys;
 use crate::net::sync::{DropReason, Stamped};
@@ -73,7 +72,7 @@ impl Inputs {
                 .declare_subscriber(key)
                 .callback(callback)
                 .await
-                .map_err(zerr)?;
+                .map_err(Error::zenoh)?;
             subscribers.push(sub);
         }
         let (control_tx, control_rx) = mpsc::unbounded_channel::<Control>();
@@ -94,7 +93,7 @@ impl Inputs {
                     });
                 })
                 .await
-                .map_err(zerr)?;
+                .map_err(Error::zenoh)?;
             subscribers.push(sub);
         }
         Ok(Inputs {

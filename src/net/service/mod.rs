@@ -45,11 +45,6 @@ mod limits {
     pub const TICK: Duration = Duration::from_millis(200);
 }
 
-/// A Zenoh error as the library's.
-fn zerr(e: impl std::fmt::Display) -> Error {
-    Error::zenoh(e)
-}
-
 /// A running tracker service; dropping it does not stop it: call [`TrackerService::stop`].
 pub struct TrackerService {
     stop: tokio::sync::watch::Sender<bool>,
@@ -93,12 +88,12 @@ async fn run(
         .declare_publisher(keys.tracks())
         .encoding(Encoding::APPLICATION_CBOR)
         .await
-        .map_err(zerr)?;
+        .map_err(Error::zenoh)?;
     let _token = session
         .liveliness()
         .declare_token(keys.alive("tracker", &cfg.service.name))
         .await
-        .map_err(zerr)?;
+        .map_err(Error::zenoh)?;
     let first_id = cfg
         .service
         .first_track_id

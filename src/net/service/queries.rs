@@ -2,8 +2,7 @@
 //! (one track's history) and `status`, answered from [`Shared`].
 
 use super::state::Shared;
-use super::zerr;
-use crate::error::Result;
+use crate::error::{Error, Result};
 use crate::net::keys::Keys;
 use crate::net::query::TrackQuery;
 use crate::net::wire::{self, SCHEMA_VERSION, TrackHistory};
@@ -33,7 +32,8 @@ pub async fn spawn_queryables(
     keys: &Keys,
     shared: Arc<Mutex<Shared>>,
 ) -> Result<Queryables> {
-    let declare = |key: String| async move { session.declare_queryable(key).await.map_err(zerr) };
+    let declare =
+        |key: String| async move { session.declare_queryable(key).await.map_err(Error::zenoh) };
     let tracks = declare(keys.tracks()).await?;
     let track = declare(keys.track("*")).await?;
     let status = declare(keys.status()).await?;

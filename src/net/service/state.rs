@@ -7,7 +7,7 @@ use crate::net::convert::track_msg;
 use crate::net::keys::Keys;
 use crate::net::query::History;
 use crate::net::ratelog::RateLimitedLog;
-use crate::net::sync::{DropReason, SyncConfig, SyncedFrame, Synchroniser};
+use crate::net::sync::{DropReason, SyncedFrame, Synchroniser};
 use crate::net::wire::{
     CameraStatus, DecodeError, LatencyStatus, Limits, Pose, SCHEMA_VERSION, Status, TrackFrame,
 };
@@ -274,11 +274,10 @@ pub struct State {
 impl State {
     /// A fresh state: a tracker with ids from `first_id`, no camera yet.
     pub fn new(cfg: &ServiceConfig, keys: Keys, overflow: Arc<AtomicU64>, first_id: u64) -> Self {
-        let sync: SyncConfig = cfg.sync;
         State {
             keys,
             limits: cfg.limits(),
-            sync: Synchroniser::new(sync),
+            sync: Synchroniser::new(cfg.sync),
             cameras: Cameras::default(),
             rejections: Rejections::new(overflow, cfg.service.log_interval()),
             latencies: Latencies::default(),
