@@ -1,7 +1,9 @@
 //! Offline runs over a dataset on disk: what `eagermot track` does, as a library function.
 
 use crate::dataset::kitti::sequence::{Sequence, kitti_type, push_kitti_line};
-use crate::dataset::kitti::{Sources, load_sequence, track_sequence, write_results};
+use crate::dataset::kitti::{
+    SequenceResult, Sources, load_sequence, track_sequence, write_results,
+};
 use crate::error::Result;
 use crate::net::convert::received_tracks;
 use crate::net::wire::TrackFrame;
@@ -44,7 +46,7 @@ pub fn parse_min_score(spec: &str, config: &TrackerConfig) -> Result<Vec<f64>> {
 }
 
 /// Drops reported tracks below their class's threshold.
-pub fn apply_min_score(r: &mut crate::dataset::kitti::SequenceResult, min_score: &[f64]) {
+pub fn apply_min_score(r: &mut SequenceResult, min_score: &[f64]) {
     if min_score.is_empty() {
         return;
     }
@@ -69,6 +71,27 @@ pub struct TrackSummary {
     pub warnings: Vec<String>,
 }
 
+impl TrackSummary {
+    /// Counts one tracked sequence.
+    fn add(&mut self, s: &Sequence, r: &SequenceResult) {
+        self.sequences += 1;
+        self.frames += s.frames.len() as u64;
+        self.tracks += r.tracks as u64;
+        self.reported_track_frames += r.frames.iter().map(|f| f.len() as u64).sum::<u64>();
+        self.updates_2d += r.stats.updates_2d;
+    }
+
+    /// Sets the time inside the tracker, summed over the sequences, and the speed.
+    fn finish(&mut self, time: Duration) {
+        self.tracker_seconds = time.as_secs_f64();
+        self.frames_per_second = if self.tracker_seconds > 0.0 {
+            self.frames as f64 / self.tracker_seconds
+        } else {
+            0.0
+        };
+    }
+}
+
 /// Tracks every sequence and writes `<out>/NNNN.txt` for each.
 pub fn track_kitti(opts: &TrackOptions) -> Result<TrackSummary> {
     let names = opts.config.class_names();
@@ -90,11 +113,7 @@ pub fn track_kitti(opts: &TrackOptions) -> Result<TrackSummary> {
         let mut r = track_sequence(&s, &opts.config);
         apply_min_score(&mut r, &opts.min_score);
         write_results(&opts.out, &s, &r, &names)?;
-        sum.sequences += 1;
-        sum.frames += s.frames.len() as u64;
-        sum.tracks += r.tracks as u64;
-        sum.reported_track_frames += r.frames.iter().map(|f| f.len() as u64).sum::<u64>();
-        sum.updates_2d += r.stats.updates_2d;
+        sum.add(&s, &r);
         sum.skipped_lines += s.skipped.count;
         for w in &s.warnings {
             if !sum.warnings.contains(w) {
@@ -107,12 +126,7 @@ pub fn track_kitti(opts: &TrackOptions) -> Result<TrackSummary> {
         bar.inc(1);
     }
     bar.finish_and_clear();
-    sum.tracker_seconds = time.as_secs_f64();
-    sum.frames_per_second = if sum.tracker_seconds > 0.0 {
-        sum.frames as f64 / sum.tracker_seconds
-    } else {
-        0.0
-    };
+    sum.finish(time);
     Ok(sum)
 }
 
@@ -148,11 +162,7 @@ pub fn track_and_evaluate_loaded(
         let mut r = track_sequence(s, config);
         apply_min_score(&mut r, min_score);
         time += r.tracker_time;
-        sum.sequences += 1;
-        sum.frames += s.frames.len() as u64;
-        sum.tracks += r.tracks as u64;
-        sum.reported_track_frames += r.frames.iter().map(|f| f.len() as u64).sum::<u64>();
-        sum.updates_2d += r.stats.updates_2d;
+        sum.add(s, &r);
         let text = crate::dataset::kitti::sequence::format_results(s, &r, &names);
         let out_name = std::path::PathBuf::from(format!("<memory>/{seq}.txt"));
         let (lines, _) = parse_eval_lines(&text, &out_name)?;
@@ -166,12 +176,7 @@ pub fn track_and_evaluate_loaded(
             Some(lines),
         ));
     }
-    sum.tracker_seconds = time.as_secs_f64();
-    sum.frames_per_second = if sum.tracker_seconds > 0.0 {
-        sum.frames as f64 / sum.tracker_seconds
-    } else {
-        0.0
-    };
+    sum.finish(time);
     Ok((evaluate_sequences(&inputs, &Class::ALL)?, sum))
 }
 
