@@ -10,7 +10,7 @@
 #[path = "../tests/common/net.rs"]
 mod net;
 
-use eagermot::app::offline::kitti::format_track_frames;
+use eagermot::app::offline::kitti::received_results;
 use eagermot::app::offline::kitti::track_and_evaluate;
 use eagermot::dataset::kitti::{Sources, load_sequence};
 use eagermot::eval::{Class, evaluate_kitti};
@@ -132,10 +132,7 @@ fn main() {
         for seq in seqs {
             let (st, frames) = run(&data, seq, realtime, &logs);
             if let Ok(s) = load_sequence(&src, seq, &cfg) {
-                let _ = std::fs::write(
-                    results.join(format!("{seq}.txt")),
-                    format_track_frames(&s, &frames),
-                );
+                let _ = received_results(&s, &frames).write(&results);
             }
             let fused: u64 = st.cameras.iter().map(|c| c.fused).sum();
             println!(

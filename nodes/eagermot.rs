@@ -139,15 +139,14 @@ fn eval(dataset: &str, a: EvalArgs) -> Result<()> {
             &classes,
         )?,
         "sim" => {
-            use eagermot::app::offline::sim::{
-                SimScene, evaluate_scenes, read_tracks, scene_inputs,
-            };
+            use eagermot::app::offline::sim::{SimScene, evaluate_scenes, scene_inputs};
+            use eagermot::dataset::SceneResults;
             let scenes = read_scenes(&a.data)?;
             let mut inputs = Vec::new();
             for (name, ds) in &scenes {
                 let mut scene = SimScene::new(name.clone(), ds)?;
                 scene.max_range = a.max_range;
-                inputs.push(scene_inputs(&scene, &read_tracks(&a.results, &scene)?)?);
+                inputs.push(scene_inputs(&scene, &scene.read_results(&a.results)?)?);
             }
             evaluate_scenes(inputs, &classes)?
         }
@@ -232,14 +231,16 @@ fn tracker_config(path: Option<&std::path::Path>, no_2d: bool) -> Result<Tracker
 }
 
 fn track_sim_cmd(a: TrackArgs) -> Result<()> {
-    use eagermot::app::offline::sim::{SimScene, format_tracks, track_scene, write_tracks};
+    use eagermot::app::offline::sim::{SimScene, track_scene};
+    use eagermot::dataset::SceneResults;
+    use eagermot::tracking::tracker::output_tracks;
     let config = load_config(&a)?;
     let min_score = eagermot::app::offline::kitti::parse_min_score(&a.min_score, &config)?;
     let names = config.class_names();
     for (name, ds) in read_scenes(&a.data)? {
         let scene = SimScene::new(name.clone(), &ds)?;
         let (frames, s) = track_scene(&scene, &config, &min_score);
-        write_tracks(&a.out, &scene, &format_tracks(&scene, &frames, &names))?;
+        scene.write_results(&a.out, &scene.results(output_tracks(&frames, &names)))?;
         println!(
             "{name}: {} frames, {} cameras, {} tracks, {} reported track-frames: {} beyond the LiDAR range ({} m); \
              {} updated by a 2D box only, {} of them beyond the LiDAR range",

@@ -55,11 +55,12 @@ fn write_sim(
     out: &std::path::Path,
     frames: &[eagermot::net::wire::TrackFrame],
 ) -> anyhow::Result<()> {
-    use eagermot::app::offline::sim::{SimScene, format_track_frames, scene_name, write_tracks};
+    use eagermot::app::offline::sim::{SimScene, received_results, scene_name};
+    use eagermot::dataset::SceneResults;
     let ds = eagermot::dataset::sim::read_dataset(scene_dir)?;
     let name = scene_name(scene_dir)?;
     let scene = SimScene::new(name.clone(), &ds)?;
-    write_tracks(out, &scene, &format_track_frames(&scene, frames))?;
+    scene.write_results(out, &received_results(&scene, frames))?;
     println!(
         "{} track frames of scene {name} written to {}",
         frames.len(),

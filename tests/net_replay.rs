@@ -6,7 +6,7 @@ mod common;
 
 use common::assert_same;
 use common::net::*;
-use eagermot::app::offline::kitti::format_track_frames;
+use eagermot::app::offline::kitti::received_results;
 use eagermot::app::offline::kitti::track_and_evaluate;
 use eagermot::dataset::kitti::{Sources, load_sequence, split};
 use eagermot::eval::{Class, evaluate_kitti};
@@ -96,11 +96,7 @@ fn lockstep_replay_of_val_equals_offline() {
                 "{seq} step {i}: camera fused"
             );
         }
-        std::fs::write(
-            results.join(format!("{seq}.txt")),
-            format_track_frames(&s, &frames),
-        )
-        .unwrap();
+        received_results(&s, &frames).write(&results).unwrap();
     }
     let net = evaluate_kitti(&data, &results, &seqs, &Class::ALL).unwrap();
     let (off, _) = track_and_evaluate(&src, &seqs, &cfg, &[]).unwrap();

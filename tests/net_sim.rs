@@ -9,8 +9,7 @@ mod common;
 use common::assert_same;
 use common::net::*;
 use eagermot::app::offline::sim::{
-    SimScene, evaluate_scenes, format_track_frames, scene_inputs, text_inputs,
-    track_and_evaluate_scene,
+    SimScene, evaluate_scenes, received_results, scene_inputs, track_and_evaluate_scene,
 };
 use eagermot::dataset::sim::{Dataset, DatasetWriter, Sim, SimConfig, read_dataset};
 use eagermot::eval::Class;
@@ -37,8 +36,8 @@ fn write_scene(out: &Path, frames: usize) -> (PathBuf, Dataset) {
 }
 
 fn evaluate_frames(scene: &SimScene, frames: &[eagermot::net::wire::TrackFrame]) -> Report {
-    let files = text_inputs(scene, format_track_frames(scene, frames));
-    evaluate_scenes(vec![scene_inputs(scene, &files).unwrap()], &Class::ALL).unwrap()
+    let results = received_results(scene, frames);
+    evaluate_scenes(vec![scene_inputs(scene, &results).unwrap()], &Class::ALL).unwrap()
 }
 
 fn mota(r: &Report, c: Class) -> f64 {

@@ -4,7 +4,7 @@
 mod common;
 
 use common::net::*;
-use eagermot::app::offline::kitti::format_track_frames;
+use eagermot::app::offline::kitti::received_results;
 use eagermot::app::offline::kitti::track_and_evaluate;
 use eagermot::dataset::kitti::{Sources, load_sequence};
 use eagermot::eval::{Class, Report, evaluate_kitti};
@@ -34,11 +34,7 @@ fn samota(r: &Report, c: Class) -> f64 {
 fn evaluate_frames(data: &Path, seq: &str, frames: &[TrackFrame], dir: &Path) -> Report {
     let cfg = TrackerConfig::kitti();
     let s = load_sequence(&Sources::kitti(data), seq, &cfg).unwrap();
-    std::fs::write(
-        dir.join(format!("{seq}.txt")),
-        format_track_frames(&s, frames),
-    )
-    .unwrap();
+    received_results(&s, frames).write(dir).unwrap();
     evaluate_kitti(data, dir, &[seq.to_string()], &Class::ALL).unwrap()
 }
 

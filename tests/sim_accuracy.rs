@@ -8,13 +8,13 @@
 //!   and 2D-only updates keep tracks alive beyond the LiDAR range.
 
 use eagermot::app::offline::sim::{
-    SimScene, evaluate_scenes, format_gt, scene_inputs, track_and_evaluate_scene,
+    SimScene, evaluate_scenes, gt_lines, scene_inputs, track_and_evaluate_scene,
 };
+use eagermot::dataset::kitti::label::{ResultFile, TrackingLine};
 use eagermot::dataset::sim::{Dataset, Sim, SimConfig};
 use eagermot::eval::{Class, Report};
 use eagermot::tracking::config::TrackerConfig;
 use eagermot::tracking::rig::Rig;
-use std::path::PathBuf;
 
 fn dataset(preset: &str, seed: u64, frames: usize) -> Dataset {
     let config = SimConfig::preset(preset).unwrap();
@@ -27,25 +27,21 @@ fn dataset(preset: &str, seed: u64, frames: usize) -> Dataset {
 }
 
 /// The ground truth's lines as tracker lines (score 1), optionally moved along z_cam.
-fn gt_as_results(scene: &SimScene, shift_m: f64) -> Vec<(PathBuf, Option<String>)> {
-    let gt = format_gt(scene);
-    let convert = |text: &str| -> String {
-        text.lines()
-            .map(|l| {
-                let mut t: Vec<String> = l.split(' ').map(String::from).collect();
-                let z: f64 = t[15].parse().unwrap();
-                t[15] = format!("{}", z + shift_m);
-                format!("{} 1.0\n", t.join(" "))
-            })
-            .collect()
+fn gt_as_results(scene: &SimScene, shift_m: f64) -> Vec<ResultFile> {
+    let gt = gt_lines(scene);
+    let convert = |lines: Vec<TrackingLine>| {
+        let lines = lines.into_iter().map(|mut l| {
+            l.xyz[2] += shift_m;
+            l.score = Some(1.0);
+            l.n_fields = 18;
+            l
+        });
+        ResultFile::new("gt.txt", lines)
     };
-    let mut v = vec![(PathBuf::from("gt.txt"), Some(convert(&gt.lines_3d)))];
-    v.extend(
-        gt.lines_2d
-            .iter()
-            .map(|t| (PathBuf::from("gt2d.txt"), Some(convert(t)))),
-    );
-    v
+    std::iter::once(gt.lines_3d)
+        .chain(gt.lines_2d)
+        .map(convert)
+        .collect()
 }
 
 fn mota(rep: &Report, c: Class) -> f64 {

@@ -6,12 +6,11 @@
 //! camera peer per camera of the preset's rig (six on the surround rig), evaluated with the
 //! simulator's ground truth (`crate::app::offline::sim`).
 
-use crate::app::offline::kitti::format_track_frames;
-use crate::app::offline::kitti::track_and_evaluate_loaded;
+use crate::app::offline::kitti::{received_results, sequence_input, track_and_evaluate_loaded};
 use crate::app::replay::{ReplayOptions, replay_camera, replay_lidar};
 use crate::dataset::kitti::{Sources, load_sequence};
 use crate::error::{Error, Result};
-use crate::eval::{Class, Report, evaluate_kitti};
+use crate::eval::{Class, Report, evaluate_sequences};
 use crate::net::args::ZenohArgs;
 use crate::net::monitor::{Recorder, format_status, query_status};
 use crate::net::service::{ServiceConfig, TrackerService};
@@ -147,17 +146,12 @@ impl Source {
         &self,
         frames: &[crate::net::wire::TrackFrame],
         cfg: &crate::tracking::config::TrackerConfig,
-        work: &Path,
     ) -> Result<(Report, Report)> {
         match self {
             Source::Kitti { data, sequence } => {
-                let seq = std::slice::from_ref(&sequence.name);
-                let results = work.join("results");
-                std::fs::create_dir_all(&results).map_err(|e| Error::io(&results, e))?;
-                let file = results.join(format!("{}.txt", sequence.name));
-                std::fs::write(&file, format_track_frames(sequence, frames))
-                    .map_err(|e| Error::io(&file, e))?;
-                let network = evaluate_kitti(data, &results, seq, &Class::ALL)?;
+                let results = received_results(sequence, frames);
+                let input = sequence_input(sequence, data, results)?;
+                let network = evaluate_sequences(&[input], &Class::ALL)?;
                 let loaded = std::slice::from_ref(sequence.as_ref());
                 let (offline, _) = track_and_evaluate_loaded(loaded, data, cfg, &[])?;
                 Ok((network, offline))
@@ -165,9 +159,9 @@ impl Source {
             Source::Sim { name, ds } => {
                 use crate::app::offline::sim as se;
                 let scene = se::SimScene::new(name.clone(), ds)?;
-                let files = se::text_inputs(&scene, se::format_track_frames(&scene, frames));
+                let results = se::received_results(&scene, frames);
                 let network =
-                    se::evaluate_scenes(vec![se::scene_inputs(&scene, &files)?], &Class::ALL)?;
+                    se::evaluate_scenes(vec![se::scene_inputs(&scene, &results)?], &Class::ALL)?;
                 let (offline, _) = se::track_and_evaluate_scene(&scene, cfg, &[])?;
                 Ok((network, offline))
             }
@@ -289,7 +283,7 @@ pub async fn run_demo(o: &DemoOptions, work: &Path) -> Result<DemoReport> {
         let _ = s.close().await;
     }
 
-    let (network, offline) = source.evaluate(&frames, &cfg.tracker, work)?;
+    let (network, offline) = source.evaluate(&frames, &cfg.tracker)?;
     Ok(DemoReport {
         sequence: source.name(),
         network,

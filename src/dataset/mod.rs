@@ -1,15 +1,18 @@
 //! Datasets: their files read into the tracker's frames (with the rig's cameras), and tracking
 //! results written in their formats. KITTI tracking (`kitti`) and the project's simulator
 //! (`sim`, which writes its scenes in KITTI's formats). Each scene is a [`Scene`]: its name,
-//! cameras and frames, tracked the same way by [`track_scene`].
+//! cameras and frames, tracked the same way by [`track_scene`]; its results in the dataset's
+//! format are [`SceneResults`], in memory for the evaluator and as files at the edges.
 
 pub mod kitti;
 pub mod sim;
 
+use crate::error::Result;
 use crate::tracking::config::TrackerConfig;
 use crate::tracking::geometry::Camera;
-use crate::tracking::tracker::{FrameInput, TrackReport, Tracker, TrackerStats};
+use crate::tracking::tracker::{FrameInput, OutputTrack, TrackReport, Tracker, TrackerStats};
 use std::borrow::Cow;
+use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 /// What every dataset gives the tracker: a named scene (a KITTI sequence, a simulated scene),
@@ -20,6 +23,20 @@ pub trait Scene {
     fn cameras(&self) -> Vec<Camera>;
     /// The frames, with the tracker configuration's class indices.
     fn inputs(&self, cfg: &TrackerConfig) -> Cow<'_, [FrameInput]>;
+}
+
+/// A scene's results in its dataset's format: built in memory from reported tracks (what the
+/// evaluator takes), written to a results folder and read back from one.
+pub trait SceneResults: Scene {
+    /// The scene's results in memory.
+    type Results;
+    /// The reported tracks in the dataset's format.
+    fn results<'a>(&self, tracks: impl IntoIterator<Item = OutputTrack<'a>>) -> Self::Results;
+    /// Writes the results under `dir`; returns the files written.
+    fn write_results(&self, dir: &Path, results: &Self::Results) -> Result<Vec<PathBuf>>;
+    /// Reads the results written under `dir`: exactly what [`results`](Self::results) gave
+    /// (numbers as written); a missing file is an empty result, as the evaluators take it.
+    fn read_results(&self, dir: &Path) -> Result<Self::Results>;
 }
 
 /// A scene as a fresh tracker reported it.

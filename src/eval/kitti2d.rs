@@ -8,7 +8,7 @@ use super::{Class, EvalLine, SequenceInput};
 use crate::error::{Error, ParseError, Result};
 use crate::tracking::assignment::maximize;
 use serde::Serialize;
-use std::collections::HashMap;
+use std::collections::{BTreeMap, HashMap};
 
 /// Machine epsilon of f64, the reference's `np.finfo('float').eps`.
 const EPS: f64 = f64::EPSILON;
@@ -397,11 +397,12 @@ struct Alignment {
 
 /// HOTA's per-α matches of one sequence (on the aligned similarity, optimal per frame): TP
 /// count and summed similarity per α, and the matches of every id pair per α. FN and FP go
-/// into `acc` directly.
+/// into `acc` directly. The id pairs are kept in order, so that the association sums are
+/// added in the same order on every run (a hash map's order changed their last bits).
 struct HotaMatches {
     tp: [u64; N_ALPHA],
     loc: [f64; N_ALPHA],
-    counts: HashMap<(usize, usize), [u64; N_ALPHA]>,
+    counts: BTreeMap<(usize, usize), [u64; N_ALPHA]>,
 }
 
 /// The global alignment (B.4): potential matches `sim / (row sum + column sum − sim)` summed
@@ -461,7 +462,7 @@ fn hota_matches(s: &SeqB, al: &Alignment, acc: &mut HotaAcc) -> Result<HotaMatch
     let mut out = HotaMatches {
         tp: [0u64; N_ALPHA],
         loc: [0.0f64; N_ALPHA],
-        counts: HashMap::new(),
+        counts: BTreeMap::new(),
     };
     for fr in &s.frames {
         let (n, m) = (fr.gt.len(), fr.trk.len());

@@ -28,7 +28,9 @@ pub use kitti2d::Kitti2dResult;
 pub use kitti3d::{Kitti3dResult, SweepPoint};
 pub use report::{ClassReport, Report};
 
-use crate::dataset::kitti::label::{MAX_FRAMES, TrackingLine};
+use crate::dataset::kitti::label::{
+    MAX_FRAMES, TrackingLine, parse_tracking_text, read_optional_tracking_file, read_tracking_file,
+};
 use crate::error::{Error, ParseError, Result};
 use serde::Serialize;
 use std::path::{Path, PathBuf};
@@ -97,31 +99,41 @@ pub struct EvalLine {
     pub line_no: usize,
 }
 
+impl EvalLine {
+    /// The line as the evaluators see it; `None` for a type they do not know.
+    pub fn new(line: TrackingLine) -> Option<Self> {
+        let kind = line.kind.to_ascii_lowercase();
+        if !KNOWN_TYPES.contains(&kind.as_str()) {
+            return None;
+        }
+        Some(EvalLine {
+            line_no: line.line_no,
+            kind,
+            line,
+        })
+    }
+}
+
+/// The lines of known types and how many were skipped for an unknown type.
+pub fn eval_lines(lines: impl IntoIterator<Item = TrackingLine>) -> (Vec<EvalLine>, usize) {
+    let mut out = Vec::new();
+    let mut unknown = 0;
+    for l in lines {
+        match EvalLine::new(l) {
+            Some(e) => out.push(e),
+            None => unknown += 1,
+        }
+    }
+    (out, unknown)
+}
+
 /// Parses a whole tracking file. Returns the lines of known types and how many lines were
 /// skipped for an unknown type. Blank lines are skipped.
 pub fn parse_eval_lines(
     text: &str,
     path: &Path,
 ) -> std::result::Result<(Vec<EvalLine>, usize), ParseError> {
-    let mut out = Vec::new();
-    let mut unknown = 0;
-    for (i, raw) in text.lines().enumerate() {
-        if raw.trim().is_empty() {
-            continue;
-        }
-        let line = TrackingLine::parse(raw, path, i + 1)?;
-        let kind = line.kind.to_ascii_lowercase();
-        if !KNOWN_TYPES.contains(&kind.as_str()) {
-            unknown += 1;
-            continue;
-        }
-        out.push(EvalLine {
-            line,
-            kind,
-            line_no: i + 1,
-        });
-    }
-    Ok((out, unknown))
+    Ok(eval_lines(parse_tracking_text(text, path)?))
 }
 
 /// Everything the evaluators need about one sequence.
@@ -162,22 +174,34 @@ impl SequenceInput {
         }
     }
 
-    /// Reads `data_dir/label_02/<name>.txt` and `results_dir/<name>.txt` (missing = empty).
-    pub fn load(data_dir: &Path, results_dir: &Path, name: &str) -> Result<Self> {
-        let gt_path = data_dir.join("label_02").join(format!("{name}.txt"));
-        let text = crate::error::read_to_string(&gt_path)?;
-        let (gt, unknown_gt) = parse_eval_lines(&text, &gt_path)?;
-        let tracker_path = results_dir.join(format!("{name}.txt"));
-        let (tracker, unknown_trk) = match crate::error::read_optional(&tracker_path)? {
-            Some(text) => {
-                let (l, u) = parse_eval_lines(&text, &tracker_path)?;
-                (Some(l), u)
-            }
+    /// Builds a sequence from lines in memory, each list with the path its messages name
+    /// (`tracker` lines `None`: no result file). Lines of unknown types are skipped and counted.
+    pub fn from_lines(
+        name: impl Into<String>,
+        (gt_path, gt): (PathBuf, Vec<TrackingLine>),
+        (tracker_path, tracker): (PathBuf, Option<Vec<TrackingLine>>),
+    ) -> Self {
+        let (gt, unknown_gt) = eval_lines(gt);
+        let (tracker, unknown_trk) = match tracker.map(eval_lines) {
+            Some((l, u)) => (Some(l), u),
             None => (None, 0),
         };
         let mut s = SequenceInput::new(name, gt_path, gt, tracker_path, tracker);
         s.skipped_unknown = unknown_gt + unknown_trk;
-        Ok(s)
+        s
+    }
+
+    /// Reads `data_dir/label_02/<name>.txt` and `results_dir/<name>.txt` (missing = empty).
+    pub fn load(data_dir: &Path, results_dir: &Path, name: &str) -> Result<Self> {
+        let gt_path = data_dir.join("label_02").join(format!("{name}.txt"));
+        let gt = read_tracking_file(&gt_path)?;
+        let tracker_path = results_dir.join(format!("{name}.txt"));
+        let tracker = read_optional_tracking_file(&tracker_path)?;
+        Ok(SequenceInput::from_lines(
+            name,
+            (gt_path, gt),
+            (tracker_path, tracker),
+        ))
     }
 }
 

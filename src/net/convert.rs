@@ -8,7 +8,7 @@ use crate::net::wire::{
 };
 use crate::tracking::detection::{Detection2D, Detection3D};
 use crate::tracking::geometry::{Box2D, Box3D, Camera};
-use crate::tracking::tracker::{TrackReport, UpdateKind};
+use crate::tracking::tracker::{OutputTrack, TrackReport, UpdateKind};
 use nalgebra::{Matrix3x4, Matrix4};
 
 impl Pose {
@@ -142,21 +142,9 @@ pub fn track_msg(t: &TrackReport, class_names: &[String], camera_names: &[String
     }
 }
 
-/// A track of a received track frame as a dataset's result writer takes it.
-#[derive(Debug, Clone, PartialEq)]
-pub struct ReceivedTrack<'a> {
-    /// The frame number: the LiDAR batch's sequence number (a replay numbers sweeps by frame).
-    pub frame: u32,
-    pub id: u64,
-    pub class: &'a str,
-    /// The box in that frame's ego frame (the world box brought back with the frame's pose).
-    pub ego: Box3D,
-    pub score: f64,
-}
-
 /// The tracks of received track frames, in order; frames that no LiDAR sweep drove (no
 /// sequence number) are left out.
-pub fn received_tracks(frames: &[TrackFrame]) -> impl Iterator<Item = ReceivedTrack<'_>> {
+pub fn received_tracks(frames: &[TrackFrame]) -> impl Iterator<Item = OutputTrack<'_>> {
     frames.iter().flat_map(|f| {
         let frame = f.lidar_seq.and_then(|v| u32::try_from(v).ok());
         let ego_from_world = f
@@ -165,7 +153,7 @@ pub fn received_tracks(frames: &[TrackFrame]) -> impl Iterator<Item = ReceivedTr
             .try_inverse()
             .unwrap_or_else(Matrix4::identity);
         f.tracks.iter().filter_map(move |t| {
-            Some(ReceivedTrack {
+            Some(OutputTrack {
                 frame: frame?,
                 id: t.id,
                 class: &t.class,

@@ -77,6 +77,39 @@ pub struct TrackReport {
     pub matched2d: Option<(usize, Box2D)>,
 }
 
+/// One reported track at one frame as result files and remote consumers record it: what a
+/// tracker reported offline and what a monitor received over the network both come to this.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct OutputTrack<'a> {
+    /// The frame number (offline: the frame's index; over the network: the LiDAR batch's
+    /// sequence number).
+    pub frame: u32,
+    pub id: u64,
+    /// The class name of the tracker's configuration (`car`, `pedestrian`, ...).
+    pub class: &'a str,
+    /// The box in that frame's ego frame.
+    pub ego: Box3D,
+    pub score: f64,
+}
+
+/// The reported tracks of a run (`frames[k]`: the tracks reported at frame `k`) as
+/// [`OutputTrack`]s, class indices named by `class_names` (an index without a name, which a
+/// tracker never reports, is named `unknown`).
+pub fn output_tracks<'a>(
+    frames: &'a [Vec<TrackReport>],
+    class_names: &'a [String],
+) -> impl Iterator<Item = OutputTrack<'a>> {
+    frames.iter().enumerate().flat_map(move |(k, tracks)| {
+        tracks.iter().map(move |t| OutputTrack {
+            frame: u32::try_from(k).unwrap_or(u32::MAX),
+            id: t.id,
+            class: class_names.get(t.class).map_or("unknown", String::as_str),
+            ego: t.ego,
+            score: t.score,
+        })
+    })
+}
+
 /// Counters of one tracker's life.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub struct TrackerStats {

@@ -1,13 +1,15 @@
 //! Offline runs over a dataset on disk: what `eagermot track` does, as a library function.
 
-use crate::dataset::kitti::sequence::{Sequence, kitti_type, push_kitti_line};
-use crate::dataset::kitti::{
-    SequenceResult, Sources, load_sequence, track_sequence, write_results,
-};
+use crate::dataset::SceneResults;
+use crate::dataset::kitti::label::ResultFile;
+use crate::dataset::kitti::sequence::Sequence;
+use crate::dataset::kitti::{SequenceResult, Sources, load_sequence, track_sequence};
 use crate::error::Result;
+use crate::eval::{Class, SequenceInput, evaluate_sequences};
 use crate::net::convert::received_tracks;
 use crate::net::wire::TrackFrame;
 use crate::tracking::config::TrackerConfig;
+use crate::tracking::tracker::output_tracks;
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::PathBuf;
 use std::time::Duration;
@@ -112,7 +114,7 @@ pub fn track_kitti(opts: &TrackOptions) -> Result<TrackSummary> {
         let s = load_sequence(&opts.sources, seq, &opts.config)?;
         let mut r = track_sequence(&s, &opts.config);
         apply_min_score(&mut r, &opts.min_score);
-        write_results(&opts.out, &s, &r, &names)?;
+        s.write_results(&opts.out, &s.results(output_tracks(&r.frames, &names)))?;
         sum.add(&s, &r);
         sum.skipped_lines += s.skipped.count;
         for w in &s.warnings {
@@ -152,42 +154,40 @@ pub fn track_and_evaluate_loaded(
     config: &TrackerConfig,
     min_score: &[f64],
 ) -> Result<(crate::eval::Report, TrackSummary)> {
-    use crate::eval::{Class, SequenceInput, evaluate_sequences, parse_eval_lines};
     let names = config.class_names();
     let mut inputs = Vec::with_capacity(sequences.len());
     let mut sum = TrackSummary::default();
     let mut time = Duration::ZERO;
     for s in sequences {
-        let seq = &s.name;
         let mut r = track_sequence(s, config);
         apply_min_score(&mut r, min_score);
         time += r.tracker_time;
         sum.add(s, &r);
-        let text = crate::dataset::kitti::sequence::format_results(s, &r, &names);
-        let out_name = std::path::PathBuf::from(format!("<memory>/{seq}.txt"));
-        let (lines, _) = parse_eval_lines(&text, &out_name)?;
-        let gt_path = data.join("label_02").join(format!("{seq}.txt"));
-        let (gt, _) = parse_eval_lines(&crate::error::read_to_string(&gt_path)?, &gt_path)?;
-        inputs.push(SequenceInput::new(
-            seq.clone(),
-            gt_path,
-            gt,
-            out_name,
-            Some(lines),
-        ));
+        let results = s.results(output_tracks(&r.frames, &names));
+        inputs.push(sequence_input(s, data, results)?);
     }
     sum.finish(time);
     Ok((evaluate_sequences(&inputs, &Class::ALL)?, sum))
 }
 
-/// Formats track frames received over the network as KITTI lines: the frame number is the
-/// LiDAR batch's sequence number (the replay numbers sweeps by frame), the ego-frame box the
-/// world box brought back with the frame's ego pose.
-pub fn format_track_frames(seq: &Sequence, frames: &[TrackFrame]) -> String {
-    let mut s = String::new();
-    for t in received_tracks(frames) {
-        let ty = kitti_type(t.class);
-        push_kitti_line(&mut s, seq, t.frame, t.id, &ty, &t.ego, t.score);
-    }
-    s
+/// The evaluator's input of a sequence: its ground truth from `<data>/label_02` and the
+/// tracker's results.
+pub fn sequence_input(
+    seq: &Sequence,
+    data: &std::path::Path,
+    results: ResultFile,
+) -> Result<SequenceInput> {
+    let gt_path = data.join("label_02").join(seq.result_path());
+    let gt = crate::dataset::kitti::label::read_tracking_file(&gt_path)?;
+    Ok(SequenceInput::from_lines(
+        seq.name.clone(),
+        (gt_path, gt),
+        (results.path, results.lines),
+    ))
+}
+
+/// Track frames received over the network as the sequence's KITTI result file (see
+/// [`received_tracks`] for the frame numbers and boxes).
+pub fn received_results(seq: &Sequence, frames: &[TrackFrame]) -> ResultFile {
+    seq.results(received_tracks(frames))
 }

@@ -18,16 +18,19 @@
 //! tracker reports them as cars). Results live in `<out>/<scene>.txt` (3D) and
 //! `<out>/<camera>/<scene>.txt` (2D).
 
+use crate::dataset::SceneResults;
+use crate::dataset::kitti::label::{ResultFile, TrackingLine, as_written};
 use crate::dataset::kitti::sequence::kitti_type;
 use crate::dataset::sim::{Dataset, GtObject, SimClass, SimConfig};
 use crate::error::{Error, Result};
-use crate::eval::{Class, Report, SequenceInput, evaluate_protocols, parse_eval_lines};
+use crate::eval::{Class, Report, SequenceInput, evaluate_protocols};
 use crate::net::convert::received_tracks;
 use crate::tracking::config::TrackerConfig;
 use crate::tracking::geometry::{Box2D, Box3D, Camera, wrap_angle};
-use crate::tracking::tracker::{FrameInput, TrackReport, TrackerStats, UpdateKind};
+use crate::tracking::tracker::{
+    FrameInput, OutputTrack, TrackReport, TrackerStats, UpdateKind, output_tracks,
+};
 use std::borrow::Cow;
-use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
@@ -134,7 +137,7 @@ pub fn gt_type(c: SimClass) -> &'static str {
 
 /// The fields of one KITTI line besides the 3D box.
 struct Head<'a> {
-    frame: usize,
+    frame: u32,
     id: u64,
     ty: &'a str,
     /// The occlusion level: 0, or 3 for ignored ground truth.
@@ -143,39 +146,58 @@ struct Head<'a> {
     score: Option<f64>,
 }
 
-/// Appends one KITTI line: the box in the virtual ego-aligned camera frame, `bbox` as given.
-fn push_line(out: &mut String, h: &Head, bbox: Option<Box2D>, b: &Box3D) {
+/// One KITTI line: the box in the virtual ego-aligned camera frame, `bbox` as given (zero
+/// when `None`), alpha 0.
+fn sim_line(h: &Head, bbox: Option<Box2D>, b: &Box3D) -> TrackingLine {
     let [l, w, ht] = b.size;
-    let (x, y, z) = (-b.center[1], -(b.center[2] - ht / 2.0), b.center[0]);
-    let ry = wrap_angle(-b.yaw - std::f64::consts::FRAC_PI_2);
-    let bb = bbox.map_or([0.0; 4], |p| [p.x1, p.y1, p.x2, p.y2]);
-    let _ = write!(
-        out,
-        "{} {} {} 0 {} 0 {:.3} {:.3} {:.3} {:.3} {ht:.4} {w:.4} {l:.4} {x:.4} {y:.4} {z:.4} {ry:.5}",
-        h.frame, h.id, h.ty, h.occ, bb[0], bb[1], bb[2], bb[3]
-    );
-    match h.score {
-        Some(s) => {
-            let _ = writeln!(out, " {s:.6}");
-        }
-        None => out.push('\n'),
+    TrackingLine {
+        frame: h.frame,
+        track_id: i64::try_from(h.id).unwrap_or(i64::MAX),
+        kind: h.ty.to_string(),
+        trunc: 0.0,
+        occ: f64::from(h.occ),
+        alpha: 0.0,
+        bbox: bbox.map_or([0.0; 4], |p| [p.x1, p.y1, p.x2, p.y2]),
+        hwl: [ht, w, l],
+        xyz: [-b.center[1], -(b.center[2] - ht / 2.0), b.center[0]],
+        ry: wrap_angle(-b.yaw - std::f64::consts::FRAC_PI_2),
+        score: h.score,
+        n_fields: if h.score.is_some() { 18 } else { 17 },
+        line_no: 0,
     }
 }
 
-/// KITTI text of a scene: the 3D sequence and one 2D sequence per camera.
+/// KITTI lines of a scene: the 3D sequence and one 2D sequence per camera.
 #[derive(Debug, Clone, Default, PartialEq)]
-pub struct SceneText {
-    pub lines_3d: String,
-    pub lines_2d: Vec<String>,
+pub struct SceneLines {
+    pub lines_3d: Vec<TrackingLine>,
+    pub lines_2d: Vec<Vec<TrackingLine>>,
 }
 
-/// The ground truth of a scene as KITTI label lines (17 fields).
-pub fn format_gt(scene: &SimScene) -> SceneText {
+impl SceneLines {
+    fn new(cameras: usize) -> Self {
+        Self {
+            lines_3d: Vec::new(),
+            lines_2d: vec![Vec::new(); cameras],
+        }
+    }
+
+    /// As result files (3D, then per camera) at the scene's result paths.
+    fn into_files(self, scene: &SimScene) -> Vec<ResultFile> {
+        let lines = std::iter::once(self.lines_3d).chain(self.lines_2d);
+        scene
+            .result_paths()
+            .into_iter()
+            .zip(lines)
+            .map(|(p, l)| ResultFile::new(p, l))
+            .collect()
+    }
+}
+
+/// The ground truth of a scene as KITTI label lines (17 fields), quantized as written.
+pub fn gt_lines(scene: &SimScene) -> SceneLines {
     let n = scene.cameras.len();
-    let mut t = SceneText {
-        lines_3d: String::new(),
-        lines_2d: vec![String::new(); n],
-    };
+    let mut t = SceneLines::new(n);
     for f in &scene.ds.frames {
         let ego_from_world = f.ego_from_world();
         for g in &f.gt {
@@ -186,22 +208,26 @@ pub fn format_gt(scene: &SimScene) -> SceneText {
                 .collect();
             let any = in_range && (scene.lidar_sees(&ego, g) || seen.iter().any(|&s| s));
             let mut h = Head {
-                frame: f.index,
+                frame: u32::try_from(f.index).unwrap_or(u32::MAX),
                 id: g.id,
                 ty: gt_type(g.class),
                 occ: if any { 0 } else { 3 },
                 score: None,
             };
-            push_line(&mut t.lines_3d, &h, scene.largest_projection(&ego), &ego);
+            t.lines_3d
+                .push(sim_line(&h, scene.largest_projection(&ego), &ego));
             for (c, lines) in t.lines_2d.iter_mut().enumerate() {
                 if let Some(b) = g.boxes2d[c] {
                     h.occ = if seen[c] { 0 } else { 3 };
-                    push_line(lines, &h, Some(b), &ego);
+                    lines.push(sim_line(&h, Some(b), &ego));
                 }
             }
         }
     }
-    t
+    SceneLines {
+        lines_3d: as_written(t.lines_3d),
+        lines_2d: t.lines_2d.into_iter().map(as_written).collect(),
+    }
 }
 
 impl crate::dataset::Scene for SimScene<'_> {
@@ -218,103 +244,64 @@ impl crate::dataset::Scene for SimScene<'_> {
     }
 }
 
-/// Tracker output of a scene (`frames[k]`: the tracks reported at frame `k`) as KITTI result
-/// lines (18 fields).
-pub fn format_tracks(
-    scene: &SimScene,
-    frames: &[Vec<TrackReport>],
-    class_names: &[String],
-) -> SceneText {
-    let types: Vec<String> = class_names.iter().map(|c| kitti_type(c)).collect();
-    format_lines(
-        scene,
-        frames.iter().enumerate().flat_map(|(k, tracks)| {
-            let types = &types;
-            tracks.iter().map(move |r| {
-                let ty = types.get(r.class).map_or("Unknown", String::as_str);
-                (k, r.id, ty.to_string(), r.ego, r.score)
-            })
-        }),
-    )
-}
+impl SceneResults for SimScene<'_> {
+    /// `<scene>.txt` (3D: every track, the 2D box its largest projection), then
+    /// `<camera>/<scene>.txt` per camera (2D: the tracks that project into that camera).
+    type Results = Vec<ResultFile>;
 
-/// Track frames received over the network as KITTI result lines: the frame is the LiDAR
-/// batch's sequence number (a replay numbers sweeps by frame), the ego-frame box the world box
-/// brought back with the frame's ego pose.
-pub fn format_track_frames(scene: &SimScene, frames: &[crate::net::wire::TrackFrame]) -> SceneText {
-    format_lines(
-        scene,
-        received_tracks(frames)
-            .map(|t| (t.frame as usize, t.id, kitti_type(t.class), t.ego, t.score)),
-    )
-}
-
-/// `(frame, id, KITTI type, ego box, score)` as KITTI lines, 3D and per camera.
-fn format_lines(
-    scene: &SimScene,
-    tracks: impl Iterator<Item = (usize, u64, String, Box3D, f64)>,
-) -> SceneText {
-    let mut t = SceneText {
-        lines_3d: String::new(),
-        lines_2d: vec![String::new(); scene.cameras.len()],
-    };
-    for (frame, id, ty, ego, score) in tracks {
-        let h = Head {
-            frame,
-            id,
-            ty: &ty,
-            occ: 0,
-            score: Some(score),
-        };
-        push_line(&mut t.lines_3d, &h, scene.largest_projection(&ego), &ego);
-        for (c, cam) in scene.cameras.iter().enumerate() {
-            if let Some(b) = cam.project_box(&ego) {
-                push_line(&mut t.lines_2d[c], &h, Some(b), &ego);
+    fn results<'a>(&self, tracks: impl IntoIterator<Item = OutputTrack<'a>>) -> Vec<ResultFile> {
+        let mut t = SceneLines::new(self.cameras.len());
+        for tr in tracks {
+            let ty = kitti_type(tr.class);
+            let h = Head {
+                frame: tr.frame,
+                id: tr.id,
+                ty: &ty,
+                occ: 0,
+                score: Some(tr.score),
+            };
+            let ego = &tr.ego;
+            t.lines_3d
+                .push(sim_line(&h, self.largest_projection(ego), ego));
+            for (c, cam) in self.cameras.iter().enumerate() {
+                if let Some(b) = cam.project_box(ego) {
+                    t.lines_2d[c].push(sim_line(&h, Some(b), ego));
+                }
             }
         }
+        t.into_files(self)
     }
-    t
-}
 
-/// The result files of a scene under `dir`: `<dir>/<scene>.txt` (3D), then
-/// `<dir>/<camera>/<scene>.txt` for each camera.
-pub fn result_paths(dir: &Path, scene: &SimScene) -> Vec<PathBuf> {
-    let file = format!("{}.txt", scene.name);
-    std::iter::once(dir.join(&file))
-        .chain(scene.cameras.iter().map(|c| dir.join(&c.name).join(&file)))
-        .collect()
-}
-
-/// The evaluator's inputs of a scene from formatted tracker text (paths for messages only).
-pub fn text_inputs(scene: &SimScene, text: SceneText) -> Vec<(PathBuf, Option<String>)> {
-    let texts = std::iter::once(text.lines_3d).chain(text.lines_2d);
-    result_paths(Path::new("<memory>"), scene)
-        .into_iter()
-        .zip(texts.map(Some))
-        .collect()
-}
-
-/// Writes the result files of [`result_paths`].
-pub fn write_tracks(out: &Path, scene: &SimScene, text: &SceneText) -> Result<()> {
-    let texts = std::iter::once(&text.lines_3d).chain(&text.lines_2d);
-    for (p, t) in result_paths(out, scene).into_iter().zip(texts) {
-        if let Some(dir) = p.parent() {
-            std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
-        }
-        std::fs::write(&p, t).map_err(|e| Error::io(&p, e))?;
+    fn write_results(&self, dir: &Path, results: &Vec<ResultFile>) -> Result<Vec<PathBuf>> {
+        results.iter().map(|f| f.write(dir)).collect()
     }
-    Ok(())
+
+    fn read_results(&self, dir: &Path) -> Result<Vec<ResultFile>> {
+        self.result_paths()
+            .iter()
+            .map(|p| ResultFile::read(dir, p))
+            .collect()
+    }
 }
 
-/// Reads what [`write_tracks`] wrote; a missing file is `None` (evaluated as empty).
-pub fn read_tracks(results: &Path, scene: &SimScene) -> Result<Vec<(PathBuf, Option<String>)>> {
-    result_paths(results, scene)
-        .into_iter()
-        .map(|p| {
-            let t = crate::error::read_optional(&p)?;
-            Ok((p, t))
-        })
-        .collect()
+impl SimScene<'_> {
+    /// The result files of the scene in a results folder: `<scene>.txt` (3D), then
+    /// `<camera>/<scene>.txt` for each camera.
+    pub fn result_paths(&self) -> Vec<PathBuf> {
+        let file = format!("{}.txt", self.name);
+        std::iter::once(PathBuf::from(&file))
+            .chain(self.cameras.iter().map(|c| Path::new(&c.name).join(&file)))
+            .collect()
+    }
+}
+
+/// Track frames received over the network as the scene's result files (see
+/// [`received_tracks`] for the frame numbers and boxes).
+pub fn received_results(
+    scene: &SimScene,
+    frames: &[crate::net::wire::TrackFrame],
+) -> Vec<ResultFile> {
+    scene.results(received_tracks(frames))
 }
 
 /// The scene name of a dataset folder: its last component.
@@ -330,34 +317,13 @@ pub fn scene_name(dir: &Path) -> Result<String> {
         })
 }
 
-/// The evaluator's sequences of one scene: `(3D, per-camera 2D)`. `tracks` holds the 3D
-/// file and then one file per camera, as (path for messages, text; `None` = missing).
+/// The evaluator's sequences of one scene: `(3D, per-camera 2D)`, from the scene's result
+/// files (the 3D file, then one per camera, as [`SceneResults::results`] or
+/// [`SceneResults::read_results`] give them).
 pub fn scene_inputs(
     scene: &SimScene,
-    tracks: &[(PathBuf, Option<String>)],
+    tracks: &[ResultFile],
 ) -> Result<(SequenceInput, Vec<SequenceInput>)> {
-    let gt = format_gt(scene);
-    let n_frames = u32::try_from(scene.ds.frames.len())
-        .map_err(|_| Error::Data(format!("scene {}: too many frames", scene.name)))?;
-    let make = |name: String, gt_text: &str, trk: &(PathBuf, Option<String>)| {
-        let gt_path = PathBuf::from(format!("<ground truth of {name}>"));
-        let (gt_lines, _) = parse_eval_lines(gt_text, &gt_path)?;
-        let (trk_lines, unknown) = match &trk.1 {
-            Some(t) => {
-                let (mut l, u) = parse_eval_lines(t, &trk.0)?;
-                if let Some(m) = scene.max_range {
-                    // Back from the virtual camera frame: x_ego = z, y_ego = −x.
-                    l.retain(|e| scene.lidar_distance(e.line.xyz[2], -e.line.xyz[0]) <= m + 1.0);
-                }
-                (Some(l), u)
-            }
-            None => (None, 0),
-        };
-        let mut s = SequenceInput::new(name, gt_path, gt_lines, trk.0.clone(), trk_lines);
-        s.n_frames = n_frames;
-        s.skipped_unknown = unknown;
-        Ok::<_, Error>(s)
-    };
     if tracks.len() != scene.cameras.len() + 1 {
         return Err(Error::Data(format!(
             "scene {}: {} result files for {} cameras",
@@ -366,19 +332,29 @@ pub fn scene_inputs(
             scene.cameras.len()
         )));
     }
-    let s3 = make(scene.name.clone(), &gt.lines_3d, &tracks[0])?;
+    let n_frames = u32::try_from(scene.ds.frames.len())
+        .map_err(|_| Error::Data(format!("scene {}: too many frames", scene.name)))?;
+    let make = |name: String, gt: Vec<TrackingLine>, trk: &ResultFile| {
+        let gt_path = PathBuf::from(format!("<ground truth of {name}>"));
+        let mut s =
+            SequenceInput::from_lines(name, (gt_path, gt), (trk.path.clone(), trk.lines.clone()));
+        s.n_frames = n_frames;
+        if let Some(m) = scene.max_range {
+            // Back from the virtual camera frame: x_ego = z, y_ego = −x.
+            s.tracker
+                .retain(|e| scene.lidar_distance(e.line.xyz[2], -e.line.xyz[0]) <= m + 1.0);
+        }
+        s
+    };
+    let gt = gt_lines(scene);
+    let s3 = make(scene.name.clone(), gt.lines_3d, &tracks[0]);
     let s2 = scene
         .cameras
         .iter()
-        .enumerate()
-        .map(|(c, cam)| {
-            make(
-                format!("{}/{}", scene.name, cam.name),
-                &gt.lines_2d[c],
-                &tracks[c + 1],
-            )
-        })
-        .collect::<Result<Vec<_>>>()?;
+        .zip(gt.lines_2d)
+        .zip(&tracks[1..])
+        .map(|((cam, gt), trk)| make(format!("{}/{}", scene.name, cam.name), gt, trk))
+        .collect();
     Ok((s3, s2))
 }
 
@@ -469,12 +445,13 @@ pub fn track_and_evaluate_scenes(
     cfg: &TrackerConfig,
     min_score: &[f64],
 ) -> Result<(Report, Vec<SimTrackSummary>)> {
+    let names = cfg.class_names();
     let mut inputs = Vec::with_capacity(scenes.len());
     let mut sums = Vec::with_capacity(scenes.len());
     for scene in scenes {
         let (frames, sum) = track_scene(scene, cfg, min_score);
-        let files = text_inputs(scene, format_tracks(scene, &frames, &cfg.class_names()));
-        inputs.push(scene_inputs(scene, &files)?);
+        let results = scene.results(output_tracks(&frames, &names));
+        inputs.push(scene_inputs(scene, &results)?);
         sums.push(sum);
     }
     Ok((evaluate_scenes(inputs, &Class::ALL)?, sums))

@@ -7,7 +7,5 @@ pub mod oxts;
 pub mod sequence;
 pub mod split;
 
-pub use sequence::{
-    Sequence, SequenceResult, Sources, load_sequence, track_sequence, write_results,
-};
+pub use sequence::{Sequence, SequenceResult, Sources, load_sequence, track_sequence};
 pub use split::{TRAIN, VAL, split};

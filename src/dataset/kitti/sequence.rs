@@ -5,16 +5,16 @@ use super::calib::{Calib, read_image_sizes};
 use super::detections::{
     CamDetection2D, CamDetection3D, Skipped, by_frame, read_det2d, read_det3d,
 };
+use super::label::{ResultFile, TrackingLine};
 use super::oxts::{read_oxts, velo_poses};
-use crate::dataset::{Scene, track_scene};
+use crate::dataset::{Scene, SceneResults, track_scene};
 use crate::error::{Error, Result};
 use crate::tracking::config::TrackerConfig;
 use crate::tracking::detection::{Detection2D, Detection3D};
-use crate::tracking::geometry::{Box2D, Box3D, Camera, wrap_angle};
-use crate::tracking::tracker::{FrameInput, TrackReport, TrackerStats};
+use crate::tracking::geometry::{Box2D, Camera, wrap_angle};
+use crate::tracking::tracker::{FrameInput, OutputTrack, TrackReport, TrackerStats};
 use nalgebra::Matrix4;
 use std::borrow::Cow;
-use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
@@ -253,56 +253,51 @@ pub fn kitti_type(class: &str) -> String {
     }
 }
 
-/// Appends one KITTI tracking line for an ego-frame box, if it projects into image_02:
-/// `frame id type 0 0 alpha x1 y1 x2 y2 h w l x y z ry score`, the 3D box in that frame's
-/// camera frame, the 2D box the clipped projection of the 3D box. Returns whether it was written
-/// (KITTI labels only objects in the camera's view).
-pub fn push_kitti_line(
-    out: &mut String,
-    seq: &Sequence,
-    frame: u32,
-    id: u64,
-    kitti_type: &str,
-    ego: &Box3D,
-    score: f64,
-) -> bool {
-    let Some(b2) = seq.camera.project_box(ego) else {
-        return false;
-    };
-    let (xyz, hwl, ry) = seq.calib.ego_box_to_cam(ego);
+/// The KITTI tracking line of an ego-frame box, if it projects into image_02 (KITTI labels
+/// only objects in the camera's view): the 3D box in that frame's camera frame, the 2D box the
+/// clipped projection of the 3D box, truncation and occlusion 0.
+pub fn kitti_line(seq: &Sequence, t: &OutputTrack) -> Option<TrackingLine> {
+    let b2 = seq.camera.project_box(&t.ego)?;
+    let (xyz, hwl, ry) = seq.calib.ego_box_to_cam(&t.ego);
     let ry = wrap_angle(ry);
-    let alpha = wrap_angle(ry - xyz[0].atan2(xyz[2]));
-    let _ = writeln!(
-        out,
-        "{frame} {id} {kitti_type} 0 0 {alpha:.6} {:.6} {:.6} {:.6} {:.6} {:.6} {:.6} {:.6} {:.6} {:.6} {:.6} {ry:.6} {score:.6}",
-        b2.x1, b2.y1, b2.x2, b2.y2, hwl[0], hwl[1], hwl[2], xyz[0], xyz[1], xyz[2]
-    );
-    true
+    Some(TrackingLine {
+        frame: t.frame,
+        track_id: i64::try_from(t.id).unwrap_or(i64::MAX),
+        kind: kitti_type(t.class),
+        trunc: 0.0,
+        occ: 0.0,
+        alpha: wrap_angle(ry - xyz[0].atan2(xyz[2])),
+        bbox: [b2.x1, b2.y1, b2.x2, b2.y2],
+        hwl,
+        xyz,
+        ry,
+        score: Some(t.score),
+        n_fields: 18,
+        line_no: 0,
+    })
 }
 
-/// Formats a sequence's results as KITTI tracking lines (see [`push_kitti_line`]).
-pub fn format_results(seq: &Sequence, result: &SequenceResult, class_names: &[String]) -> String {
-    let types: Vec<String> = class_names.iter().map(|c| kitti_type(c)).collect();
-    let mut s = String::new();
-    for (f, tracks) in result.frames.iter().enumerate() {
-        for t in tracks {
-            let ty = types.get(t.class).map_or("Unknown", String::as_str);
-            push_kitti_line(&mut s, seq, f as u32, t.id, ty, &t.ego, t.score);
-        }
+impl SceneResults for Sequence {
+    /// `<seq>.txt`: the tracks in image_02's view as KITTI tracking lines.
+    type Results = ResultFile;
+
+    fn results<'a>(&self, tracks: impl IntoIterator<Item = OutputTrack<'a>>) -> ResultFile {
+        let lines = tracks.into_iter().filter_map(|t| kitti_line(self, &t));
+        ResultFile::new(self.result_path(), lines)
     }
-    s
+
+    fn write_results(&self, dir: &Path, results: &ResultFile) -> Result<Vec<PathBuf>> {
+        Ok(vec![results.write(dir)?])
+    }
+
+    fn read_results(&self, dir: &Path) -> Result<ResultFile> {
+        ResultFile::read(dir, &self.result_path())
+    }
 }
 
-/// Writes `<out>/<seq>.txt`.
-pub fn write_results(
-    out: &Path,
-    seq: &Sequence,
-    result: &SequenceResult,
-    class_names: &[String],
-) -> Result<PathBuf> {
-    std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
-    let path = out.join(format!("{}.txt", seq.name));
-    std::fs::write(&path, format_results(seq, result, class_names))
-        .map_err(|e| Error::io(&path, e))?;
-    Ok(path)
+impl Sequence {
+    /// The result file's path in a results folder: `NNNN.txt`.
+    pub fn result_path(&self) -> PathBuf {
+        PathBuf::from(format!("{}.txt", self.name))
+    }
 }
