@@ -22,6 +22,33 @@ impl ParseError {
     }
 }
 
+/// A configuration (tracker parameters, a rig, a simulated scene) that does not parse or holds
+/// a value out of its range.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ConfigError {
+    /// The TOML does not parse or does not fit the schema (an unknown or a missing field).
+    #[error("{0}")]
+    Syntax(String),
+    /// A value out of its range: the field (`classes.car.max_age`) and what is wrong with it.
+    #[error("{field} {problem}")]
+    Invalid { field: String, problem: String },
+}
+
+impl ConfigError {
+    /// The value of `field` is out of range: `problem` says how (`must be ≥ 1, is 0`).
+    pub fn invalid(field: impl Into<String>, problem: impl Into<String>) -> Self {
+        ConfigError::Invalid {
+            field: field.into(),
+            problem: problem.into(),
+        }
+    }
+
+    /// A TOML parse or schema error.
+    pub fn syntax(e: impl std::fmt::Display) -> Self {
+        ConfigError::Syntax(e.to_string())
+    }
+}
+
 /// Errors of the library.
 #[derive(Debug, thiserror::Error)]
 pub enum Error {

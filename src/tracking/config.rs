@@ -2,7 +2,7 @@
 //! class name (`[classes.car] fusion_iou = 0.01`). Checked at load time; an error names the
 //! field. Every field is documented in `config/kitti.toml`.
 
-use crate::error::{Error, Result};
+use crate::error::{ConfigError, Error, Result};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -162,8 +162,8 @@ impl TrackerConfig {
     }
 
     /// Parses and checks TOML text; the error names the field.
-    pub fn from_toml(text: &str) -> std::result::Result<Self, String> {
-        let cfg: TrackerConfig = toml::from_str(text).map_err(|e| e.to_string())?;
+    pub fn from_toml(text: &str) -> std::result::Result<Self, ConfigError> {
+        let cfg: TrackerConfig = toml::from_str(text).map_err(ConfigError::syntax)?;
         cfg.validate()?;
         Ok(cfg)
     }
@@ -178,10 +178,13 @@ impl TrackerConfig {
     }
 
     /// Checks every value; the error names the field.
-    pub fn validate(&self) -> std::result::Result<(), String> {
+    pub fn validate(&self) -> std::result::Result<(), ConfigError> {
         let t = &self.tracker;
         if !(t.frame_period.is_finite() && t.frame_period > 0.0) {
-            return Err("tracker.frame_period must be a positive number of seconds".into());
+            return Err(ConfigError::invalid(
+                "tracker.frame_period",
+                "must be a positive number of seconds",
+            ));
         }
         let k = &self.kalman;
         for (name, v) in [
@@ -192,11 +195,17 @@ impl TrackerConfig {
             ("kalman.r", k.r),
         ] {
             if !(v.is_finite() && v > 0.0) {
-                return Err(format!("{name} must be positive and finite, is {v}"));
+                return Err(ConfigError::invalid(
+                    name,
+                    format!("must be positive and finite, is {v}"),
+                ));
             }
         }
         if self.classes.is_empty() {
-            return Err("classes: at least one class is needed".into());
+            return Err(ConfigError::invalid(
+                "classes",
+                "must hold at least one class",
+            ));
         }
         for (name, c) in &self.classes {
             for (field, v) in [
@@ -207,7 +216,10 @@ impl TrackerConfig {
                 ("second_stage_iou", c.second_stage_iou),
             ] {
                 if !v.is_finite() {
-                    return Err(format!("classes.{name}.{field} must be finite"));
+                    return Err(ConfigError::invalid(
+                        format!("classes.{name}.{field}"),
+                        "must be finite",
+                    ));
                 }
             }
             for (field, v) in [
@@ -215,23 +227,32 @@ impl TrackerConfig {
                 ("second_stage_iou", c.second_stage_iou),
             ] {
                 if !(0.0..=1.0).contains(&v) {
-                    return Err(format!(
-                        "classes.{name}.{field} is an IoU in [0, 1], is {v}"
+                    return Err(ConfigError::invalid(
+                        format!("classes.{name}.{field}"),
+                        format!("is an IoU in [0, 1], is {v}"),
                     ));
                 }
             }
             if c.first_stage_threshold < 0.0 {
-                return Err(format!("classes.{name}.first_stage_threshold must be ≥ 0"));
+                return Err(ConfigError::invalid(
+                    format!("classes.{name}.first_stage_threshold"),
+                    "must be ≥ 0",
+                ));
             }
             if c.report_coasting >= c.max_age {
-                return Err(format!(
-                    "classes.{name}.report_coasting must be < max_age (a track unmatched for \
-                     max_age frames is dead), is {}",
-                    c.report_coasting
+                return Err(ConfigError::invalid(
+                    format!("classes.{name}.report_coasting"),
+                    format!(
+                        "must be < max_age (a track unmatched for max_age frames is dead), is {}",
+                        c.report_coasting
+                    ),
                 ));
             }
             if c.max_age == 0 {
-                return Err(format!("classes.{name}.max_age must be ≥ 1"));
+                return Err(ConfigError::invalid(
+                    format!("classes.{name}.max_age"),
+                    "must be ≥ 1",
+                ));
             }
         }
         Ok(())
@@ -302,9 +323,15 @@ mod tests {
         let text = include_str!("../../config/kitti.toml")
             .replace("fusion_iou = 0.01", "fusion_iou = 1.5");
         let e = TrackerConfig::from_toml(&text).unwrap_err();
-        assert!(e.contains("fusion_iou"), "{e}");
+        assert!(
+            matches!(&e, ConfigError::Invalid { field, .. } if field.ends_with(".fusion_iou")),
+            "{e}"
+        );
         let text = include_str!("../../config/kitti.toml").replace("max_age = 3", "max_agee = 3");
         let e = TrackerConfig::from_toml(&text).unwrap_err();
-        assert!(e.contains("max_agee"), "{e}");
+        assert!(
+            matches!(&e, ConfigError::Syntax(m) if m.contains("max_agee")),
+            "{e}"
+        );
     }
 }

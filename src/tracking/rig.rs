@@ -10,7 +10,7 @@
 //! means no rotation. A camera's image frame is then the optical frame (x right, y down,
 //! z forward) of its body frame.
 
-use crate::error::{Error, Result};
+use crate::error::{ConfigError, Error, Result};
 use crate::tracking::geometry::Camera;
 use nalgebra::{Matrix3, Matrix3x4, Matrix4, Quaternion, UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
@@ -71,22 +71,28 @@ impl Pose {
         [d[0], d[1], d[2]]
     }
 
-    fn validate(&self, field: &str) -> std::result::Result<(), String> {
+    fn validate(&self, field: &str) -> std::result::Result<(), ConfigError> {
         if self.translation.iter().any(|v| !v.is_finite()) {
-            return Err(format!("{field}.translation must be finite numbers"));
+            return Err(ConfigError::invalid(
+                format!("{field}.translation"),
+                "must be finite numbers",
+            ));
         }
         match (self.ypr_deg, self.quaternion) {
-            (Some(_), Some(_)) => Err(format!(
-                "{field}: give either ypr_deg or quaternion, not both"
+            (Some(_), Some(_)) => Err(ConfigError::invalid(
+                field,
+                "gives both ypr_deg and quaternion; give one",
             )),
-            (Some(a), None) if a.iter().any(|v| !v.is_finite()) => {
-                Err(format!("{field}.ypr_deg must be finite numbers"))
-            }
+            (Some(a), None) if a.iter().any(|v| !v.is_finite()) => Err(ConfigError::invalid(
+                format!("{field}.ypr_deg"),
+                "must be finite numbers",
+            )),
             (None, Some(q)) => {
                 let n = q.iter().map(|v| v * v).sum::<f64>().sqrt();
                 if !n.is_finite() || (n - 1.0).abs() > 1e-3 {
-                    Err(format!(
-                        "{field}.quaternion must be a unit quaternion [w, x, y, z], norm is {n}"
+                    Err(ConfigError::invalid(
+                        format!("{field}.quaternion"),
+                        format!("must be a unit quaternion [w, x, y, z], norm is {n}"),
                     ))
                 } else {
                     Ok(())
@@ -188,8 +194,8 @@ impl Rig {
     }
 
     /// Parses and checks TOML text; the error names the field.
-    pub fn from_toml(text: &str) -> std::result::Result<Self, String> {
-        let mut rig: Rig = toml::from_str(text).map_err(|e| e.to_string())?;
+    pub fn from_toml(text: &str) -> std::result::Result<Self, ConfigError> {
+        let mut rig: Rig = toml::from_str(text).map_err(ConfigError::syntax)?;
         rig.validate()?;
         rig.source = text.to_string();
         Ok(rig)
@@ -254,20 +260,21 @@ impl Rig {
     }
 
     /// Checks every value; the error names the field.
-    pub fn validate(&self) -> std::result::Result<(), String> {
+    pub fn validate(&self) -> std::result::Result<(), ConfigError> {
         if !self.ground_z.is_finite() {
-            return Err("ground_z must be finite".into());
+            return Err(ConfigError::invalid("ground_z", "must be finite"));
         }
         self.lidar.pose.validate("lidar.pose")?;
         for (i, c) in self.cameras.iter().enumerate() {
             let f = format!("cameras[{i}] ({:?})", c.name);
             if c.name.is_empty() || c.name.contains(['/', '\\', ' ']) {
-                return Err(format!(
-                    "{f}.name must be a non-empty name without spaces or slashes"
+                return Err(ConfigError::invalid(
+                    format!("{f}.name"),
+                    "must be a non-empty name without spaces or slashes",
                 ));
             }
             if self.cameras[..i].iter().any(|o| o.name == c.name) {
-                return Err(format!("{f}.name is used twice"));
+                return Err(ConfigError::invalid(format!("{f}.name"), "is used twice"));
             }
             for (field, v) in [
                 ("fx", c.fx),
@@ -276,12 +283,18 @@ impl Rig {
                 ("height", c.height),
             ] {
                 if !(v.is_finite() && v > 0.0) {
-                    return Err(format!("{f}.{field} must be positive and finite, is {v}"));
+                    return Err(ConfigError::invalid(
+                        format!("{f}.{field}"),
+                        format!("must be positive and finite, is {v}"),
+                    ));
                 }
             }
             for (field, v) in [("cx", c.cx), ("cy", c.cy)] {
                 if !v.is_finite() {
-                    return Err(format!("{f}.{field} must be finite, is {v}"));
+                    return Err(ConfigError::invalid(
+                        format!("{f}.{field}"),
+                        format!("must be finite, is {v}"),
+                    ));
                 }
             }
             c.pose.validate(&format!("{f}.pose"))?;
@@ -386,12 +399,15 @@ mod tests {
     fn errors_name_the_field() {
         let text = include_str!("../../config/rigs/surround.toml");
         let e = Rig::from_toml(&text.replacen("width = 1600", "width = -1600", 1)).unwrap_err();
-        assert!(e.contains("width"), "{e}");
+        assert!(
+            matches!(&e, ConfigError::Invalid { field, .. } if field.ends_with(".width")),
+            "{e}"
+        );
         let e = Rig::from_toml(&text.replacen("\nfx = ", "\nfxx = ", 1)).unwrap_err();
-        assert!(e.contains("fxx"), "{e}");
+        assert!(e.to_string().contains("fxx"), "{e}");
         let e = Rig::from_toml(&text.replacen("ground_z = ", "ground_z = nan #", 1)).unwrap_err();
-        assert!(e.contains("ground_z"), "{e}");
+        assert!(e.to_string().contains("ground_z"), "{e}");
         let e = Rig::from_toml(&text.replacen("ypr_deg = [0.0", "ypr_deg = [inf", 1)).unwrap_err();
-        assert!(e.contains("ypr_deg"), "{e}");
+        assert!(e.to_string().contains("ypr_deg"), "{e}");
     }
 }

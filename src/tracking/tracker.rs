@@ -833,7 +833,10 @@ mod tests {
             "max_age_2d = 3\nreport_coasting = 3\n\n[classes.pedestrian]",
         );
         let e = TrackerConfig::from_toml(&bad).unwrap_err();
-        assert!(e.contains("report_coasting"), "{e}");
+        assert!(
+            matches!(&e, crate::error::ConfigError::Invalid { field, .. } if field.ends_with(".report_coasting")),
+            "{e}"
+        );
     }
 
     #[test]

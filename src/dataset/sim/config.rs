@@ -1,7 +1,7 @@
 //! The simulator's scene and sensor-model configuration (`config/sim/*.toml`), checked at load
 //! time with errors that name the field. Every field is documented in `config/sim/highway.toml`.
 
-use crate::error::{Error, Result};
+use crate::error::{ConfigError, Error, Result};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -271,16 +271,17 @@ impl SimConfig {
     }
 
     /// Parses and checks TOML text; the error names the field.
-    pub fn from_toml(text: &str) -> std::result::Result<Self, String> {
-        let c: SimConfig = toml::from_str(text).map_err(|e| e.to_string())?;
+    pub fn from_toml(text: &str) -> std::result::Result<Self, ConfigError> {
+        let c: SimConfig = toml::from_str(text).map_err(ConfigError::syntax)?;
         c.validate()?;
         Ok(c)
     }
 
     /// Checks every value; the error names the field.
-    pub fn validate(&self) -> std::result::Result<(), String> {
+    pub fn validate(&self) -> std::result::Result<(), ConfigError> {
         if let Some(r) = &self.rig {
-            crate::tracking::rig::Rig::named(r).map_err(|e| format!("rig: {e}"))?;
+            crate::tracking::rig::Rig::named(r)
+                .map_err(|e| ConfigError::invalid("rig", e.to_string()))?;
         }
         pos("frame_period", self.frame_period)?;
         finite("ego.speed", self.ego.speed)?;
@@ -289,8 +290,9 @@ impl SimConfig {
         // Bounds that keep a typo from asking for all the memory there is.
         let objects: usize = self.groups.iter().map(|g| g.count).sum();
         if objects > MAX_OBJECTS {
-            return Err(format!(
-                "groups: {objects} objects in all; at most {MAX_OBJECTS}"
+            return Err(ConfigError::invalid(
+                "groups",
+                format!("hold {objects} objects in all; at most {MAX_OBJECTS}"),
             ));
         }
         for (f, v) in [
@@ -298,7 +300,10 @@ impl SimConfig {
             ("camera.false_positives", self.camera.false_positives),
         ] {
             if v > MAX_FALSE_POSITIVES {
-                return Err(format!("{f}: {v} per frame; at most {MAX_FALSE_POSITIVES}"));
+                return Err(ConfigError::invalid(
+                    f,
+                    format!("is {v} per frame; at most {MAX_FALSE_POSITIVES}"),
+                ));
             }
         }
         for (i, g) in self.groups.iter().enumerate() {
@@ -308,7 +313,7 @@ impl SimConfig {
     }
 
     /// Checks the LiDAR and camera detector models.
-    fn validate_sensors(&self) -> std::result::Result<(), String> {
+    fn validate_sensors(&self) -> std::result::Result<(), ConfigError> {
         let l = &self.lidar;
         pos("lidar.range", l.range)?;
         for (f, v) in [
@@ -357,7 +362,7 @@ impl SimConfig {
 
 impl GroupConfig {
     /// Checks the group at index `i` of `groups`.
-    fn validate(&self, i: usize) -> std::result::Result<(), String> {
+    fn validate(&self, i: usize) -> std::result::Result<(), ConfigError> {
         let f = |name: &str| format!("groups[{i}].{name}");
         range(&f("x"), self.x)?;
         range(&f("y"), self.y)?;
@@ -370,11 +375,17 @@ impl GroupConfig {
         if let Some(w) = self.wrap {
             range(&f("wrap"), w)?;
             if w[1] - w[0] < 1.0 {
-                return Err(format!("{} must span at least 1 m, is {w:?}", f("wrap")));
+                return Err(ConfigError::invalid(
+                    f("wrap"),
+                    format!("must span at least 1 m, is {w:?}"),
+                ));
             }
         }
         if !(0.0..0.9).contains(&self.size_jitter) {
-            return Err(format!("{} must be in [0, 0.9)", f("size_jitter")));
+            return Err(ConfigError::invalid(
+                f("size_jitter"),
+                "must be in [0, 0.9)",
+            ));
         }
         if let Some(s) = self.size {
             for v in s {
@@ -386,47 +397,59 @@ impl GroupConfig {
 }
 
 /// `v` positive and finite, else an error naming the field `f`.
-fn pos(f: &str, v: f64) -> std::result::Result<(), String> {
+fn pos(f: &str, v: f64) -> std::result::Result<(), ConfigError> {
     if v.is_finite() && v > 0.0 {
         Ok(())
     } else {
-        Err(format!("{f} must be positive and finite, is {v}"))
+        Err(ConfigError::invalid(
+            f,
+            format!("must be positive and finite, is {v}"),
+        ))
     }
 }
 
 /// `v` ≥ 0 and finite.
-fn nonneg(f: &str, v: f64) -> std::result::Result<(), String> {
+fn nonneg(f: &str, v: f64) -> std::result::Result<(), ConfigError> {
     if v.is_finite() && v >= 0.0 {
         Ok(())
     } else {
-        Err(format!("{f} must be ≥ 0 and finite, is {v}"))
+        Err(ConfigError::invalid(
+            f,
+            format!("must be ≥ 0 and finite, is {v}"),
+        ))
     }
 }
 
 /// `v` a probability in [0, 1].
-fn prob(f: &str, v: f64) -> std::result::Result<(), String> {
+fn prob(f: &str, v: f64) -> std::result::Result<(), ConfigError> {
     if (0.0..=1.0).contains(&v) {
         Ok(())
     } else {
-        Err(format!("{f} is a probability in [0, 1], is {v}"))
+        Err(ConfigError::invalid(
+            f,
+            format!("is a probability in [0, 1], is {v}"),
+        ))
     }
 }
 
 /// `v` finite.
-fn finite(f: &str, v: f64) -> std::result::Result<(), String> {
+fn finite(f: &str, v: f64) -> std::result::Result<(), ConfigError> {
     if v.is_finite() {
         Ok(())
     } else {
-        Err(format!("{f} must be finite, is {v}"))
+        Err(ConfigError::invalid(f, format!("must be finite, is {v}")))
     }
 }
 
 /// `r` a finite `[min, max]` with min ≤ max.
-fn range(f: &str, r: [f64; 2]) -> std::result::Result<(), String> {
+fn range(f: &str, r: [f64; 2]) -> std::result::Result<(), ConfigError> {
     if r[0].is_finite() && r[1].is_finite() && r[0] <= r[1] {
         Ok(())
     } else {
-        Err(format!("{f} must be [min, max] with min ≤ max, is {r:?}"))
+        Err(ConfigError::invalid(
+            f,
+            format!("must be [min, max] with min ≤ max, is {r:?}"),
+        ))
     }
 }
 
@@ -438,10 +461,15 @@ mod tests {
     fn absurd_sizes_are_refused() {
         let mut c = SimConfig::preset("crowd").unwrap();
         c.groups[0].count = MAX_OBJECTS + 1;
-        assert!(c.validate().unwrap_err().contains("objects"));
+        assert!(c.validate().unwrap_err().to_string().contains("objects"));
         let mut c = SimConfig::preset("highway").unwrap();
         c.lidar.false_positives = 1e9;
-        assert!(c.validate().unwrap_err().contains("lidar.false_positives"));
+        assert!(
+            c.validate()
+                .unwrap_err()
+                .to_string()
+                .contains("lidar.false_positives")
+        );
     }
 
     #[test]
@@ -456,11 +484,17 @@ mod tests {
         assert!(SimConfig::preset("nope").is_err());
         let text = PRESETS[0].1;
         let e = SimConfig::from_toml(&text.replacen("p_near = ", "p_near = 1.5 #", 1)).unwrap_err();
-        assert!(e.contains("lidar.p_near"), "{e}");
+        assert!(
+            matches!(&e, ConfigError::Invalid { field, .. } if field == "lidar.p_near"),
+            "{e}"
+        );
         let e = SimConfig::from_toml(&text.replacen("flip_prob", "flip_probb", 1)).unwrap_err();
-        assert!(e.contains("flip_probb"), "{e}");
+        assert!(
+            matches!(&e, ConfigError::Syntax(m) if m.contains("flip_probb")),
+            "{e}"
+        );
         let e = SimConfig::from_toml(&text.replacen("class = \"car\"", "class = \"bus\"", 1))
             .unwrap_err();
-        assert!(e.contains("bus"), "{e}");
+        assert!(e.to_string().contains("bus"), "{e}");
     }
 }
