@@ -6,7 +6,7 @@
 use crate::net::wire::{
     Box2DMsg, Box3DMsg, CameraCalib, Pose, SCHEMA_VERSION, TrackFrame, TrackMsg, UpdateMsg,
 };
-use crate::tracking::detection::{Detection2D, Detection3D};
+use crate::tracking::detection::{ClassId, Detection2D, Detection3D};
 use crate::tracking::geometry::{Box2D, Box3D, Camera};
 use crate::tracking::tracker::{OutputTrack, TrackReport, UpdateKind};
 use nalgebra::{Matrix3x4, Matrix4};
@@ -70,7 +70,7 @@ pub fn calib_from_camera(c: &Camera) -> CameraCalib {
 
 /// A 3D box message as the core's detection of class index `class` (resolved by the caller
 /// from the message's class name, once, where the message enters).
-pub fn detection3d(m: &Box3DMsg, class: usize) -> Detection3D {
+pub fn detection3d(m: &Box3DMsg, class: ClassId) -> Detection3D {
     Detection3D {
         bbox: Box3D::new(m.center, m.size, m.yaw),
         class,
@@ -79,7 +79,7 @@ pub fn detection3d(m: &Box3DMsg, class: usize) -> Detection3D {
 }
 
 /// A 2D box message as the core's detection of class index `class`.
-pub fn detection2d(m: &Box2DMsg, class: usize) -> Detection2D {
+pub fn detection2d(m: &Box2DMsg, class: ClassId) -> Detection2D {
     let [x1, y1, x2, y2] = m.bbox;
     Detection2D {
         bbox: Box2D::new(x1, y1, x2, y2),
@@ -92,7 +92,7 @@ pub fn detection2d(m: &Box2DMsg, class: usize) -> Detection2D {
 /// A detection as a 3D box message; `None` when its class index has no name in `class_names`.
 pub fn box3d_msg(d: &Detection3D, class_names: &[String]) -> Option<Box3DMsg> {
     Some(Box3DMsg {
-        class: class_names.get(d.class)?.clone(),
+        class: d.class.of(class_names)?.clone(),
         score: d.score,
         center: d.bbox.center,
         size: d.bbox.size,
@@ -103,7 +103,7 @@ pub fn box3d_msg(d: &Detection3D, class_names: &[String]) -> Option<Box3DMsg> {
 /// A detection as a 2D box message; `None` when its class index has no name in `class_names`.
 pub fn box2d_msg(d: &Detection2D, class_names: &[String]) -> Option<Box2DMsg> {
     Some(Box2DMsg {
-        class: class_names.get(d.class)?.clone(),
+        class: d.class.of(class_names)?.clone(),
         score: d.score,
         bbox: [d.bbox.x1, d.bbox.y1, d.bbox.x2, d.bbox.y2],
         mask: d.mask.clone(),
@@ -125,7 +125,10 @@ pub fn update_msg(u: UpdateKind) -> UpdateMsg {
 pub fn track_msg(t: &TrackReport, class_names: &[String], camera_names: &[String]) -> TrackMsg {
     TrackMsg {
         id: t.id,
-        class: class_names.get(t.class).cloned().unwrap_or_default(),
+        class: t
+            .class
+            .of(class_names)
+            .map_or_else(|| "unknown".into(), Clone::clone),
         score: t.score,
         confirmed: t.confirmed,
         center: t.world.center,

@@ -3,6 +3,7 @@
 //! field. Every field is documented in `config/kitti.toml`.
 
 use crate::error::{ConfigError, Error, Result};
+use crate::tracking::detection::ClassId;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -258,12 +259,23 @@ impl TrackerConfig {
         Ok(())
     }
 
-    /// The class index of a name, if configured.
-    pub fn class_index(&self, name: &str) -> Option<usize> {
-        self.classes.keys().position(|k| k == name)
+    /// The class of a name, if configured.
+    pub fn class_id(&self, name: &str) -> Option<ClassId> {
+        self.classes
+            .keys()
+            .position(|k| k == name)
+            .map(ClassId::from_index)
     }
 
-    /// Class names in index order.
+    /// The configured classes with their names, in [`ClassId`] order.
+    pub fn class_ids(&self) -> impl Iterator<Item = (ClassId, &str)> {
+        self.classes
+            .keys()
+            .enumerate()
+            .map(|(i, k)| (ClassId::from_index(i), k.as_str()))
+    }
+
+    /// Class names in [`ClassId`] order.
     pub fn class_names(&self) -> Vec<String> {
         self.classes.keys().cloned().collect()
     }

@@ -2,12 +2,41 @@
 
 use crate::tracking::geometry::{Box2D, Box3D};
 
+/// A class of the tracker's configuration: the position of its name among the configured
+/// classes (sorted by name). Resolved once from a name where data enters
+/// ([`TrackerConfig::class_id`](crate::tracking::config::TrackerConfig::class_id)) and named
+/// again where it leaves
+/// ([`TrackerConfig::class_names`](crate::tracking::config::TrackerConfig::class_names));
+/// inside, classes are compared and parameters looked up by it.
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, serde::Serialize, serde::Deserialize,
+)]
+#[serde(transparent)]
+pub struct ClassId(usize);
+
+impl ClassId {
+    /// The class at position `i` of the configured classes.
+    pub const fn from_index(i: usize) -> Self {
+        ClassId(i)
+    }
+
+    /// The position among the configured classes: the index into `class_names()`,
+    /// `class_params()` and per-class settings.
+    pub const fn index(self) -> usize {
+        self.0
+    }
+
+    /// This class's entry of a per-class list, if the list has one.
+    pub fn of<T>(self, per_class: &[T]) -> Option<&T> {
+        per_class.get(self.0)
+    }
+}
+
 /// A 3D detection (LiDAR or stereo), in the ego (REP-103) frame.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Detection3D {
     pub bbox: Box3D,
-    /// Class index (see [`crate::tracking::config::TrackerConfig::class_index`]).
-    pub class: usize,
+    pub class: ClassId,
     pub score: f64,
 }
 
@@ -15,14 +44,14 @@ pub struct Detection3D {
 #[derive(Debug, Clone, PartialEq)]
 pub struct Detection2D {
     pub bbox: Box2D,
-    pub class: usize,
+    pub class: ClassId,
     pub score: f64,
     /// An optional segmentation mask (COCO RLE), carried through untouched.
     pub mask: Option<String>,
 }
 
 impl Detection2D {
-    pub fn new(bbox: Box2D, class: usize, score: f64) -> Self {
+    pub fn new(bbox: Box2D, class: ClassId, score: f64) -> Self {
         Self {
             bbox,
             class,

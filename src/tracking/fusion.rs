@@ -4,13 +4,13 @@
 
 use crate::tracking::association::{Affinity, match_pairs};
 use crate::tracking::config::{ClassParams, Matching, MultiCameraFusion};
-use crate::tracking::detection::{Detection2D, Detection3D};
+use crate::tracking::detection::{ClassId, Detection2D, Detection3D};
 use crate::tracking::geometry::{Box2D, Camera};
 
 /// One observed object of a frame: a 3D detection, a 2D detection in one camera, or both.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Instance {
-    pub class: usize,
+    pub class: ClassId,
     /// Index into the frame's 3D detections.
     pub det3d: Option<usize>,
     /// `(camera, index into that camera's 2D detections)`.
@@ -66,7 +66,7 @@ pub fn fuse(
                     return None;
                 }
                 let iou = b.iou(&d2[j].bbox);
-                let theta = params.get(d3.class)?.fusion_iou;
+                let theta = d3.class.of(params)?.fusion_iou;
                 (iou >= theta && iou > 0.0).then_some(iou)
             },
         );
@@ -133,7 +133,7 @@ mod tests {
         fuse(d3, d2, cams, &params, Matching::Greedy, multi)
     }
 
-    fn det3(x: f64, y: f64, class: usize) -> Detection3D {
+    fn det3(x: f64, y: f64, class: ClassId) -> Detection3D {
         Detection3D {
             bbox: Box3D::new([x, y, 0.0], [4.0, 1.8, 1.5], 0.0),
             class,
@@ -144,8 +144,8 @@ mod tests {
     #[test]
     fn fused_3d_only_and_2d_only_instances() {
         let cfg = TrackerConfig::kitti();
-        let car = cfg.class_index("car").unwrap();
-        let ped = cfg.class_index("pedestrian").unwrap();
+        let car = cfg.class_id("car").unwrap();
+        let ped = cfg.class_id("pedestrian").unwrap();
         let cams = vec![camera("front", 0.0)];
         let d3 = vec![det3(10.0, 0.0, car), det3(10.0, 4.0, car)];
         let p0 = cams[0].project_box(&d3[0].bbox).unwrap();
@@ -171,7 +171,7 @@ mod tests {
     #[test]
     fn ties_go_to_the_first_pair() {
         let cfg = TrackerConfig::kitti();
-        let car = cfg.class_index("car").unwrap();
+        let car = cfg.class_id("car").unwrap();
         let cams = vec![camera("front", 0.0)];
         // Two identical 3D boxes and one 2D box: the first 3D detection gets it.
         let d3 = vec![det3(10.0, 0.0, car), det3(10.0, 0.0, car)];
@@ -186,7 +186,7 @@ mod tests {
     #[test]
     fn object_seen_by_two_cameras_keeps_the_larger_projection() {
         let cfg = TrackerConfig::kitti();
-        let car = cfg.class_index("car").unwrap();
+        let car = cfg.class_id("car").unwrap();
         // Front camera (±50° field of view) and one turned 45° to the left: a car 58°–71° to the
         // left is at the front view's edge (clipped) and whole in the left one.
         let cams = vec![

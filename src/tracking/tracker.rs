@@ -4,7 +4,7 @@
 
 use crate::tracking::association::{Affinity, match_pairs};
 use crate::tracking::config::{ClassParams, FirstStageMetric, ScoreRule, TrackerConfig};
-use crate::tracking::detection::{Detection2D, Detection3D};
+use crate::tracking::detection::{ClassId, Detection2D, Detection3D};
 use crate::tracking::fusion::{Instance, fuse};
 use crate::tracking::geometry::{Box2D, Box3D, Camera, ground_distance, iou_3d, scaled_distance};
 use crate::tracking::kalman::{KalmanFilter, KalmanModel};
@@ -29,7 +29,7 @@ pub enum UpdateKind {
 #[derive(Debug, Clone)]
 pub struct Track {
     pub id: u64,
-    pub class: usize,
+    pub class: ClassId,
     pub kf: KalmanFilter,
     /// The latest 3D detection score.
     pub score: f64,
@@ -59,7 +59,7 @@ pub struct FrameInput {
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct TrackReport {
     pub id: u64,
-    pub class: usize,
+    pub class: ClassId,
     /// In the tracking (world) frame.
     pub world: Box3D,
     /// In this frame's ego frame.
@@ -103,7 +103,7 @@ pub fn output_tracks<'a>(
         tracks.iter().map(move |t| OutputTrack {
             frame: u32::try_from(k).unwrap_or(u32::MAX),
             id: t.id,
-            class: class_names.get(t.class).map_or("unknown", String::as_str),
+            class: t.class.of(class_names).map_or("unknown", String::as_str),
             ego: t.ego,
             score: t.score,
         })
@@ -350,7 +350,7 @@ impl Tracker {
             Matrix4::identity()
         };
         let params = &self.params;
-        let known = |class: usize| class < params.len();
+        let known = |class: ClassId| class.index() < params.len();
         let mut rejected = 0u64;
         let dets3d: Vec<Detection3D> = input
             .dets3d
@@ -358,7 +358,7 @@ impl Tracker {
             .filter(|d| {
                 let ok = known(d.class) && valid_box3d(&d.bbox) && !d.score.is_nan();
                 rejected += u64::from(!ok);
-                ok && d.score > params[d.class].det_score
+                ok && d.score > params[d.class.index()].det_score
             })
             .copied()
             .collect();
@@ -374,7 +374,7 @@ impl Tracker {
                         .filter(|d| {
                             let ok = known(d.class) && valid_box2d(&d.bbox) && !d.score.is_nan();
                             rejected += u64::from(!ok);
-                            ok && d.score > params[d.class].seg_score
+                            ok && d.score > params[d.class.index()].seg_score
                         })
                         .cloned()
                         .collect()
@@ -428,7 +428,7 @@ impl Tracker {
     /// tracks, on the configured metric and θ_3d; each match updates its track (§4).
     fn first_stage(&mut self, frame: &Frame, matched: &mut Matched) {
         let (instances, predicted) = (&frame.instances, &frame.predicted);
-        for class in 0..self.params.len() {
+        for class in (0..self.params.len()).map(ClassId::from_index) {
             let trk_idx: Vec<usize> = (0..self.tracks.len())
                 .filter(|&k| self.tracks[k].class == class)
                 .collect();
@@ -442,7 +442,7 @@ impl Tracker {
             let trks: Vec<&Box3D> = trk_idx.iter().map(|&k| &predicted[k]).collect();
             let aff = first_stage_affinities(
                 self.cfg.tracker.first_stage_metric,
-                self.params[class].first_stage_threshold,
+                self.params[class.index()].first_stage_threshold,
                 &dets,
                 &trks,
             );
@@ -477,7 +477,7 @@ impl Tracker {
     /// where its box is largest; each match updates its track (§4).
     fn second_stage(&mut self, frame: &Frame, matched: &mut Matched) {
         let instances = &frame.instances;
-        for class in 0..self.params.len() {
+        for class in (0..self.params.len()).map(ClassId::from_index) {
             let left: Vec<usize> = (0..self.tracks.len())
                 .filter(|&k| self.tracks[k].class == class && !matched.tracks[k])
                 .collect();
@@ -501,12 +501,12 @@ impl Tracker {
     /// largest-area camera match `(camera, instance, area of the track's box)`.
     fn second_stage_matches(
         &self,
-        class: usize,
+        class: ClassId,
         left: &[usize],
         frame: &Frame,
     ) -> Vec<Option<(usize, usize, f64)>> {
         let (instances, predicted) = (&frame.instances, &frame.predicted);
-        let theta = self.params[class].second_stage_iou;
+        let theta = self.params[class.index()].second_stage_iou;
         let mut best: Vec<Option<(usize, usize, f64)>> = vec![None; left.len()];
         let left_ego: Vec<Box3D> = left
             .iter()
@@ -574,7 +574,7 @@ impl Tracker {
     fn death(&mut self) {
         let params = &self.params;
         self.tracks
-            .retain(|t| t.time_since_update < params[t.class].max_age);
+            .retain(|t| t.time_since_update < params[t.class.index()].max_age);
     }
 
     /// Birth (docs/algorithm.md §6): every instance with a 3D box left unmatched after the
@@ -609,7 +609,7 @@ impl Tracker {
     /// most `report_coasting` frames) that the score rule reports, with their reported score.
     fn report(&self, frame: &Frame, out: &mut Vec<TrackReport>) {
         for t in &self.tracks {
-            let p = &self.params[t.class];
+            let p = &self.params[t.class.index()];
             let confirmed = t.hits >= p.min_hits
                 || (self.frame_count <= u64::from(p.min_hits) && t.hits >= t.age);
             if t.time_since_update > p.report_coasting {
@@ -749,14 +749,14 @@ mod tests {
         crate::tracking::geometry::test_camera("front", 0.0)
     }
 
-    fn tracker() -> (Tracker, usize, usize) {
+    fn tracker() -> (Tracker, ClassId, ClassId) {
         let cfg = TrackerConfig::kitti();
-        let car = cfg.class_index("car").unwrap();
-        let ped = cfg.class_index("pedestrian").unwrap();
+        let car = cfg.class_id("car").unwrap();
+        let ped = cfg.class_id("pedestrian").unwrap();
         (Tracker::new(cfg, vec![camera()]), car, ped)
     }
 
-    fn car_at(x: f64, class: usize, score: f64) -> Detection3D {
+    fn car_at(x: f64, class: ClassId, score: f64) -> Detection3D {
         Detection3D {
             bbox: Box3D::new([x, 0.0, 0.0], [4.0, 1.8, 1.5], 0.0),
             class,
@@ -804,7 +804,7 @@ mod tests {
     #[test]
     fn coasting_tracks_are_reported_for_report_coasting_frames() {
         let mut cfg = TrackerConfig::kitti();
-        let car = cfg.class_index("car").unwrap();
+        let car = cfg.class_id("car").unwrap();
         if let Some(p) = cfg.classes.get_mut("car") {
             p.report_coasting = 1;
         }
@@ -901,7 +901,7 @@ mod tests {
         nan.bbox.center[1] = f64::NAN;
         let mut neg = car_at(40.0, car, 1.0);
         neg.bbox.size[0] = -1.0;
-        let unknown = car_at(50.0, 99, 1.0);
+        let unknown = car_at(50.0, ClassId::from_index(99), 1.0);
         t.step(&frame(
             1,
             vec![nan, neg, unknown],

@@ -35,9 +35,9 @@ pub fn parse_min_score(spec: &str, config: &TrackerConfig) -> Result<Vec<f64>> {
             crate::Error::Usage(format!("--min-score: expected class=value, got {part:?}"))
         })?;
         let i = config
-            .class_index(name.trim())
+            .class_id(name.trim())
             .ok_or_else(|| crate::Error::Usage(format!("--min-score: unknown class {name:?}")))?;
-        v[i] = val
+        v[i.index()] = val
             .trim()
             .parse::<f64>()
             .ok()
@@ -53,7 +53,7 @@ pub fn apply_min_score(r: &mut SequenceResult, min_score: &[f64]) {
         return;
     }
     for f in &mut r.frames {
-        f.retain(|t| t.score >= min_score.get(t.class).copied().unwrap_or(f64::NEG_INFINITY));
+        f.retain(|t| t.score >= t.class.of(min_score).copied().unwrap_or(f64::NEG_INFINITY));
     }
 }
 

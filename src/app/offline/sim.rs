@@ -414,7 +414,7 @@ pub fn track_scene(
     };
     let mut ids = std::collections::BTreeSet::new();
     for f in &mut out {
-        f.retain(|r| min_score.get(r.class).is_none_or(|&m| r.score >= m));
+        f.retain(|r| r.class.of(min_score).is_none_or(|&m| r.score >= m));
         for r in f.iter() {
             ids.insert(r.id);
             sum.reported_track_frames += 1;

@@ -10,7 +10,7 @@ use super::oxts::{read_oxts, velo_poses};
 use crate::dataset::{Scene, SceneResults, track_scene};
 use crate::error::{Error, Result};
 use crate::tracking::config::TrackerConfig;
-use crate::tracking::detection::{Detection2D, Detection3D};
+use crate::tracking::detection::{ClassId, Detection2D, Detection3D};
 use crate::tracking::geometry::{Box2D, Camera, wrap_angle};
 use crate::tracking::tracker::{FrameInput, OutputTrack, TrackReport, TrackerStats};
 use nalgebra::Matrix4;
@@ -135,8 +135,8 @@ pub fn load_sequence(src: &Sources, seq: &str, cfg: &TrackerConfig) -> Result<Se
 
 /// A sequence's detections of every class, with their class index.
 struct ClassDetections {
-    d3: Vec<(usize, CamDetection3D)>,
-    d2: Vec<(usize, CamDetection2D)>,
+    d3: Vec<(ClassId, CamDetection3D)>,
+    d2: Vec<(ClassId, CamDetection2D)>,
     skipped: Skipped,
 }
 
@@ -154,7 +154,7 @@ fn read_detections(
         skipped: Skipped::default(),
     };
     let mut any3d = false;
-    for (ci, class) in cfg.class_names().iter().enumerate() {
+    for (ci, class) in cfg.class_ids() {
         match read_det3d(&src.det3d, class, seq)? {
             Some((d, s)) => {
                 any3d = true;

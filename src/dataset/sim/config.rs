@@ -46,10 +46,13 @@ impl SimClass {
         }
     }
 
-    /// The tracker's class index: the class's own name if configured, else (a truck) `car`.
-    pub fn tracker_class(self, cfg: &crate::tracking::config::TrackerConfig) -> Option<usize> {
-        cfg.class_index(self.name()).or(match self {
-            SimClass::Truck => cfg.class_index("car"),
+    /// The tracker's class: the class's own name if configured, else (a truck) `car`.
+    pub fn tracker_class(
+        self,
+        cfg: &crate::tracking::config::TrackerConfig,
+    ) -> Option<crate::tracking::detection::ClassId> {
+        cfg.class_id(self.name()).or(match self {
+            SimClass::Truck => cfg.class_id("car"),
             _ => None,
         })
     }

@@ -8,6 +8,7 @@ use crate::net::convert::{camera_from_calib, detection2d, detection3d};
 use crate::net::keys::Keys;
 use crate::net::sync::{DropReason, Stamped};
 use crate::net::wire::{self, Boxes2DBatch, Boxes3DBatch, CameraCalib};
+use crate::tracking::detection::ClassId;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Instant;
@@ -210,9 +211,9 @@ impl State {
         }
     }
 
-    /// The tracker's class index of a class name, or the message is counted `unknown_class`.
-    fn class_of(&mut self, name: &str, key: &str) -> Option<usize> {
-        let c = self.stepper.tracker.config().class_index(name);
+    /// The tracker's class of a class name, or the message is counted `unknown_class`.
+    fn class_of(&mut self, name: &str, key: &str) -> Option<ClassId> {
+        let c = self.stepper.tracker.config().class_id(name);
         if c.is_none() {
             let detail = format!("{key}: class {name:?}");
             self.rejections.reject("unknown_class", &detail);
