@@ -104,6 +104,15 @@ impl Error {
 
 pub type Result<T> = std::result::Result<T, Error>;
 
+/// Reads a configuration file and parses it with `parse`; the error names the file.
+pub fn read_config<T>(
+    path: &std::path::Path,
+    parse: impl FnOnce(&str) -> std::result::Result<T, ConfigError>,
+) -> Result<T> {
+    let text = read_to_string(path)?;
+    parse(&text).map_err(|e| Error::Config(format!("{}: {e}", path.display())))
+}
+
 /// Reads a whole text file, mapping the I/O error to one that names the file.
 pub fn read_to_string(path: &std::path::Path) -> Result<String> {
     std::fs::read_to_string(path).map_err(|e| Error::io(path, e))

@@ -2,7 +2,7 @@
 //! class name (`[classes.car] fusion_iou = 0.01`). Checked at load time; an error names the
 //! field. Every field is documented in `config/kitti.toml`.
 
-use crate::error::{ConfigError, Error, Result};
+use crate::error::{ConfigError, Result};
 use crate::tracking::detection::ClassId;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -158,8 +158,7 @@ pub struct TrackerConfig {
 impl TrackerConfig {
     /// Reads and checks a TOML file.
     pub fn from_file(path: &Path) -> Result<Self> {
-        let text = crate::error::read_to_string(path)?;
-        Self::from_toml(&text).map_err(|e| Error::Config(format!("{}: {e}", path.display())))
+        crate::error::read_config(path, Self::from_toml)
     }
 
     /// Parses and checks TOML text; the error names the field.

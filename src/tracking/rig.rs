@@ -189,8 +189,7 @@ pub struct Rig {
 impl Rig {
     /// Reads and checks a rig file; the error names the file and the field.
     pub fn from_file(path: &Path) -> Result<Self> {
-        let text = crate::error::read_to_string(path)?;
-        Self::from_toml(&text).map_err(|e| Error::Config(format!("{}: {e}", path.display())))
+        crate::error::read_config(path, Self::from_toml)
     }
 
     /// Parses and checks TOML text; the error names the field.
