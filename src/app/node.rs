@@ -57,7 +57,8 @@ pub struct ReplayArgs {
     /// Rig of the live simulation (TOML; default: the preset's).
     #[arg(long)]
     pub rig: Option<PathBuf>,
-    /// Tracker parameters (only the class names are used here); default config/kitti.toml.
+    /// Tracker parameters (the class names and `score_calibration` are used here: a replay
+    /// publishes the scores the tracker would read offline); default config/kitti.toml.
     #[arg(long)]
     pub params: Option<PathBuf>,
     /// Sensor name (default: velodyne for a LiDAR, image_02 for a camera).
@@ -144,7 +145,7 @@ impl ReplayArgs {
                 crate::dataset::sim::Sim::from_preset(preset, self.rig.as_deref(), self.sim_seed)?;
             let n = self.sim_frames.unwrap_or(sim.config.frames);
             return Ok(Replay {
-                frames: sim.frames(n).map(|f| f.to_input(&cfg)).collect(),
+                frames: sim.dataset(n).inputs(&cfg),
                 cameras: sim.rig.cameras(),
                 lidar: sim.rig.lidar.name.clone(),
                 config: cfg,

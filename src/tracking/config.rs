@@ -43,6 +43,22 @@ pub enum ScoreRule {
     HalveUnconfirmed,
 }
 
+/// How the tracker reads detection scores (docs/algorithm.md §0.1).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ScoreCalibration {
+    /// Scores as the detector gives them (the reference implementation).
+    None,
+    /// Each score becomes its quantile among the scores the same detector gave the same class
+    /// (fitted by the dataset adapter on the detector's output), in (0, 1), whatever the
+    /// detector's scale; `det_score`, `seg_score` and the reported scores are on this scale.
+    Fit,
+}
+
+fn default_calibration() -> ScoreCalibration {
+    ScoreCalibration::None
+}
+
 /// What happens to the other cameras' 2D detections when a 3D detection matched in several
 /// cameras keeps the camera where its projection is largest.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -137,6 +153,9 @@ pub struct TrackerParams {
     /// `time_since_2d_update` of a track born without a 2D box ("long ago").
     #[serde(default = "default_long_ago")]
     pub long_ago_2d: u32,
+    /// How scores are read (default `none`: the detector's own scale).
+    #[serde(default = "default_calibration")]
+    pub score_calibration: ScoreCalibration,
 }
 
 fn default_long_ago() -> u32 {

@@ -4,6 +4,7 @@
 
 pub mod assignment;
 pub mod association;
+pub mod calibration;
 pub mod config;
 pub mod detection;
 pub mod fusion;

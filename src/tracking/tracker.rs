@@ -349,39 +349,7 @@ impl Tracker {
         } else {
             Matrix4::identity()
         };
-        let params = &self.params;
-        let known = |class: ClassId| class.index() < params.len();
-        let mut rejected = 0u64;
-        let dets3d: Vec<Detection3D> = input
-            .dets3d
-            .iter()
-            .filter(|d| {
-                let ok = known(d.class) && valid_box3d(&d.bbox) && !d.score.is_nan();
-                rejected += u64::from(!ok);
-                ok && d.score > params[d.class.index()].det_score
-            })
-            .copied()
-            .collect();
-        let cameras = if self.cfg.tracker.use_2d {
-            self.cameras.len()
-        } else {
-            0
-        };
-        let dets2d: Vec<Vec<Detection2D>> = (0..cameras)
-            .map(|c| {
-                input.dets2d.get(c).map_or_else(Vec::new, |v| {
-                    v.iter()
-                        .filter(|d| {
-                            let ok = known(d.class) && valid_box2d(&d.bbox) && !d.score.is_nan();
-                            rejected += u64::from(!ok);
-                            ok && d.score > params[d.class.index()].seg_score
-                        })
-                        .cloned()
-                        .collect()
-                })
-            })
-            .collect();
-        self.stats.rejected_detections += rejected;
+        let (dets3d, dets2d) = self.checked_detections(input);
         let world3d = dets3d
             .iter()
             .map(|d| d.bbox.transformed(&ego_pose))
@@ -395,6 +363,54 @@ impl Tracker {
             instances: Vec::new(),
             predicted: Vec::new(),
         }
+    }
+
+    /// The detections that pass the checks (a known class, finite values, a score), then the
+    /// score filters (`score > det_score` in 3D,
+    /// `score > seg_score` in 2D). Rejected ones are counted.
+    fn checked_detections(
+        &mut self,
+        input: &FrameInput,
+    ) -> (Vec<Detection3D>, Vec<Vec<Detection2D>>) {
+        let n_classes = self.params.len();
+        let known = |class: ClassId| class.index() < n_classes;
+        let mut rejected = 0u64;
+        let mut dets3d: Vec<Detection3D> = input
+            .dets3d
+            .iter()
+            .filter(|d| {
+                let ok = known(d.class) && valid_box3d(&d.bbox) && !d.score.is_nan();
+                rejected += u64::from(!ok);
+                ok
+            })
+            .copied()
+            .collect();
+        let cameras = if self.cfg.tracker.use_2d {
+            self.cameras.len()
+        } else {
+            0
+        };
+        let mut dets2d: Vec<Vec<Detection2D>> = (0..cameras)
+            .map(|c| {
+                input.dets2d.get(c).map_or_else(Vec::new, |v| {
+                    v.iter()
+                        .filter(|d| {
+                            let ok = known(d.class) && valid_box2d(&d.bbox) && !d.score.is_nan();
+                            rejected += u64::from(!ok);
+                            ok
+                        })
+                        .cloned()
+                        .collect()
+                })
+            })
+            .collect();
+        self.stats.rejected_detections += rejected;
+        let params = &self.params;
+        dets3d.retain(|d| d.score > params[d.class.index()].det_score);
+        for v in &mut dets2d {
+            v.retain(|d| d.score > params[d.class.index()].seg_score);
+        }
+        (dets3d, dets2d)
     }
 
     /// Fusion (docs/algorithm.md §1), in the ego frame where the cameras are calibrated.
@@ -642,18 +658,20 @@ impl Tracker {
     /// `s / (2 · (time_since_2d_update + 1 − Age_2d))` once the 2D evidence is `Age_2d` frames
     /// old; the paper's rule halves the scores of unconfirmed tracks.
     fn reported_score(&self, t: &Track, p: &ClassParams, confirmed: bool) -> Option<f64> {
+        let decay_steps = if p.score_decay_2d
+            && self.cfg.tracker.use_2d
+            && t.time_since_2d_update >= p.max_age_2d
+        {
+            t.time_since_2d_update + 1 - p.max_age_2d
+        } else {
+            0
+        };
         match self.cfg.tracker.score_rule {
             ScoreRule::Reference if !confirmed => None,
-            ScoreRule::Reference => {
-                let decays = p.score_decay_2d
-                    && self.cfg.tracker.use_2d
-                    && t.time_since_2d_update >= p.max_age_2d;
-                Some(if decays {
-                    t.score / (2.0 * f64::from(t.time_since_2d_update + 1 - p.max_age_2d))
-                } else {
-                    t.score
-                })
+            ScoreRule::Reference if decay_steps > 0 => {
+                Some(t.score / (2.0 * f64::from(decay_steps)))
             }
+            ScoreRule::Reference => Some(t.score),
             ScoreRule::HalveUnconfirmed if confirmed => Some(t.score),
             ScoreRule::HalveUnconfirmed => Some(t.score / 2.0),
         }

@@ -2,6 +2,7 @@
 #![allow(dead_code)]
 
 pub mod net;
+pub mod scales;
 
 use std::path::PathBuf;
 

@@ -1,6 +1,7 @@
 //! KITTI tracking: file formats and the adapter between KITTI's frames and the tracker's.
 
 pub mod calib;
+pub mod calibration;
 pub mod detections;
 pub mod label;
 pub mod oxts;

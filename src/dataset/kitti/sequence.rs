@@ -9,7 +9,7 @@ use super::label::{ResultFile, TrackingLine};
 use super::oxts::{read_oxts, velo_poses};
 use crate::dataset::{Scene, SceneResults, track_scene};
 use crate::error::{Error, Result};
-use crate::tracking::config::TrackerConfig;
+use crate::tracking::config::{ScoreCalibration, TrackerConfig};
 use crate::tracking::detection::{ClassId, Detection2D, Detection3D};
 use crate::tracking::geometry::{Box2D, Camera, wrap_angle};
 use crate::tracking::tracker::{FrameInput, OutputTrack, TrackReport, TrackerStats};
@@ -99,7 +99,7 @@ pub fn load_sequence(src: &Sources, seq: &str, cfg: &TrackerConfig) -> Result<Se
             poses.len()
         ));
     }
-    let frames = (0..n_frames)
+    let mut frames: Vec<FrameInput> = (0..n_frames)
         .map(|f| FrameInput {
             time: f64::from(f) * cfg.tracker.frame_period,
             ego_pose: poses.get(f as usize).or(poses.last()).copied(),
@@ -122,6 +122,9 @@ pub fn load_sequence(src: &Sources, seq: &str, cfg: &TrackerConfig) -> Result<Se
             })],
         })
         .collect();
+    if cfg.tracker.score_calibration == ScoreCalibration::Fit {
+        super::calibration::folder_tables(src, cfg)?.apply(&mut frames);
+    }
     Ok(Sequence {
         name: seq.to_string(),
         calib,

@@ -17,7 +17,8 @@
 
 use super::{GtObject, SimClass, SimDet2D, SimDet3D, SimFrame};
 use crate::error::{Error, ParseError, Result};
-use crate::tracking::config::TrackerConfig;
+use crate::tracking::calibration::ScoreTables;
+use crate::tracking::config::{ScoreCalibration, TrackerConfig};
 use crate::tracking::geometry::{Box2D, Box3D};
 use crate::tracking::rig::Rig;
 use crate::tracking::tracker::FrameInput;
@@ -174,7 +175,12 @@ pub struct Dataset {
 impl Dataset {
     /// The frames as the tracker takes them, with `cfg`'s class indices.
     pub fn inputs(&self, cfg: &TrackerConfig) -> Vec<FrameInput> {
-        self.frames.iter().map(|f| f.to_input(cfg)).collect()
+        let mut frames: Vec<FrameInput> = self.frames.iter().map(|f| f.to_input(cfg)).collect();
+        if cfg.tracker.score_calibration == ScoreCalibration::Fit {
+            // Fitted on the scene's own detections (docs/algorithm.md §0.1).
+            ScoreTables::fit_frames(&frames, cfg.classes.len()).apply(&mut frames);
+        }
+        frames
     }
 }
 

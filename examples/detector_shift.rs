@@ -1,0 +1,80 @@
+//! How the tracker fares on detectors it was not tuned on (issue 10, item 3): the PointRCNN
+//! detections with their scores mapped to (a) sigmoid probabilities, (b) `3s + 20`, (c) the
+//! sigmoid cubed, and (d) 20 % of the boxes dropped and the centres moved by 0.2 m RMS.
+//! `cargo run --release --example detector_shift -- CONFIG SPLIT [key=value ...]` prints the
+//! 3D sAMOTA/MOTA per class for the original and each changed detector; `key=value` are
+//! TOML overrides of CONFIG (`tracker.score_calibration="fit"`). The changed folders are
+//! written under target/detector-shift/.
+
+#[path = "../tests/common/scales.rs"]
+mod scales;
+
+use eagermot::app::offline::kitti::track_and_evaluate;
+use eagermot::dataset::kitti::{Sources, split};
+use eagermot::eval::{Class, Report};
+use eagermot::tracking::config::TrackerConfig;
+use std::path::PathBuf;
+
+fn row(name: &str, r: &Report) -> String {
+    let mut s = format!("| {name} |");
+    for c in Class::ALL {
+        match r.class(c).and_then(|c| c.kitti3d.as_ref()) {
+            Some(a) => s += &format!(" {:.2} / {:.2} |", 100.0 * a.samota, 100.0 * a.mota),
+            None => s += " — |",
+        }
+    }
+    s
+}
+
+fn main() -> anyhow::Result<()> {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let (Some(config), Some(split_name)) = (args.first(), args.get(1)) else {
+        anyhow::bail!("usage: detector_shift CONFIG SPLIT [key=value ...]");
+    };
+    let mut doc: toml::Table = std::fs::read_to_string(config)?.parse()?;
+    for kv in &args[2..] {
+        let (k, v) = kv
+            .split_once('=')
+            .ok_or_else(|| anyhow::anyhow!("expected key=value, got {kv:?}"))?;
+        let parts: Vec<&str> = k.split('.').collect();
+        let mut t = &mut doc;
+        for p in &parts[..parts.len() - 1] {
+            t = t
+                .get_mut(*p)
+                .and_then(|v| v.as_table_mut())
+                .ok_or_else(|| anyhow::anyhow!("no table {p}"))?;
+        }
+        let value = format!("x = {v}").parse::<toml::Table>()?.remove("x");
+        t.insert(parts[parts.len() - 1].into(), value.unwrap_or(v.into()));
+    }
+    let cfg = TrackerConfig::from_toml(&toml::to_string(&doc)?)?;
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    let data = root.join("../shared/data/kitti");
+    let original = Sources::kitti(&data);
+    let out = root.join("target/detector-shift");
+    let seqs = split(split_name)?;
+    println!("{config} {} on {split_name}", args[2..].join(" "));
+    println!("| detector | car sAMOTA / MOTA | pedestrian | cyclist |\n|---|---|---|---|");
+    let (r, _) = track_and_evaluate(&original, &seqs, &cfg, &[])?;
+    println!("{}", row("PointRCNN (logits)", &r));
+    let mut changed: Vec<(String, PathBuf)> = Vec::new();
+    for (k, (name, f)) in scales::transforms().into_iter().enumerate() {
+        let dir = out.join(format!("scale-{k}"));
+        let _ = std::fs::remove_dir_all(&dir);
+        scales::write_rescored(&original.det3d, &dir, f);
+        changed.push((name.to_string(), dir));
+    }
+    let dir = out.join("degraded");
+    let _ = std::fs::remove_dir_all(&dir);
+    scales::write_degraded(&original.det3d, &dir, 7);
+    changed.push(("20 % dropped, 0.2 m noise".into(), dir));
+    for (name, dir) in changed {
+        let src = Sources {
+            det3d: dir,
+            ..original.clone()
+        };
+        let (r, _) = track_and_evaluate(&src, &seqs, &cfg, &[])?;
+        println!("{}", row(&name, &r));
+    }
+    Ok(())
+}
