@@ -5,6 +5,7 @@
 //! format are [`SceneResults`], in memory for the evaluator and as files at the edges.
 
 pub mod kitti;
+pub mod nuscenes;
 pub mod sim;
 
 use crate::error::Result;

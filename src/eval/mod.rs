@@ -22,6 +22,7 @@
 
 pub mod kitti2d;
 pub mod kitti3d;
+pub mod nuscenes;
 pub mod report;
 
 pub use kitti2d::Kitti2dResult;
