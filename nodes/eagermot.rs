@@ -71,9 +71,11 @@ enum Cmd {
         #[command(flatten)]
         args: SimArgs,
     },
-    /// Evaluate KITTI tracking result files against the ground truth (3D MOT and 2D HOTA).
+    /// Evaluate tracking results against the ground truth: KITTI (3D MOT and 2D HOTA), the
+    /// simulator, or nuScenes (the devkit's AMOTA and CLEAR metrics).
     Eval {
-        /// Dataset: `kitti`, or `sim` (3D MOT over the whole scene, HOTA per camera).
+        /// Dataset: `kitti`, `sim` (3D MOT over the whole scene, HOTA per camera) or
+        /// `nuscenes` (`--results` is a tracking submission JSON).
         dataset: String,
         #[command(flatten)]
         args: EvalArgs,
@@ -102,6 +104,9 @@ struct EvalArgs {
     /// is ignored, farther tracker boxes dropped).
     #[arg(long)]
     max_range: Option<f64>,
+    /// `nuscenes` only: the version folder under `--data` (`v1.0-trainval`, `v1.0-mini`, ...).
+    #[arg(long, default_value = "v1.0-trainval")]
+    version: String,
 }
 
 /// Reads simulated dataset folders (distinct names: they name the result files).
@@ -125,6 +130,9 @@ fn one_data_dir(dataset: &str, data: &[PathBuf]) -> Result<PathBuf> {
 }
 
 fn eval(dataset: &str, a: EvalArgs) -> Result<()> {
+    if dataset == "nuscenes" {
+        return eval_nuscenes(&a);
+    }
     let classes = a
         .classes
         .split(',')
@@ -150,7 +158,7 @@ fn eval(dataset: &str, a: EvalArgs) -> Result<()> {
             }
             evaluate_scenes(inputs, &classes)?
         }
-        _ => bail!("unknown dataset {dataset:?}: `kitti` or `sim`"),
+        _ => bail!("unknown dataset {dataset:?}: `kitti`, `sim` or `nuscenes`"),
     };
     let secs = t0.elapsed().as_secs_f64();
     for m in &report.missing_results {
@@ -169,6 +177,34 @@ fn eval(dataset: &str, a: EvalArgs) -> Result<()> {
     );
     if let Some(p) = &a.json {
         std::fs::write(p, report.to_json()?).with_context(|| format!("writing {}", p.display()))?;
+    }
+    Ok(())
+}
+
+/// `eval nuscenes`: a tracking submission (`--results FILE`) against the dataset's tables
+/// (`--data ROOT --version V`), on the scenes of `--split` (`all`, or a name in the version
+/// folder's splits.json).
+fn eval_nuscenes(a: &EvalArgs) -> Result<()> {
+    use eagermot::dataset::nuscenes::{read_nuscenes, submission::Submission};
+    use eagermot::eval::nuscenes::{eval_scenes, evaluate, split_scenes};
+    let t0 = std::time::Instant::now();
+    let ns = read_nuscenes(&one_data_dir("nuscenes", &a.data)?, &a.version)?;
+    let scenes = split_scenes(&ns, &a.split)?;
+    let sub = Submission::read(&a.results)?;
+    let (inputs, extra) = eval_scenes(&ns, &scenes, &sub)?;
+    if extra > 0 {
+        eprintln!("warning: {extra} result samples are not in the evaluated scenes: ignored");
+    }
+    let report = evaluate(&inputs)?;
+    print!("{}", report.table());
+    eprintln!(
+        "evaluated {} scenes in {:.2} s",
+        scenes.len(),
+        t0.elapsed().as_secs_f64()
+    );
+    if let Some(p) = &a.json {
+        let text = serde_json::to_string_pretty(&report)?;
+        std::fs::write(p, text).with_context(|| format!("writing {}", p.display()))?;
     }
     Ok(())
 }

@@ -235,3 +235,155 @@ fn bicycles_in_a_rack_and_boxes_without_points_are_not_evaluated() {
         "the empty car is not GT"
     );
 }
+
+/// Writes the known-answer case as a nuScenes version folder and a submission file, the way
+/// the devkit read them (docs/nuscenes.md §4); returns (root, submission path).
+fn write_known_case(name: &str) -> (std::path::PathBuf, std::path::PathBuf) {
+    use serde_json::{Value, json};
+    let root = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("target/test-out")
+        .join(format!("nuscenes-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&root);
+    let dir = root.join("v1.0-mini");
+    std::fs::create_dir_all(&dir).unwrap();
+    let write = |table: &str, v: Value| {
+        std::fs::write(dir.join(format!("{table}.json")), v.to_string()).unwrap();
+    };
+    let scenes = known_case();
+    write(
+        "log",
+        json!([{"token": "log", "location": "singapore-onenorth"}]),
+    );
+    write(
+        "sensor",
+        json!([{"token": "lidar", "channel": "LIDAR_TOP", "modality": "lidar"}]),
+    );
+    write(
+        "calibrated_sensor",
+        json!([{"token": "cs", "sensor_token": "lidar", "translation": [0, 0, 1.8],
+                "rotation": [1, 0, 0, 0], "camera_intrinsic": []}]),
+    );
+    write(
+        "category",
+        json!([{"token": "c-car", "name": "vehicle.car"},
+               {"token": "c-ped", "name": "human.pedestrian.adult"}]),
+    );
+    let (mut scene_rows, mut samples, mut sd, mut poses, mut anns) =
+        (vec![], vec![], vec![], vec![], vec![]);
+    let mut instances: Vec<(String, &str)> = Vec::new();
+    let mut results = serde_json::Map::new();
+    for (si, scene) in scenes.iter().enumerate() {
+        let tok = |k: usize| format!("{}{k}", ["A", "B"][si]);
+        let n = scene.samples.len();
+        scene_rows.push(json!({"token": format!("scene{si}"), "name": scene.name,
+            "log_token": "log", "first_sample_token": tok(0), "last_sample_token": tok(n - 1)}));
+        for (k, s) in scene.samples.iter().enumerate() {
+            let next = if k + 1 < n { tok(k + 1) } else { String::new() };
+            let prev = if k > 0 { tok(k - 1) } else { String::new() };
+            samples.push(json!({"token": tok(k), "timestamp": s.timestamp,
+                "scene_token": format!("scene{si}"), "prev": prev, "next": next}));
+            poses.push(
+                json!({"token": format!("ep-{}", tok(k)), "translation": [0, 0, 0],
+                "rotation": [1, 0, 0, 0], "timestamp": s.timestamp}),
+            );
+            sd.push(
+                json!({"token": format!("sd-{}", tok(k)), "sample_token": tok(k),
+                "ego_pose_token": format!("ep-{}", tok(k)), "calibrated_sensor_token": "cs",
+                "filename": "", "fileformat": "pcd", "width": 0, "height": 0,
+                "timestamp": s.timestamp, "is_key_frame": true, "prev": "", "next": ""}),
+            );
+            for (a, g) in s.gt.iter().enumerate() {
+                let cat = if g.class == NuClass::Car {
+                    "c-car"
+                } else {
+                    "c-ped"
+                };
+                if !instances.iter().any(|(i, _)| *i == g.instance) {
+                    instances.push((g.instance.clone(), cat));
+                }
+                let size = if g.class == NuClass::Car {
+                    [1.9, 4.5, 1.6]
+                } else {
+                    [0.7, 0.7, 1.8]
+                };
+                anns.push(
+                    json!({"token": format!("ann-{}-{a}", tok(k)), "sample_token": tok(k),
+                    "instance_token": g.instance, "translation": g.translation, "size": size,
+                    "rotation": [1, 0, 0, 0], "num_lidar_pts": g.num_pts, "num_radar_pts": 0,
+                    "attribute_tokens": [], "visibility_token": "", "prev": "", "next": ""}),
+                );
+            }
+            let boxes: Vec<Value> = s
+                .pred
+                .iter()
+                .map(|p| {
+                    json!({"sample_token": tok(k),
+                "translation": p.translation, "size": [1.9, 4.5, 1.6], "rotation": [1, 0, 0, 0],
+                "velocity": [0, 0], "tracking_id": p.tracking_id, "tracking_name": "car",
+                "tracking_score": p.score})
+                })
+                .collect();
+            results.insert(tok(k), Value::Array(boxes));
+        }
+    }
+    write("scene", Value::Array(scene_rows));
+    write("sample", Value::Array(samples));
+    write("sample_data", Value::Array(sd));
+    write("ego_pose", Value::Array(poses));
+    write("sample_annotation", Value::Array(anns));
+    write(
+        "instance",
+        Value::Array(
+            instances
+                .iter()
+                .map(|(i, c)| json!({"token": i, "category_token": c}))
+                .collect(),
+        ),
+    );
+    let sub = root.join("submission.json");
+    let meta = json!({"use_camera": false, "use_lidar": true, "use_radar": false,
+                      "use_map": false, "use_external": false});
+    std::fs::write(&sub, json!({"meta": meta, "results": results}).to_string()).unwrap();
+    (root, sub)
+}
+
+#[test]
+fn tables_and_submission_files_give_the_devkit_numbers() {
+    use eagermot::dataset::nuscenes::read_nuscenes;
+    use eagermot::dataset::nuscenes::submission::Submission;
+    use eagermot::eval::nuscenes::{eval_scenes, split_scenes};
+    let (root, sub_path) = write_known_case("files");
+    let ns = read_nuscenes(&root, "v1.0-mini").unwrap();
+    let scenes = split_scenes(&ns, "all").unwrap();
+    assert_eq!(scenes, ["scene-0103", "scene-0916"]);
+    let sub = Submission::read(&sub_path).unwrap();
+    let (inputs, extra) = eval_scenes(&ns, &scenes, &sub).unwrap();
+    assert_eq!(extra, 0);
+    let r = evaluate(&inputs).unwrap();
+    near(
+        class(&r, NuClass::Car).amota,
+        0.872857142857143,
+        "car AMOTA",
+    );
+    near(r.overall.amotp, 1.318030303, "overall AMOTP");
+    assert!(r.table().contains("overall"), "{}", r.table());
+    // A split file selects scenes; a submission without one of their samples is an error.
+    std::fs::write(
+        root.join("v1.0-mini/splits.json"),
+        r#"{"one": ["scene-0916"], "bad": ["scene-9999"]}"#,
+    )
+    .unwrap();
+    let one = split_scenes(&ns, "one").unwrap();
+    let (inputs, extra) = eval_scenes(&ns, &one, &sub).unwrap();
+    assert_eq!((inputs.len(), extra), (1, 4));
+    assert!(
+        split_scenes(&ns, "bad")
+            .unwrap_err()
+            .to_string()
+            .contains("scene-9999")
+    );
+    let mut partial = sub.clone();
+    partial.results.remove("B1");
+    let e = eval_scenes(&ns, &one, &partial).unwrap_err().to_string();
+    assert!(e.contains("B1") && e.contains("scene-0916"), "{e}");
+}

@@ -5,8 +5,10 @@
 //! and the submission JSON is the dataset adapter's job.
 
 mod accumulate;
+pub mod input;
 mod sweep;
 
+pub use input::{eval_scenes, split_scenes};
 pub use sweep::{ClassMetrics, NuReport, evaluate};
 
 use crate::dataset::nuscenes::NuClass;

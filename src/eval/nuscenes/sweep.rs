@@ -65,6 +65,54 @@ pub struct NuReport {
     pub overall: ClassMetrics,
 }
 
+impl NuReport {
+    /// The table a person reads: one row per class and the overall row; `—` for NaN (a class
+    /// without ground truth). AMOTA, AMOTP, recall, MOTAR, MOTA in %, MOTP in m.
+    pub fn table(&self) -> String {
+        use std::fmt::Write as _;
+        let pct = |v: f64| {
+            if v.is_nan() {
+                "—".to_string()
+            } else {
+                format!("{:.2}", 100.0 * v)
+            }
+        };
+        let num = |v: f64, d: usize| {
+            if v.is_nan() {
+                "—".to_string()
+            } else {
+                format!("{v:.d$}")
+            }
+        };
+        let mut s = String::from(
+            "class        AMOTA   AMOTP  recall   MOTAR    MOTA    MOTP     TP     FP     FN   IDS  FRAG\n",
+        );
+        let rows = self
+            .classes
+            .iter()
+            .map(|(c, m)| (c.name(), m))
+            .chain(std::iter::once(("overall", &self.overall)));
+        for (name, m) in rows {
+            let _ = writeln!(
+                s,
+                "{name:<11} {:>6} {:>7} {:>7} {:>7} {:>7} {:>7} {:>6} {:>6} {:>6} {:>5} {:>5}",
+                pct(m.amota),
+                num(m.amotp, 3),
+                pct(m.recall),
+                pct(m.motar),
+                pct(m.mota),
+                num(m.motp, 3),
+                num(m.tp, 0),
+                num(m.fp, 0),
+                num(m.fn_, 0),
+                num(m.ids, 0),
+                num(m.frag, 0),
+            );
+        }
+        s
+    }
+}
+
 /// Evaluates the predictions of the scenes against their ground truth, for every tracking
 /// class.
 pub fn evaluate(scenes: &[EvalScene]) -> Result<NuReport> {
