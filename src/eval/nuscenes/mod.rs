@@ -154,19 +154,54 @@ fn in_rack(class: NuClass, t: &[f64; 3], racks: &[RackBox]) -> bool {
 }
 
 /// Every prediction's score becomes the mean score of its track id in the scene (over the
-/// boxes that survived the filters, whatever their class), summed in frame order.
+/// boxes that survived the filters, whatever their class), summed as numpy's `mean` sums: the
+/// thresholds are these values, so an ulp decides whether a box passes its own track's.
 fn average_scores(frames: &mut [Vec<Item>]) {
-    let mut sums: HashMap<String, (f64, usize)> = HashMap::new();
+    let mut scores: HashMap<String, Vec<f64>> = HashMap::new();
     for it in frames.iter().flatten() {
-        let e = sums.entry(it.id.clone()).or_insert((0.0, 0));
-        e.0 += it.score;
-        e.1 += 1;
+        scores.entry(it.id.clone()).or_default().push(it.score);
     }
+    let means: HashMap<String, f64> = scores
+        .into_iter()
+        .map(|(id, v)| (id, numpy_mean(&v)))
+        .collect();
     for it in frames.iter_mut().flatten() {
-        if let Some(&(s, n)) = sums.get(&it.id) {
-            it.score = s / n as f64;
+        if let Some(&m) = means.get(&it.id) {
+            it.score = m;
         }
     }
+}
+
+/// numpy's `mean` of a float64 array: the pairwise sum (eight running sums in blocks of up
+/// to 128) divided by the count.
+fn numpy_mean(v: &[f64]) -> f64 {
+    pairwise_sum(v) / v.len() as f64
+}
+
+/// numpy's pairwise summation (`pairwise_sum_DOUBLE`).
+fn pairwise_sum(a: &[f64]) -> f64 {
+    let n = a.len();
+    if n < 8 {
+        return a.iter().fold(0.0, |s, x| s + x);
+    }
+    if n <= 128 {
+        let mut r = [0.0f64; 8];
+        r.copy_from_slice(&a[..8]);
+        let blocks = n - n % 8;
+        for chunk in a[8..blocks].chunks_exact(8) {
+            for (r, x) in r.iter_mut().zip(chunk) {
+                *r += x;
+            }
+        }
+        let mut s = ((r[0] + r[1]) + (r[2] + r[3])) + ((r[4] + r[5]) + (r[6] + r[7]));
+        for x in &a[blocks..] {
+            s += x;
+        }
+        return s;
+    }
+    let half = n / 2;
+    let half = half - half % 8;
+    pairwise_sum(&a[..half]) + pairwise_sum(&a[half..])
 }
 
 /// For every track id and every frame strictly between its first and last box where it has
@@ -212,4 +247,26 @@ fn interpolate(mut frames: Vec<Vec<Item>>, times: &[i64]) -> Vec<Vec<Item>> {
         frames[k].push(it);
     }
     frames
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A track's scores from a submission file, whose numpy mean the devkit took (a plain
+    /// sequential mean is 0.11860250219895103, one ulp lower: the track fell below its own
+    /// threshold in one implementation and not in the other).
+    #[test]
+    fn track_scores_are_averaged_as_numpy_averages_them() {
+        let text = "[0.0, 0.0, 0.26778974868299266, 0.2135142524006329, 0.32057744433863944, \
+                    0.02043972507278277, 0.03753322544596127, 0.20756812384955034, 0.0]";
+        let v: Vec<f64> = serde_json::from_str(text).unwrap();
+        // serde_json's float_roundtrip: the nearest double, as Python reads it.
+        assert_eq!(v[7], 0.20756812384955034);
+        assert_eq!(numpy_mean(&v), 0.11860250219895106);
+        let seq = v.iter().sum::<f64>() / v.len() as f64;
+        assert_eq!(seq, 0.11860250219895103);
+        let many: Vec<f64> = (0..300).map(|i| f64::from(i).sin()).collect();
+        assert!((pairwise_sum(&many) - many.iter().sum::<f64>()).abs() < 1e-12);
+    }
 }

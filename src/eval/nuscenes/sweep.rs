@@ -204,8 +204,8 @@ fn thresholds(match_scores: &[f64], n_gt: usize) -> Vec<f64> {
         .collect()
 }
 
-/// Linear interpolation of `ys` at `x` over ascending `xs` (numpy's `interp`: clamped to the
-/// first value below `xs[0]`).
+/// Linear interpolation of `ys` at `x` over strictly ascending `xs` (numpy's `interp`,
+/// clamped to the first value below `xs[0]`).
 fn interp(x: f64, xs: &[f64], ys: &[f64]) -> f64 {
     if x <= xs[0] {
         return ys[0];
@@ -215,10 +215,9 @@ fn interp(x: f64, xs: &[f64], ys: &[f64]) -> f64 {
         return ys[xs.len() - 1];
     }
     let (x0, x1, y0, y1) = (xs[k - 1], xs[k], ys[k - 1], ys[k]);
-    if x1 == x0 {
-        return y1;
-    }
-    y0 + (x - x0) * (y1 - y0) / (x1 - x0)
+    // numpy's order of operations: a threshold an ulp off would keep or drop a whole track.
+    let slope = (y1 - y0) / (x1 - x0);
+    slope * (x - x0) + y0
 }
 
 /// The metrics of one accumulation (§3.4).
