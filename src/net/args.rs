@@ -8,9 +8,9 @@ use std::path::PathBuf;
 /// `--prefix`, `--site`.
 #[derive(Debug, Clone, clap::Args)]
 pub struct ZenohArgs {
-    /// Zenoh mode: peer, client or router.
-    #[arg(long, default_value = "peer", value_parser = ["peer", "client", "router"])]
-    pub mode: String,
+    /// Zenoh mode: peer, client or router (default: the `--config` file's, else peer).
+    #[arg(long, value_parser = ["peer", "client", "router"])]
+    pub mode: Option<String>,
     /// Endpoints to connect to, e.g. tcp/127.0.0.1:7447 (repeatable).
     #[arg(short = 'e', long)]
     pub connect: Vec<String>,
@@ -37,7 +37,7 @@ pub struct ZenohArgs {
 impl Default for ZenohArgs {
     fn default() -> Self {
         Self {
-            mode: "peer".into(),
+            mode: None,
             connect: Vec::new(),
             listen: Vec::new(),
             config: None,
@@ -72,7 +72,10 @@ impl ZenohArgs {
             c.insert_json5(k, &v)
                 .map_err(|e| Error::Config(format!("zenoh config {k}={v}: {e}")))
         };
-        set(&mut c, "mode", format!("{:?}", self.mode))?;
+        // A flag overrides the file only when it is given.
+        if let Some(mode) = &self.mode {
+            set(&mut c, "mode", format!("{mode:?}"))?;
+        }
         if !self.connect.is_empty() {
             set(
                 &mut c,
@@ -109,5 +112,37 @@ impl ZenohArgs {
 
     pub fn keys(&self) -> super::keys::Keys {
         super::keys::Keys::new(self.prefix.clone(), self.site.clone())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::Parser;
+
+    #[derive(clap::Parser)]
+    struct Cli {
+        #[command(flatten)]
+        zenoh: ZenohArgs,
+    }
+
+    fn mode_of(args: &[&str]) -> String {
+        let cli = Cli::try_parse_from(std::iter::once("node").chain(args.iter().copied())).unwrap();
+        cli.zenoh.zenoh_config().unwrap().get_json("mode").unwrap()
+    }
+
+    #[test]
+    fn the_mode_flag_overrides_the_file_only_when_given() {
+        let dir = std::env::temp_dir().join(format!("eagermot-args-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let file = dir.join("client.json5");
+        std::fs::write(&file, "{ mode: \"client\" }").unwrap();
+        let f = file.to_str().unwrap();
+        assert_eq!(mode_of(&["--config", f]), "\"client\"");
+        assert_eq!(mode_of(&["--config", f, "--mode", "router"]), "\"router\"");
+        assert_eq!(mode_of(&["--mode", "client"]), "\"client\"");
+        // Neither: left to Zenoh, whose default is peer.
+        assert_eq!(mode_of(&[]), "null");
+        let _ = std::fs::remove_dir_all(&dir);
     }
 }
