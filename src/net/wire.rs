@@ -454,8 +454,15 @@ pub fn decode<M: Message>(bytes: &[u8], limits: &Limits) -> Result<M, DecodeErro
     }
     let mut rest = bytes;
     let mut scratch = vec![0u8; 64 * 1024];
-    let m: M = ciborium::de::from_reader_with_buffer(&mut rest, &mut scratch)
-        .map_err(|e| DecodeError::Malformed(e.to_string()))?;
+    let m: M = ciborium::de::from_reader_with_buffer(&mut rest, &mut scratch).map_err(|e| {
+        // A message of another schema version may have other fields: say so rather than
+        // "malformed" (the version is read only when the typed decode fails, so the common
+        // case parses once).
+        match version_of(bytes, &mut scratch) {
+            Some(v) if v != SCHEMA_VERSION => DecodeError::Version(v),
+            _ => DecodeError::Malformed(e.to_string()),
+        }
+    })?;
     if !rest.is_empty() {
         return Err(DecodeError::TrailingBytes(rest.len()));
     }
@@ -464,6 +471,16 @@ pub fn decode<M: Message>(bytes: &[u8], limits: &Limits) -> Result<M, DecodeErro
     }
     m.validate(limits)?;
     Ok(m)
+}
+
+/// The `version` field of a CBOR map, whatever its other fields; `None` when there is none.
+fn version_of(bytes: &[u8], scratch: &mut [u8]) -> Option<u32> {
+    #[derive(Deserialize)]
+    struct Versioned {
+        version: u32,
+    }
+    let v: Versioned = ciborium::de::from_reader_with_buffer(bytes, scratch).ok()?;
+    Some(v.version)
 }
 
 #[cfg(test)]
@@ -580,6 +597,22 @@ mod tests {
         .unwrap();
         let e = decode::<Boxes2DBatch>(&bytes, &Limits::default()).unwrap_err();
         assert_eq!(e.kind(), "malformed", "{e}");
+        // The same new field in a message of another schema version: that is what it is.
+        let mut bytes = Vec::new();
+        ciborium::into_writer(
+            &Extra {
+                version: 2,
+                sensor: "c",
+                seq: 0,
+                capture_ns: 0,
+                boxes: vec![],
+                surprise: 1,
+            },
+            &mut bytes,
+        )
+        .unwrap();
+        let e = decode::<Boxes2DBatch>(&bytes, &Limits::default()).unwrap_err();
+        assert_eq!(e.kind(), "wrong_version", "{e}");
     }
 
     #[test]
