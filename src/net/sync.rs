@@ -107,13 +107,48 @@ pub struct CameraCounters {
     pub batches: u64,
     pub fused: u64,
     pub dropped: BTreeMap<String, u64>,
+    /// Times its sequence started afresh without its token going away (see [`Restart`]).
+    pub restarts: u64,
+}
+
+/// The last accepted batch of a sensor: its sequence number and capture time.
+///
+/// The restart rule (docs/wire.md §6): the same `seq` again is a duplicate; a lower `seq` is a
+/// *restart* of the sensor when its capture time is later than the last accepted one's — a
+/// node that restarted counts from 0 again, with or without its liveliness token having gone
+/// away — and is accepted; a lower `seq` with an earlier capture time is out of order.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct LastBatch {
+    seq: u64,
+    capture_ns: u64,
+}
+
+/// How a batch's sequence number relates to its sensor's last accepted batch.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Restart {
+    /// The sequence goes on (or starts: no batch accepted yet).
+    No,
+    /// The sensor restarted its count (a lower `seq` with a later capture time).
+    Yes,
+}
+
+impl LastBatch {
+    /// Whether a batch `(seq, capture_ns)` continues, restarts, or is refused.
+    fn follow(last: Option<LastBatch>, seq: u64, capture_ns: u64) -> Result<Restart, DropReason> {
+        match last {
+            Some(l) if seq == l.seq => Err(DropReason::DuplicateSeq),
+            Some(l) if seq < l.seq && capture_ns > l.capture_ns => Ok(Restart::Yes),
+            Some(l) if seq < l.seq => Err(DropReason::OutOfOrderSeq),
+            _ => Ok(Restart::No),
+        }
+    }
 }
 
 #[derive(Debug)]
 struct CameraState {
     /// Its liveliness token is present.
     token: bool,
-    last_seq: Option<u64>,
+    last: Option<LastBatch>,
     last_arrival: Option<Instant>,
     pending: VecDeque<Stamped<()>>,
     counters: CameraCounters,
@@ -125,13 +160,15 @@ pub struct Synchroniser<L, C> {
     cfg: SyncConfig,
     cams: Vec<CameraState>,
     cam_msgs: Vec<VecDeque<C>>,
-    lidar_last_seq: BTreeMap<String, u64>,
+    lidar_last: BTreeMap<String, LastBatch>,
     lidar_last_arrival: Option<Instant>,
     sweeps: VecDeque<Stamped<L>>,
     last_step_ns: Option<u64>,
     /// Drops by kind, all sensors.
     pub drops: BTreeMap<DropReason, u64>,
     pub lidar_batches: u64,
+    /// Times a LiDAR's sequence started afresh without its token going away.
+    pub lidar_restarts: u64,
 }
 
 impl<L, C> Synchroniser<L, C> {
@@ -140,12 +177,13 @@ impl<L, C> Synchroniser<L, C> {
             cfg,
             cams: Vec::new(),
             cam_msgs: Vec::new(),
-            lidar_last_seq: BTreeMap::new(),
+            lidar_last: BTreeMap::new(),
             lidar_last_arrival: None,
             sweeps: VecDeque::new(),
             last_step_ns: None,
             drops: BTreeMap::new(),
             lidar_batches: 0,
+            lidar_restarts: 0,
         }
     }
 
@@ -157,7 +195,7 @@ impl<L, C> Synchroniser<L, C> {
     pub fn add_camera(&mut self) -> usize {
         self.cams.push(CameraState {
             token: false,
-            last_seq: None,
+            last: None,
             last_arrival: None,
             pending: VecDeque::new(),
             counters: CameraCounters::default(),
@@ -198,14 +236,14 @@ impl<L, C> Synchroniser<L, C> {
         if let Some(c) = self.cams.get_mut(cam) {
             c.token = false;
             c.last_arrival = None;
-            c.last_seq = None;
+            c.last = None;
         }
     }
 
     /// A LiDAR's liveliness token went away: its sequence numbers start afresh when it
     /// comes back (a restarted node counts from 0 again).
     pub fn lidar_gone(&mut self, sensor: &str) {
-        self.lidar_last_seq.remove(sensor);
+        self.lidar_last.remove(sensor);
     }
 
     fn count(&mut self, d: DropReason) {
@@ -239,13 +277,23 @@ impl<L, C> Synchroniser<L, C> {
         s: Stamped<L>,
         wall_ns: u64,
     ) -> Result<(), DropReason> {
-        let r = self.accept_lidar(sensor, &s, wall_ns);
-        if let Err(d) = r {
-            self.count(d);
-            return r;
+        let restart = match self.accept_lidar(sensor, &s, wall_ns) {
+            Ok(r) => r,
+            Err(d) => {
+                self.count(d);
+                return Err(d);
+            }
+        };
+        if restart == Restart::Yes {
+            self.lidar_restarts += 1;
+            tracing::info!("LiDAR {sensor} restarted its sequence at {}", s.seq);
         }
         self.lidar_batches += 1;
-        self.lidar_last_seq.insert(sensor.to_string(), s.seq);
+        let last = LastBatch {
+            seq: s.seq,
+            capture_ns: s.capture_ns,
+        };
+        self.lidar_last.insert(sensor.to_string(), last);
         self.lidar_last_arrival = Some(s.arrival);
         // Keep the sweeps in capture order (arrival order may be mixed).
         let pos = self
@@ -261,20 +309,19 @@ impl<L, C> Synchroniser<L, C> {
         Ok(())
     }
 
-    fn accept_lidar(&self, sensor: &str, s: &Stamped<L>, wall_ns: u64) -> Result<(), DropReason> {
-        if let Some(&last) = self.lidar_last_seq.get(sensor) {
-            if s.seq == last {
-                return Err(DropReason::DuplicateSeq);
-            }
-            if s.seq < last {
-                return Err(DropReason::OutOfOrderSeq);
-            }
-        }
+    fn accept_lidar(
+        &self,
+        sensor: &str,
+        s: &Stamped<L>,
+        wall_ns: u64,
+    ) -> Result<Restart, DropReason> {
+        let last = self.lidar_last.get(sensor).copied();
+        let restart = LastBatch::follow(last, s.seq, s.capture_ns)?;
         self.check_time(s.capture_ns, wall_ns)?;
         if self.last_step_ns.is_some_and(|t| s.capture_ns <= t) {
             return Err(DropReason::Late);
         }
-        Ok(())
+        Ok(restart)
     }
 
     /// A camera batch arrived from the camera with index `cam`.
@@ -289,26 +336,32 @@ impl<L, C> Synchroniser<L, C> {
             return Err(DropReason::UnknownCamera);
         };
         let tol = (self.cfg.tolerance_ms * 1e6) as u64;
-        let verdict = match state.last_seq {
-            Some(last) if s.seq == last => Err(DropReason::DuplicateSeq),
-            Some(last) if s.seq < last => Err(DropReason::OutOfOrderSeq),
-            _ => self.check_time(s.capture_ns, wall_ns).and_then(|_| {
-                if self
-                    .last_step_ns
-                    .is_some_and(|t| s.capture_ns.saturating_add(tol) < t)
-                {
-                    Err(DropReason::Late)
-                } else {
-                    Ok(())
-                }
-            }),
+        let verdict = LastBatch::follow(state.last, s.seq, s.capture_ns).and_then(|r| {
+            self.check_time(s.capture_ns, wall_ns)?;
+            if self
+                .last_step_ns
+                .is_some_and(|t| s.capture_ns.saturating_add(tol) < t)
+            {
+                return Err(DropReason::Late);
+            }
+            Ok(r)
+        });
+        let restart = match verdict {
+            Ok(r) => r,
+            Err(d) => {
+                self.count_cam(cam, d);
+                return Err(d);
+            }
         };
-        if let Err(d) = verdict {
-            self.count_cam(cam, d);
-            return Err(d);
-        }
         let c = &mut self.cams[cam];
-        c.last_seq = Some(s.seq);
+        if restart == Restart::Yes {
+            c.counters.restarts += 1;
+            tracing::info!("camera {cam} restarted its sequence at {}", s.seq);
+        }
+        c.last = Some(LastBatch {
+            seq: s.seq,
+            capture_ns: s.capture_ns,
+        });
         c.last_arrival = Some(s.arrival);
         c.counters.batches += 1;
         let pos = c
@@ -521,13 +574,13 @@ mod tests {
         let t0 = Instant::now();
         let mut s: Synchroniser<u32, u32> = Synchroniser::new(SyncConfig::default());
         let c = s.add_camera();
-        s.push_lidar("l", st(5, 0, t0, 1), WALL).unwrap();
+        s.push_lidar("l", st(5, 10, t0, 1), WALL).unwrap();
         assert_eq!(
             s.push_lidar("l", st(5, 10, t0, 1), WALL),
             Err(DropReason::DuplicateSeq)
         );
         assert_eq!(
-            s.push_lidar("l", st(4, 10, t0, 1), WALL),
+            s.push_lidar("l", st(4, 5, t0, 1), WALL),
             Err(DropReason::OutOfOrderSeq)
         );
         assert_eq!(
@@ -546,6 +599,37 @@ mod tests {
         // A camera that went away starts its sequence numbers afresh.
         s.camera_gone(c);
         s.push_camera(c, st(0, 20, t0, 1), WALL).unwrap();
+    }
+
+    /// A sensor that restarts counts from 0 again, whether or not its token went away: a lower
+    /// `seq` with a later capture time is a restart, accepted and counted; a lower `seq` with
+    /// an earlier capture time is a batch out of order.
+    #[test]
+    fn a_sensor_restarting_without_its_token_is_accepted_and_counted() {
+        let t0 = Instant::now();
+        let mut s: Synchroniser<u32, u32> = Synchroniser::new(SyncConfig::default());
+        let c = s.add_camera();
+        for k in 0..=900u64 {
+            s.push_lidar("l", st(k, k, t0, 1), WALL).unwrap();
+        }
+        s.push_camera(c, st(900, 900, t0, 1), WALL).unwrap();
+        // Both restart at seq 1 (no token ever went away), 100 ms later.
+        s.push_lidar("l", st(1, 1000, t0, 1), WALL).unwrap();
+        s.push_lidar("l", st(2, 1100, t0, 1), WALL).unwrap();
+        s.push_camera(c, st(1, 1000, t0, 1), WALL).unwrap();
+        assert_eq!(s.lidar_restarts, 1);
+        assert_eq!(s.camera_counters(c).unwrap().restarts, 1);
+        assert!(!s.drops.contains_key(&DropReason::OutOfOrderSeq));
+        // Stale batches are still refused: the last one again, and one from before it.
+        assert_eq!(
+            s.push_lidar("l", st(2, 1100, t0, 1), WALL),
+            Err(DropReason::DuplicateSeq)
+        );
+        assert_eq!(
+            s.push_lidar("l", st(1, 1000, t0, 1), WALL),
+            Err(DropReason::OutOfOrderSeq)
+        );
+        assert_eq!(s.lidar_restarts, 1);
     }
 
     #[test]

@@ -259,6 +259,8 @@ pub struct CameraStatus {
     pub dropped: BTreeMap<String, u64>,
     /// Times the camera's liveliness token went away.
     pub gone: u64,
+    /// Times its sequence started afresh while its token stayed (a restart; docs/wire.md §6).
+    pub restarts: u64,
 }
 
 /// Latency from the arrival of a step's last input to the publication of its track frame.
@@ -284,6 +286,8 @@ pub struct Status {
     pub camera_only_steps: u64,
     pub tracks_active: u64,
     pub lidar_batches: u64,
+    /// Times a LiDAR's sequence started afresh while its token stayed (docs/wire.md §6).
+    pub lidar_restarts: u64,
     pub cameras: Vec<CameraStatus>,
     /// Every rejected or dropped input, by kind (decode errors, sync drops, unknown classes).
     pub rejected: BTreeMap<String, u64>,

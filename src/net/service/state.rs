@@ -52,6 +52,7 @@ impl Shared {
                 camera_only_steps: 0,
                 tracks_active: 0,
                 lidar_batches: 0,
+                lidar_restarts: 0,
                 cameras: Vec::new(),
                 rejected: BTreeMap::new(),
                 latency: LatencyStatus::default(),
@@ -314,6 +315,7 @@ impl State {
                     fused: c.fused,
                     dropped: c.dropped,
                     gone: self.cameras.gone.get(i).copied().unwrap_or(0),
+                    restarts: c.restarts,
                 }
             })
             .collect();
@@ -325,6 +327,7 @@ impl State {
             camera_only_steps: self.stepper.camera_only_steps,
             tracks_active: self.stepper.tracker.tracks().len() as u64,
             lidar_batches: self.sync.lidar_batches,
+            lidar_restarts: self.sync.lidar_restarts,
             cameras,
             rejected: self.rejections.by_kind(&self.sync.drops),
             latency: self.latencies.status(),
