@@ -4,7 +4,11 @@
 //! - `eagermot eval kitti --data DIR --results DIR --split val [--classes ..] [--json FILE]`
 //! - `eagermot track sim --data SIMDIR [--data SIMDIR2 ..] --out DIR [--no-2d]`
 //! - `eagermot eval sim --data SIMDIR [..] --results DIR`
+//! - `eagermot track nuscenes --data ROOT --version V --split val --det3d FILE [--det2d FILE] --out FILE`
+//! - `eagermot eval nuscenes --data ROOT --version V --split val --results FILE [--json FILE]`
 //! - `eagermot sim --preset highway --seed 7 --frames 200 --out DIR [--rig FILE]`
+//! - `eagermot sim --format nuscenes --preset P1,P2 --seed 101,102 --frames 40 --out ROOT`
+//! - `eagermot demo [--lockstep] [--sim PRESET]`
 
 use anyhow::{Context, Result, bail};
 use clap::{Parser, Subcommand};
@@ -26,9 +30,10 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Cmd {
-    /// Track a dataset offline and write KITTI tracking result files.
+    /// Track a dataset offline and write its result files (KITTI tracking files; for
+    /// nuScenes one tracking submission JSON).
     Track {
-        /// Dataset: `kitti`, or `sim` (folders written by `eagermot sim`).
+        /// Dataset: `kitti`, `sim` (folders written by `eagermot sim`) or `nuscenes`.
         dataset: String,
         #[command(flatten)]
         args: TrackArgs,
@@ -66,7 +71,9 @@ enum Cmd {
         #[arg(long)]
         no_2d: bool,
     },
-    /// Simulate a scene (a preset of config/sim/) and write its detections and ground truth.
+    /// Simulate a scene (a preset of config/sim/) and write its detections and ground truth:
+    /// a folder of KITTI-style files, or (`--format nuscenes`) several scenes as a nuScenes
+    /// dataroot with detection files.
     Sim {
         #[command(flatten)]
         args: SimArgs,
@@ -91,7 +98,8 @@ struct EvalArgs {
     /// Folder of result files `NNNN.txt` (all classes in one file).
     #[arg(long)]
     results: PathBuf,
-    /// `val`, `train`, `all` or a list like `0001,0006`.
+    /// `val`, `train`, `all` or a list like `0001,0006`; for `nuscenes`, `all`, a split of
+    /// the devkit (`val`, `mini_val`, `mini_train`) or a name in `<version>/splits.json`.
     #[arg(long, default_value = "val")]
     split: String,
     /// Classes to evaluate.
@@ -182,8 +190,8 @@ fn eval(dataset: &str, a: EvalArgs) -> Result<()> {
 }
 
 /// `eval nuscenes`: a tracking submission (`--results FILE`) against the dataset's tables
-/// (`--data ROOT --version V`), on the scenes of `--split` (`all`, or a name in the version
-/// folder's splits.json).
+/// (`--data ROOT --version V`), on the scenes of `--split` (`all`, a split of the devkit, or
+/// a name in the version folder's splits.json).
 fn eval_nuscenes(a: &EvalArgs) -> Result<()> {
     use eagermot::dataset::nuscenes::{read_nuscenes, submission::Submission};
     use eagermot::eval::nuscenes::{eval_scenes, evaluate, split_scenes};
@@ -212,25 +220,32 @@ fn eval_nuscenes(a: &EvalArgs) -> Result<()> {
 #[derive(clap::Args)]
 struct TrackArgs {
     /// Folder laid out like `data/kitti` (calib/, oxts/, image_sizes.txt, detections/); for
-    /// `sim`, one or more simulated scene folders.
+    /// `sim`, one or more simulated scene folders; for `nuscenes`, the dataset root.
     #[arg(long, required = true, num_args = 1..)]
     data: Vec<PathBuf>,
-    /// `val`, `train`, `all` or a list like `0001,0006`.
+    /// `val`, `train`, `all` or a list like `0001,0006`; for `nuscenes`, `all`, a split of
+    /// the devkit (`val`, `mini_val`, ...) or a name in `<version>/splits.json`.
     #[arg(long, default_value = "val")]
     split: String,
-    /// Tracker configuration (TOML); default: the shipped config/kitti.toml.
+    /// Tracker configuration (TOML); default: the shipped config/kitti.toml (for `nuscenes`,
+    /// config/nuscenes.toml).
     #[arg(long)]
     config: Option<PathBuf>,
-    /// Output folder for NNNN.txt result files.
+    /// Output folder for NNNN.txt result files; for `nuscenes`, the submission JSON file.
     #[arg(long)]
     out: PathBuf,
+    /// `nuscenes` only: the version folder under `--data`.
+    #[arg(long, default_value = "v1.0-trainval")]
+    version: String,
     /// Ignore the 2D detections (the paper's "No 2D info" ablation).
     #[arg(long)]
     no_2d: bool,
-    /// 3D detections laid out as `<class>/NNNN.txt` (default `<data>/detections/pointrcnn`).
+    /// 3D detections laid out as `<class>/NNNN.txt` (default `<data>/detections/pointrcnn`);
+    /// for `nuscenes`, a detection submission JSON (required).
     #[arg(long)]
     det3d: Option<PathBuf>,
-    /// 2D detections laid out as `<class>/NNNN.txt` (default `<data>/detections/rrc`).
+    /// 2D detections laid out as `<class>/NNNN.txt` (default `<data>/detections/rrc`); for
+    /// `nuscenes`, a 2D detection JSON (docs/nuscenes.md §5.1; default: none).
     #[arg(long)]
     det2d: Option<PathBuf>,
     /// Write only tracks scoring at least this, per class: `car=2.5,pedestrian=1` (the 3D
@@ -246,7 +261,8 @@ fn track(dataset: &str, a: TrackArgs) -> Result<()> {
     match dataset {
         "kitti" => track_kitti_cmd(a),
         "sim" => track_sim_cmd(a),
-        _ => bail!("unknown dataset {dataset:?}: `kitti` or `sim`"),
+        "nuscenes" => track_nuscenes_cmd(a),
+        _ => bail!("unknown dataset {dataset:?}: `kitti`, `sim` or `nuscenes`"),
     }
 }
 
@@ -299,6 +315,74 @@ fn track_sim_cmd(a: TrackArgs) -> Result<()> {
     Ok(())
 }
 
+fn track_nuscenes_cmd(a: TrackArgs) -> Result<()> {
+    use eagermot::app::offline::nuscenes::{named_scenes, track_nuscenes};
+    use eagermot::dataset::nuscenes::{det2d::Det2dFile, read_nuscenes, submission::Submission};
+    use eagermot::eval::nuscenes::split_scenes;
+    let mut config = match &a.config {
+        Some(p) => TrackerConfig::from_file(p)?,
+        None => TrackerConfig::nuscenes(),
+    };
+    if a.no_2d {
+        config.tracker.use_2d = false;
+    }
+    let Some(det3d) = &a.det3d else {
+        bail!("nuscenes: give --det3d FILE (a detection submission JSON)");
+    };
+    let t0 = std::time::Instant::now();
+    let ns = read_nuscenes(&one_data_dir("nuscenes", &a.data)?, &a.version)?;
+    let scenes = named_scenes(&ns, &split_scenes(&ns, &a.split)?)?;
+    let det3d = Submission::read(det3d)?;
+    let det2d = match &a.det2d {
+        Some(p) if config.tracker.use_2d => Some(Det2dFile::read(p)?),
+        _ => None,
+    };
+    let loaded = t0.elapsed();
+    let (sub, s) = track_nuscenes(&scenes, &det3d, det2d.as_ref(), &config);
+    sub.write(&a.out)?;
+    let u = s.unused;
+    if u.samples_without_3d > 0 {
+        eprintln!(
+            "warning: {} samples have no entry in the 3D detections: tracked without 3D boxes",
+            u.samples_without_3d
+        );
+    }
+    for (n, what) in [
+        (
+            u.boxes_3d_other_class,
+            "3D boxes of classes that are not tracked",
+        ),
+        (
+            u.boxes_2d_other_class,
+            "2D boxes of categories that are not tracked",
+        ),
+        (
+            u.boxes_2d_unknown_image,
+            "2D boxes of images not in the scenes",
+        ),
+    ] {
+        if n > 0 {
+            eprintln!("note: {n} {what}: not used");
+        }
+    }
+    println!(
+        "{} scenes, {} samples, {} tracks, {} boxes written ({} 2D-only updates); read in {:.2} s",
+        s.scenes,
+        s.frames,
+        s.tracks,
+        s.boxes,
+        s.updates_2d,
+        loaded.as_secs_f64()
+    );
+    println!(
+        "tracker time {:.3} s: {:.0} frames/s (reading and writing excluded); results in {}",
+        s.tracker_seconds,
+        s.frames_per_second,
+        a.out.display()
+    );
+    Ok(())
+}
+
 fn track_kitti_cmd(a: TrackArgs) -> Result<()> {
     let data = one_data_dir("kitti", &a.data)?;
     let config = load_config(&a)?;
@@ -338,35 +422,79 @@ fn track_kitti_cmd(a: TrackArgs) -> Result<()> {
     Ok(())
 }
 
+/// The layout `eagermot sim` writes.
+#[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum SimFormat {
+    /// The simulator's own folder of one scene (src/dataset/sim/io.rs).
+    Kitti,
+    /// A nuScenes dataroot of one scene per (preset, seed) (docs/nuscenes.md §5.2).
+    Nuscenes,
+}
+
 #[derive(clap::Args)]
 struct SimArgs {
-    /// A shipped preset (highway, urban-intersection, roadside, crowd) or a TOML file.
-    #[arg(long, default_value = "highway")]
-    preset: String,
-    /// Random seed: the same seed gives the same files, byte for byte.
-    #[arg(long, default_value_t = 1)]
-    seed: u64,
-    /// Number of frames (default: the preset's).
+    /// `kitti`: the simulator's folder of one scene; `nuscenes`: a nuScenes dataroot that the
+    /// devkit loads (tables, det3d.json, det2d.json).
+    #[arg(long, value_enum, default_value = "kitti")]
+    format: SimFormat,
+    /// A shipped preset (highway, urban-intersection, roadside, crowd) or a TOML file; for
+    /// `nuscenes`, a comma-separated list (scenes are presets × seeds, in that order).
+    #[arg(long, default_value = "highway", value_delimiter = ',')]
+    preset: Vec<String>,
+    /// Random seed: the same seed gives the same files, byte for byte; for `nuscenes`, a
+    /// comma-separated list.
+    #[arg(long, default_value = "1", value_delimiter = ',')]
+    seed: Vec<u64>,
+    /// Number of frames (default: the preset's); for `nuscenes`, samples (2 Hz key frames)
+    /// per scene (default 40, 20 s).
     #[arg(long)]
     frames: Option<usize>,
     /// Sensor rig (TOML); default: the preset's `rig` (a shipped config/rigs/ file), else
-    /// config/rigs/surround.toml.
+    /// config/rigs/surround.toml. For `nuscenes` its cameras must be named after the
+    /// channels (cam_front, cam_front_left, ...).
     #[arg(long)]
     rig: Option<PathBuf>,
-    /// Output folder.
+    /// `nuscenes` only: the split whose scene names the scenes take, in order (`val`,
+    /// `mini_val` or `mini_train`).
+    #[arg(long)]
+    split: Option<String>,
+    /// `nuscenes` only: the version folder (default: the split's, v1.0-trainval for `val`,
+    /// v1.0-mini for the minis).
+    #[arg(long)]
+    version: Option<String>,
+    /// Output folder (for `nuscenes`, the dataroot).
     #[arg(long)]
     out: PathBuf,
 }
 
+/// Samples per scene of `eagermot sim --format nuscenes` without `--frames` (20 s).
+const NUSCENES_SAMPLES: usize = 40;
+
 fn sim(a: SimArgs) -> Result<()> {
+    match a.format {
+        SimFormat::Kitti => sim_kitti(a),
+        SimFormat::Nuscenes => sim_nuscenes(a),
+    }
+}
+
+/// `eagermot sim --format kitti`: one scene in the simulator's own folder layout.
+fn sim_kitti(a: SimArgs) -> Result<()> {
     use eagermot::dataset::sim::{DatasetWriter, Sim, SimSummary};
-    let sim = Sim::from_preset(&a.preset, a.rig.as_deref(), a.seed)?;
+    let (preset, seed) = match (a.preset.as_slice(), a.seed.as_slice()) {
+        ([p], [s]) => (p, *s),
+        _ => bail!(
+            "--format kitti writes one scene: give one --preset and one --seed \
+             (several are for --format nuscenes)"
+        ),
+    };
+    if a.split.is_some() || a.version.is_some() {
+        bail!("--split and --version are for --format nuscenes");
+    }
+    let sim = Sim::from_preset(preset, a.rig.as_deref(), seed)?;
     let config = &sim.config;
     let frames = a.frames.unwrap_or(config.frames);
     let record = format!(
-        "# eagermot sim --preset {} --seed {} --frames {frames}\n{}",
-        a.preset,
-        a.seed,
+        "# eagermot sim --preset {preset} --seed {seed} --frames {frames}\n{}",
         toml::to_string(&config).unwrap_or_default()
     );
     let mut w = DatasetWriter::create(&a.out, &sim.rig, Some(&record))?;
@@ -377,11 +505,49 @@ fn sim(a: SimArgs) -> Result<()> {
     }
     w.finish()?;
     println!(
-        "preset {} on rig {}, seed {}",
-        sim.config.name, sim.rig.name, a.seed
+        "preset {} on rig {}, seed {seed}",
+        sim.config.name, sim.rig.name
     );
     print!("{summary}");
     println!("written to {}", a.out.display());
+    Ok(())
+}
+
+/// `eagermot sim --format nuscenes`: presets × seeds as scenes of a nuScenes dataroot.
+fn sim_nuscenes(a: SimArgs) -> Result<()> {
+    use eagermot::dataset::nuscenes::splits;
+    use eagermot::dataset::sim::nuscenes::{NuSimOptions, SceneSpec, write_nuscenes};
+    let split = a.split.as_deref().unwrap_or("val");
+    let version = match (&a.version, splits::version_of(split)) {
+        (Some(v), _) => v.as_str(),
+        (None, Some(v)) => v,
+        (None, None) => bail!(
+            "split {split:?}: simulated scenes take the names of one of {}",
+            splits::known().join(", ")
+        ),
+    };
+    let scenes: Vec<SceneSpec> = a
+        .preset
+        .iter()
+        .flat_map(|p| {
+            a.seed.iter().map(|&seed| SceneSpec {
+                preset: p.clone(),
+                seed,
+            })
+        })
+        .collect();
+    let opts = NuSimOptions {
+        version,
+        split,
+        samples: a.frames.unwrap_or(NUSCENES_SAMPLES),
+        rig_file: a.rig.as_deref(),
+    };
+    let summary = write_nuscenes(&a.out, &scenes, &opts)?;
+    print!("{summary}");
+    println!(
+        "written to {} (version {version}, split {split}; splits.json: sim)",
+        a.out.display()
+    );
     Ok(())
 }
 

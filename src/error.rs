@@ -113,6 +113,15 @@ pub fn read_config<T>(
     parse(&text).map_err(|e| Error::Config(format!("{}: {e}", path.display())))
 }
 
+/// Writes `value` as JSON to `path`, buffered and flushed; a write error names the file.
+pub fn write_json<T: serde::Serialize + ?Sized>(path: &std::path::Path, value: &T) -> Result<()> {
+    use std::io::Write as _;
+    let file = std::fs::File::create(path).map_err(|e| Error::io(path, e))?;
+    let mut w = std::io::BufWriter::new(file);
+    serde_json::to_writer(&mut w, value).map_err(|e| Error::io(path, e.into()))?;
+    w.flush().map_err(|e| Error::io(path, e))
+}
+
 /// Reads a whole text file, mapping the I/O error to one that names the file.
 pub fn read_to_string(path: &std::path::Path) -> Result<String> {
     std::fs::read_to_string(path).map_err(|e| Error::io(path, e))

@@ -196,6 +196,14 @@ impl TrackerConfig {
         }
     }
 
+    /// The reference's nuScenes parameters (the same as `config/nuscenes.toml`).
+    pub fn nuscenes() -> Self {
+        match Self::from_toml(include_str!("../../config/nuscenes.toml")) {
+            Ok(c) => c,
+            Err(e) => panic!("config/nuscenes.toml shipped with the crate is invalid: {e}"),
+        }
+    }
+
     /// Checks every value; the error names the field.
     pub fn validate(&self) -> std::result::Result<(), ConfigError> {
         let t = &self.tracker;

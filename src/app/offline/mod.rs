@@ -2,4 +2,5 @@
 //! `eagermot eval` do.
 
 pub mod kitti;
+pub mod nuscenes;
 pub mod sim;

@@ -2,9 +2,13 @@
 //! (docs/nuscenes.md).
 
 pub mod class;
+pub mod det2d;
+pub mod frames;
 pub mod reader;
+pub mod splits;
 pub mod submission;
 pub mod tables;
+pub mod writer;
 
 pub use class::NuClass;
 pub use reader::{

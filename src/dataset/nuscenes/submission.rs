@@ -194,9 +194,7 @@ impl<B: Serialize> Submission<B> {
         if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
             std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
         }
-        let file = std::fs::File::create(path).map_err(|e| Error::io(path, e))?;
-        serde_json::to_writer(std::io::BufWriter::new(file), self)?;
-        Ok(())
+        crate::error::write_json(path, self)
     }
 }
 

@@ -14,6 +14,7 @@
 
 pub mod config;
 pub mod io;
+pub mod nuscenes;
 pub mod rng;
 
 pub use config::{CameraModel, EgoConfig, GroupConfig, LidarModel, Motion, SimClass, SimConfig};

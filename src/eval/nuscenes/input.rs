@@ -3,20 +3,38 @@
 //! predictions from the submission's boxes, every sample of the evaluated scenes required.
 
 use super::{EvalSample, EvalScene, GtBox, PredBox, RackBox};
-use crate::dataset::nuscenes::NuClass;
 use crate::dataset::nuscenes::reader::{NuSample, NuScene, NuScenes};
 use crate::dataset::nuscenes::submission::{Submission, TrackingBox};
+use crate::dataset::nuscenes::{NuClass, splits};
 use crate::error::{Error, Result};
 use std::collections::BTreeMap;
 
 /// The category whose boxes hide bicycles and motorcycles from the evaluation.
 pub const BICYCLE_RACK: &str = "static_object.bicycle_rack";
 
-/// The scenes of a split: `all` (every scene of the tables) or a name of the version
-/// folder's `splits.json` (name → scene names, as the devkit reads custom splits).
+/// The scenes of a split: `all` (every scene of the tables); a split of the devkit shipped in
+/// [`splits`] (`val`, `mini_val`, `mini_train`: the scenes of the tables it names, in table
+/// order, as the devkit's `load_gt` takes them; the version must fit, as the devkit asserts);
+/// or a name of the version folder's `splits.json` (name → scene names, as the devkit reads
+/// custom splits).
 pub fn split_scenes(ns: &NuScenes, split: &str) -> Result<Vec<String>> {
     if split == "all" {
         return Ok(ns.scenes().iter().map(|s| s.name.clone()).collect());
+    }
+    if let Some(names) = splits::scene_names(split) {
+        if !splits::version_fits(split, ns.version()) {
+            return Err(Error::Usage(format!(
+                "split {split:?} is evaluated on {} (the devkit refuses version {:?})",
+                splits::version_of(split).unwrap_or("?"),
+                ns.version()
+            )));
+        }
+        return Ok(ns
+            .scenes()
+            .iter()
+            .filter(|s| names.contains(&s.name.as_str()))
+            .map(|s| s.name.clone())
+            .collect());
     }
     let path = ns.root().join(ns.version()).join("splits.json");
     let text = crate::error::read_optional(&path)?.ok_or_else(|| {
