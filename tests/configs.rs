@@ -19,6 +19,18 @@ fn shipped_configs_load() {
     for f in ["kitti.toml", "kitti-tuned.toml"] {
         eagermot::tracking::config::TrackerConfig::from_file(&root.join(f)).unwrap();
     }
+    let nu = eagermot::tracking::config::TrackerConfig::from_file(&root.join("nuscenes.toml"));
+    assert_eq!(
+        nu.unwrap(),
+        eagermot::tracking::config::TrackerConfig::nuscenes()
+    );
+    let classes = eagermot::tracking::config::TrackerConfig::nuscenes().class_names();
+    let mut nu_classes: Vec<String> = eagermot::dataset::nuscenes::NuClass::ALL
+        .iter()
+        .map(|c| c.name().to_string())
+        .collect();
+    nu_classes.sort();
+    assert_eq!(classes, nu_classes, "config/nuscenes.toml tracks the 7 classes");
     // A wrong key is an error that names it.
     let dir = std::env::temp_dir().join(format!("eagermot-cfg-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
