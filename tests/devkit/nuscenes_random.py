@@ -14,7 +14,10 @@ swaps, false tracks, random scores), runs the devkit's TrackingEval and the proj
 and compares every metric of every class and the overall values (to 1e-3; NaN must be NaN).
 Exit status 1 on any difference.
 """
-import argparse, json, math, os, random, subprocess, sys
+import argparse, json, math, os, random, sys
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from devkit_compare import compare, run_devkit, run_ours  # noqa: E402
 
 CATS = {'car': 'vehicle.car', 'truck': 'vehicle.truck', 'pedestrian': 'human.pedestrian.adult',
         'bicycle': 'vehicle.bicycle', 'rack': 'static_object.bicycle_rack'}
@@ -118,16 +121,6 @@ def make_case(rng, root):
     return sub
 
 
-KEYS = ['amota', 'amotp', 'recall', 'motar', 'gt', 'mota', 'motp', 'mt', 'ml', 'faf', 'tp', 'fp', 'fn', 'ids',
-        'frag', 'tid', 'lgd']
-
-
-def close(a, b):
-    na = a is None or (isinstance(a, float) and math.isnan(a))
-    nb = b is None or (isinstance(b, float) and math.isnan(b))
-    return na == nb and (na or abs(a - b) <= 1e-3)
-
-
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument('--seeds', type=int, nargs='+', default=[1, 2, 3])
@@ -138,31 +131,10 @@ def main():
     for seed in a.seeds:
         root = os.path.abspath(f'{a.out}/nuscenes-random-{seed}')
         sub = make_case(random.Random(seed), root)
-        out = f'{root}/devkit'
-        subprocess.run([sys.executable, '-m', 'nuscenes.eval.tracking.evaluate', sub, '--output_dir', out,
-                        '--eval_set', 'mini_val', '--dataroot', root, '--version', 'v1.0-mini',
-                        '--render_curves', '0', '--verbose', '0'], check=True, stdout=subprocess.DEVNULL)
-        dk = json.load(open(f'{out}/metrics_summary.json'))
-        ours_path = f'{root}/eagermot.json'
-        subprocess.run([a.eagermot, 'eval', 'nuscenes', '--data', root, '--version', 'v1.0-mini', '--split', 'all',
-                        '--results', sub, '--json', ours_path], check=True, stdout=subprocess.DEVNULL)
-        ours = json.load(open(ours_path))
-        n = 0
-        for cls, m in ours['classes']:
-            for k in KEYS:
-                key = 'fn' if k == 'fn' else k
-                ref = dk['label_metrics'][key][cls]
-                got = m['fn_' if k == 'fn' else k]
-                n += 1
-                if not close(got, ref):
-                    bad += 1
-                    print(f'seed {seed} {cls} {k}: eagermot {got} devkit {ref}')
-        for k in KEYS:
-            got, ref = ours['overall']['fn_' if k == 'fn' else k], dk[k]
-            n += 1
-            if not close(got, ref):
-                bad += 1
-                print(f'seed {seed} overall {k}: eagermot {got} devkit {ref}')
+        dk = run_devkit(sub, root, 'v1.0-mini', 'mini_val', f'{root}/devkit')
+        ours = run_ours(a.eagermot, sub, root, 'v1.0-mini', 'all', f'{root}/eagermot.json')
+        n, b = compare(ours, dk, f'seed {seed}')
+        bad += b
         car = dk['label_metrics']['amota']['car']
         print(f'seed {seed}: {n} values compared; devkit car AMOTA {car:.4f}, overall AMOTA {dk["amota"]:.4f}')
     print('all equal' if bad == 0 else f'{bad} differences')
