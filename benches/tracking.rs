@@ -10,6 +10,12 @@
 //! cameras), `EAGERMOT_BENCH_CROWD_FRAMES` frames (default 100), simulated once, tracked
 //! `EAGERMOT_BENCH_REPEAT / 4` times; then one profiled run of each workload prints where the
 //! time goes, phase by phase.
+//!
+//! nuScenes: the `crowd` preset written as a nuScenes dataroot (40 key frames at 2 Hz, six
+//! cameras, at most 500 3D boxes per sample as the submission format allows) under
+//! target/bench-nuscenes, read back through the tables, the detection submission and the 2D
+//! file as `eagermot track nuscenes` reads them, then tracked `EAGERMOT_BENCH_REPEAT` times
+//! with config/nuscenes.toml, with and without 2D.
 
 use eagermot::dataset::kitti::VAL;
 use eagermot::dataset::kitti::{Sources, load_sequence, track_sequence};
@@ -36,6 +42,17 @@ fn run(
         live += t.tracks().len();
     }
     (t0.elapsed(), t.phase_times(), live)
+}
+
+/// Mean 3D and 2D (all cameras) detections per frame.
+fn detections_per_frame(frames: &[FrameInput]) -> (f64, f64) {
+    let n = frames.len().max(1) as f64;
+    let d3 = frames.iter().map(|f| f.dets3d.len()).sum::<usize>() as f64;
+    let d2 = frames
+        .iter()
+        .map(|f| f.dets2d.iter().map(Vec::len).sum::<usize>())
+        .sum::<usize>() as f64;
+    (d3 / n, d2 / n)
 }
 
 fn print_phases(what: &str, p: &PhaseTimes, frames: usize) {
@@ -73,12 +90,7 @@ fn crowd(repeat: usize) {
         })
         .sum::<usize>() as f64
         / n as f64;
-    let d3 = frames.iter().map(|f| f.dets3d.len()).sum::<usize>() as f64 / n as f64;
-    let d2 = frames
-        .iter()
-        .map(|f| f.dets2d.iter().map(Vec::len).sum::<usize>())
-        .sum::<usize>() as f64
-        / n as f64;
+    let (d3, d2) = detections_per_frame(&frames);
     let cams = sim.cameras().to_vec();
     let runs = (repeat / 4).max(3);
     let mut times: Vec<Duration> = (0..runs)
@@ -114,6 +126,62 @@ fn main() {
         eprintln!("no KITTI data at {}: set EAGERMOT_KITTI", data.display());
     }
     crowd(repeat);
+    nuscenes(repeat);
+}
+
+fn nuscenes(repeat: usize) {
+    use eagermot::dataset::Scene;
+    use eagermot::dataset::nuscenes::det2d::Det2dFile;
+    use eagermot::dataset::nuscenes::frames::{NuTrackScene, Unused};
+    use eagermot::dataset::nuscenes::read_nuscenes;
+    use eagermot::dataset::nuscenes::submission::Submission;
+    use eagermot::dataset::sim::nuscenes::{NuSimOptions, SceneSpec, write_nuscenes};
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("target/bench-nuscenes");
+    let opts = NuSimOptions {
+        version: "v1.0-trainval",
+        split: "val",
+        samples: 40,
+        rig_file: None,
+    };
+    let spec = SceneSpec {
+        preset: "crowd".into(),
+        seed: 1,
+    };
+    write_nuscenes(&root, &[spec], &opts).unwrap_or_else(|e| panic!("{e}"));
+    let t0 = Instant::now();
+    let ns = read_nuscenes(&root, opts.version).unwrap_or_else(|e| panic!("{e}"));
+    let det3d = Submission::read(&root.join("det3d.json")).unwrap_or_else(|e| panic!("{e}"));
+    let det2d = Det2dFile::read(&root.join("det2d.json")).unwrap_or_else(|e| panic!("{e}"));
+    let read = t0.elapsed();
+    for use_2d in [true, false] {
+        let mut cfg = TrackerConfig::nuscenes();
+        cfg.tracker.use_2d = use_2d;
+        let scene = NuTrackScene::new(
+            &ns.scenes()[0],
+            &det3d,
+            use_2d.then_some(&det2d),
+            &mut Unused::default(),
+        );
+        let frames = scene.inputs(&cfg).into_owned();
+        let cams = scene.cameras();
+        let n = frames.len();
+        let (d3, d2) = detections_per_frame(&frames);
+        let mut times: Vec<Duration> = (0..repeat.max(3))
+            .map(|_| run(&cfg, &cams, &frames, false).0)
+            .collect();
+        times.sort();
+        let fps = |d: Duration| n as f64 / d.as_secs_f64();
+        println!(
+            "tracking a nuScenes-sized scene ({} 2D; {n} key frames, {} cameras, {d3:.0} 3D and {d2:.0} 2D detections per frame; tables and detections read in {:.2} s), {} runs: best {:.0} frames/s, median {:.0} frames/s ({:.2} ms/frame)",
+            if use_2d { "with" } else { "without" },
+            cams.len(),
+            read.as_secs_f64(),
+            times.len(),
+            fps(times[0]),
+            fps(times[times.len() / 2]),
+            times[times.len() / 2].as_secs_f64() * 1e3 / n as f64
+        );
+    }
 }
 
 fn kitti(data: &std::path::Path, repeat: usize) {

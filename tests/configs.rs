@@ -30,7 +30,10 @@ fn shipped_configs_load() {
         .map(|c| c.name().to_string())
         .collect();
     nu_classes.sort();
-    assert_eq!(classes, nu_classes, "config/nuscenes.toml tracks the 7 classes");
+    assert_eq!(
+        classes, nu_classes,
+        "config/nuscenes.toml tracks the 7 classes"
+    );
     // A wrong key is an error that names it.
     let dir = std::env::temp_dir().join(format!("eagermot-cfg-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();

@@ -586,37 +586,24 @@ mod tests {
             boxes: Vec<Box2DMsg>,
             surprise: u8,
         }
-        let mut bytes = Vec::new();
-        ciborium::into_writer(
-            &Extra {
-                version: 1,
+        let kind = |version: u32| {
+            let mut bytes = Vec::new();
+            let m = Extra {
+                version,
                 sensor: "c",
                 seq: 0,
                 capture_ns: 0,
                 boxes: vec![],
                 surprise: 1,
-            },
-            &mut bytes,
-        )
-        .unwrap();
-        let e = decode::<Boxes2DBatch>(&bytes, &Limits::default()).unwrap_err();
-        assert_eq!(e.kind(), "malformed", "{e}");
+            };
+            ciborium::into_writer(&m, &mut bytes).unwrap();
+            decode::<Boxes2DBatch>(&bytes, &Limits::default())
+                .unwrap_err()
+                .kind()
+        };
+        assert_eq!(kind(1), "malformed");
         // The same new field in a message of another schema version: that is what it is.
-        let mut bytes = Vec::new();
-        ciborium::into_writer(
-            &Extra {
-                version: 2,
-                sensor: "c",
-                seq: 0,
-                capture_ns: 0,
-                boxes: vec![],
-                surprise: 1,
-            },
-            &mut bytes,
-        )
-        .unwrap();
-        let e = decode::<Boxes2DBatch>(&bytes, &Limits::default()).unwrap_err();
-        assert_eq!(e.kind(), "wrong_version", "{e}");
+        assert_eq!(kind(2), "wrong_version");
     }
 
     #[test]
