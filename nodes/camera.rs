@@ -19,7 +19,8 @@ struct Args {
     zenoh: ZenohArgs,
     #[command(flatten)]
     replay: ReplayArgs,
-    /// 2D detections laid out as `<class>/NNNN.txt` (default `<data>/detections/rrc`).
+    /// 2D detections laid out as `<class>/NNNN.txt` (default `<data>/detections/rrc`); with
+    /// `--nuscenes`, the 2D JSON of docs/nuscenes.md §5.1.
     #[arg(long)]
     det2d: Option<PathBuf>,
     /// Which camera of the rig (required when it has several; the default sensor name).

@@ -19,7 +19,8 @@ struct Args {
     zenoh: ZenohArgs,
     #[command(flatten)]
     replay: ReplayArgs,
-    /// 3D detections laid out as `<class>/NNNN.txt` (default `<data>/detections/pointrcnn`).
+    /// 3D detections laid out as `<class>/NNNN.txt` (default `<data>/detections/pointrcnn`);
+    /// with `--nuscenes`, a detection submission JSON.
     #[arg(long)]
     det3d: Option<PathBuf>,
     /// Before frame 0, wait until the tracker sees this many live cameras.

@@ -2,7 +2,9 @@
 //! camera process per camera of the rig (six), a tracker process, on loopback. In lock-step
 //! the evaluation of the received track frames equals the offline run's on every metric; in
 //! 10 Hz real time, with the six cameras at different offsets and jittered, every step fuses
-//! all six and the numbers stay those of the offline run.
+//! all six and the numbers stay those of the offline run. The same in the nuScenes layout: a
+//! scene replayed from a nuScenes dataroot's detection files gives the offline submission's
+//! nuScenes metrics.
 
 mod common;
 
@@ -201,5 +203,112 @@ fn six_cameras_in_real_time_are_all_fused() {
     }
     if all == n {
         assert_same(&net, &off);
+    }
+}
+
+/// A nuScenes scene (written by the simulator in the nuScenes layout) through the networked
+/// system in lock-step: six camera nodes and a LiDAR node replay the dataroot's detection
+/// files at the key frames' 2 Hz; the received tracks, written as a tracking submission,
+/// score what `eagermot track nuscenes` does offline on every metric.
+#[test]
+fn a_nuscenes_scene_through_six_camera_nodes_equals_offline() {
+    use eagermot::app::offline::nuscenes::track_nuscenes;
+    use eagermot::dataset::nuscenes::det2d::Det2dFile;
+    use eagermot::dataset::nuscenes::frames::{NuTrackScene, Unused};
+    use eagermot::dataset::nuscenes::read_nuscenes;
+    use eagermot::dataset::nuscenes::submission::{Meta, Submission};
+    use eagermot::dataset::sim::nuscenes::{NuSimOptions, SceneSpec, write_nuscenes};
+    use eagermot::eval::nuscenes::{eval_scenes, evaluate};
+    use eagermot::net::convert::received_tracks;
+    let out = common::temp_dir("net-nuscenes");
+    let root = out.join("data");
+    let opts = NuSimOptions {
+        version: "v1.0-trainval",
+        split: "val",
+        samples: 30,
+        rig_file: None,
+    };
+    let spec = SceneSpec {
+        preset: "urban-intersection".into(),
+        seed: 101,
+    };
+    write_nuscenes(&root, &[spec], &opts).unwrap();
+    let ns = read_nuscenes(&root, opts.version).unwrap();
+    let scene = &ns.scenes()[0];
+    let (det3d_path, det2d_path) = (root.join("det3d.json"), root.join("det2d.json"));
+    let cams: Vec<String> = scene.samples[0]
+        .cameras
+        .iter()
+        .map(|c| c.channel.name().to_string())
+        .collect();
+    assert_eq!(cams.len(), 6);
+    let flags = strings(&[
+        "--nuscenes",
+        root.to_str().unwrap(),
+        "--scene",
+        &scene.name,
+        "--rate",
+        "2",
+        "--lockstep",
+        "--timeout-s",
+        "60",
+    ]);
+    let config = Path::new(env!("CARGO_MANIFEST_DIR")).join("config/tracker-nuscenes.toml");
+    let d2 = det2d_path.to_str().unwrap().to_string();
+    let frames = run_nodes(
+        &out,
+        "nunet",
+        &cams,
+        &[
+            "--tracker-config",
+            config.to_str().unwrap(),
+            "--deadline-ms",
+            "10000",
+        ],
+        &flags,
+        |_| strings(&["--det2d", &d2]),
+        &["--det3d", det3d_path.to_str().unwrap()],
+    );
+    assert_eq!(frames.len(), 30, "one track frame per key frame");
+    assert!(
+        frames.iter().all(|f| f.cameras.len() == 6),
+        "all cameras fused"
+    );
+
+    let det3d = Submission::read(&det3d_path).unwrap();
+    let det2d = Det2dFile::read(&det2d_path).unwrap();
+    let s = NuTrackScene::new(scene, &det3d, Some(&det2d), &mut Unused::default());
+    let net = Submission {
+        meta: Meta::default(),
+        results: s
+            .received_results(received_tracks(&frames))
+            .into_iter()
+            .collect(),
+    };
+    let (off, _) = track_nuscenes(&[scene], &det3d, Some(&det2d), &TrackerConfig::nuscenes());
+    let names = [scene.name.clone()];
+    let score = |sub: &Submission<_>| evaluate(&eval_scenes(&ns, &names, sub).unwrap().0).unwrap();
+    let (n, o) = (score(&net), score(&off));
+    eprintln!("network:\n{}\noffline:\n{}", n.table(), o.table());
+    assert!(o.overall.amota > 0.2, "offline AMOTA {}", o.overall.amota);
+    let same = |a: f64, b: f64| (a - b).abs() <= 1e-9 || (a.is_nan() && b.is_nan());
+    let rows = |r: &eagermot::eval::nuscenes::NuReport| {
+        let mut v: Vec<(String, eagermot::eval::nuscenes::ClassMetrics)> =
+            r.classes.iter().map(|(c, m)| (c.to_string(), *m)).collect();
+        v.push(("overall".into(), r.overall));
+        v
+    };
+    for ((c, a), (_, b)) in rows(&n).iter().zip(rows(&o).iter()) {
+        for (what, x, y) in [
+            ("AMOTA", a.amota, b.amota),
+            ("AMOTP", a.amotp, b.amotp),
+            ("MOTA", a.mota, b.mota),
+            ("recall", a.recall, b.recall),
+            ("IDS", a.ids, b.ids),
+            ("FP", a.fp, b.fp),
+            ("FN", a.fn_, b.fn_),
+        ] {
+            assert!(same(x, y), "{c} {what}: network {x} vs offline {y}");
+        }
     }
 }

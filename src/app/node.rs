@@ -36,7 +36,7 @@ fn init_with(filter: tracing_subscriber::EnvFilter) {
 #[derive(Debug, Clone, clap::Args)]
 pub struct ReplayArgs {
     /// Folder laid out like `data/kitti` ...
-    #[arg(long, required_unless_present_any = ["sim", "sim_preset"], requires = "seq")]
+    #[arg(long, required_unless_present_any = ["sim", "sim_preset", "nuscenes"], requires = "seq")]
     pub data: Option<PathBuf>,
     /// ... and its sequence number, e.g. 0001.
     #[arg(long)]
@@ -57,8 +57,20 @@ pub struct ReplayArgs {
     /// Rig of the live simulation (TOML; default: the preset's).
     #[arg(long)]
     pub rig: Option<PathBuf>,
+    /// Or a nuScenes dataroot (with `--scene`; the LiDAR's `--det3d` is a detection
+    /// submission, a camera's `--det2d` the 2D JSON of docs/nuscenes.md §5.1). Key frames are
+    /// 0.5 s apart: give `--rate 2` so that capture times are theirs.
+    #[arg(long, conflicts_with_all = ["data", "seq", "sim", "sim_preset"], requires = "scene")]
+    pub nuscenes: Option<PathBuf>,
+    /// The nuScenes version folder.
+    #[arg(long, default_value = "v1.0-trainval")]
+    pub nuscenes_version: String,
+    /// The nuScenes scene (`scene-0003`).
+    #[arg(long)]
+    pub scene: Option<String>,
     /// Tracker parameters (the class names and `score_calibration` are used here: a replay
-    /// publishes the scores the tracker would read offline); default config/kitti.toml.
+    /// publishes the scores the tracker would read offline); default config/kitti.toml
+    /// (config/nuscenes.toml with `--nuscenes`).
     #[arg(long)]
     pub params: Option<PathBuf>,
     /// Sensor name (default: velodyne for a LiDAR, image_02 for a camera).
@@ -128,8 +140,13 @@ impl ReplayArgs {
     ) -> Result<Replay> {
         let cfg = match &self.params {
             Some(p) => TrackerConfig::from_file(p)?,
+            None if self.nuscenes.is_some() => TrackerConfig::nuscenes(),
             None => TrackerConfig::kitti(),
         };
+        if let Some(root) = &self.nuscenes {
+            let det2d = det2d.filter(|_| with_2d);
+            return self.load_nuscenes(root, det3d.as_deref(), det2d.as_deref(), cfg);
+        }
         if let Some(dir) = &self.sim {
             let ds = crate::dataset::sim::read_dataset(dir)?;
             let frames = ds.inputs(&cfg);
@@ -172,6 +189,42 @@ impl ReplayArgs {
             cameras: vec![seq.camera.clone()],
             frames: seq.frames,
             lidar: "velodyne".into(),
+            config: cfg,
+        })
+    }
+
+    /// A nuScenes scene's frames (`det3d`: a detection submission, `det2d`: the 2D JSON;
+    /// either may be absent, for a node that publishes only the other).
+    fn load_nuscenes(
+        &self,
+        root: &std::path::Path,
+        det3d: Option<&std::path::Path>,
+        det2d: Option<&std::path::Path>,
+        cfg: TrackerConfig,
+    ) -> Result<Replay> {
+        use crate::dataset::Scene;
+        use crate::dataset::nuscenes::det2d::Det2dFile;
+        use crate::dataset::nuscenes::frames::{NuTrackScene, Unused};
+        use crate::dataset::nuscenes::reader::LIDAR_CHANNEL;
+        use crate::dataset::nuscenes::submission::{Meta, Submission};
+        let ns = crate::dataset::nuscenes::read_nuscenes(root, &self.nuscenes_version)?;
+        let name = self.scene.as_deref().unwrap_or_default();
+        let scene = ns
+            .scene(name)
+            .ok_or_else(|| Error::Usage(format!("no scene {name:?} in {}", root.display())))?;
+        let det3d = match det3d {
+            Some(p) => Submission::read(p)?,
+            None => Submission {
+                meta: Meta::default(),
+                results: Default::default(),
+            },
+        };
+        let det2d = det2d.map(Det2dFile::read).transpose()?;
+        let s = NuTrackScene::new(scene, &det3d, det2d.as_ref(), &mut Unused::default());
+        Ok(Replay {
+            frames: s.inputs(&cfg).into_owned(),
+            cameras: s.cameras(),
+            lidar: LIDAR_CHANNEL.to_string(),
             config: cfg,
         })
     }

@@ -18,7 +18,7 @@ use crate::tracking::calibration::ScoreTables;
 use crate::tracking::config::{ScoreCalibration, TrackerConfig};
 use crate::tracking::detection::{Detection2D, Detection3D};
 use crate::tracking::geometry::{Box2D, Box3D, Camera};
-use crate::tracking::tracker::{FrameInput, TrackReport};
+use crate::tracking::tracker::{FrameInput, OutputTrack, TrackReport};
 use nalgebra::{Isometry3, Matrix3x4, Point3, UnitQuaternion, Vector3};
 use std::borrow::Cow;
 
@@ -116,21 +116,78 @@ impl<'a> NuTrackScene<'a> {
         frames: &[Vec<TrackReport>],
         class_names: &[String],
     ) -> Vec<(String, Vec<TrackingBox>)> {
+        self.boxes_per_sample(|k| {
+            frames
+                .get(k)
+                .map_or(&[][..], Vec::as_slice)
+                .iter()
+                .filter_map(|t| {
+                    let name = t.class.of(class_names)?;
+                    Some(Reported {
+                        id: t.id,
+                        class: name,
+                        ego: t.ego,
+                        score: t.score,
+                        velocity: [t.velocity[0], t.velocity[1]],
+                    })
+                })
+                .collect()
+        })
+    }
+
+    /// The same from tracks as a remote consumer received them ([`OutputTrack`]: frame =
+    /// the sample's position in the scene). Received tracks carry no velocity: it is written
+    /// as 0 (the tracking metrics do not use it).
+    pub fn received_results<'t>(
+        &self,
+        tracks: impl IntoIterator<Item = OutputTrack<'t>>,
+    ) -> Vec<(String, Vec<TrackingBox>)> {
+        let mut per_frame: Vec<Vec<Reported>> = vec![Vec::new(); self.scene.samples.len()];
+        for t in tracks {
+            if let Some(f) = per_frame.get_mut(t.frame as usize) {
+                f.push(Reported {
+                    id: t.id,
+                    class: t.class,
+                    ego: t.ego,
+                    score: t.score,
+                    velocity: [0.0, 0.0],
+                });
+            }
+        }
+        self.boxes_per_sample(|k| std::mem::take(&mut per_frame[k]))
+    }
+
+    /// Every sample's reported tracks (`reported(k)` for sample `k`) as submission boxes.
+    fn boxes_per_sample<'n>(
+        &self,
+        mut reported: impl FnMut(usize) -> Vec<Reported<'n>>,
+    ) -> Vec<(String, Vec<TrackingBox>)> {
         self.scene
             .samples
             .iter()
             .enumerate()
             .map(|(k, s)| {
-                let boxes = frames.get(k).map_or(&[][..], Vec::as_slice);
                 let ego = s.lidar.ego_pose.isometry();
-                let out = boxes
+                let out = reported(k)
                     .iter()
-                    .filter_map(|t| tracking_box(s, &ego, t, class_names))
+                    .filter_map(|t| tracking_box(s, &ego, t))
                     .collect();
                 (s.token.clone(), out)
             })
             .collect()
     }
+}
+
+/// A reported track at one sample, whatever reported it.
+#[derive(Debug, Clone, Copy)]
+struct Reported<'n> {
+    id: u64,
+    class: &'n str,
+    /// In the sample's ego frame.
+    ego: Box3D,
+    score: f64,
+    /// vx, vy in the global frame, m/s.
+    velocity: [f64; 2],
 }
 
 impl Scene for NuTrackScene<'_> {
@@ -310,15 +367,10 @@ fn ego_box(p: &BoxPlace, ego_from_global: &Isometry3<f64>) -> Box3D {
     Box3D::new([c.x, c.y, c.z], [l, w, h], yaw_of(&in_ego.rotation))
 }
 
-/// A reported track as a tracking-submission box of sample `s` (ego pose `ego`).
-fn tracking_box(
-    s: &NuSample,
-    ego: &Isometry3<f64>,
-    t: &TrackReport,
-    class_names: &[String],
-) -> Option<TrackingBox> {
-    let name = t.class.of(class_names)?;
-    NuClass::from_name(name)?;
+/// A reported track as a tracking-submission box of sample `s` (ego pose `ego`); `None` for a
+/// class the tracking challenge does not have.
+fn tracking_box(s: &NuSample, ego: &Isometry3<f64>, t: &Reported) -> Option<TrackingBox> {
+    NuClass::from_name(t.class)?;
     let b = t.ego;
     let centre = ego * Point3::new(b.center[0], b.center[1], b.center[2]);
     let rotation = ego.rotation * UnitQuaternion::from_euler_angles(0.0, 0.0, b.yaw);
@@ -330,10 +382,10 @@ fn tracking_box(
             translation: [centre.x, centre.y, centre.z],
             size: [w, l, h],
             rotation: [q.w, q.i, q.j, q.k],
-            velocity: [t.velocity[0], t.velocity[1]],
+            velocity: t.velocity,
         },
         tracking_id: t.id.to_string(),
-        tracking_name: name.to_string(),
+        tracking_name: t.class.to_string(),
         tracking_score: t.score,
         num_pts: None,
     })
@@ -409,8 +461,14 @@ mod tests {
             cameras: vec![],
             annotations: vec![],
         };
-        let names = ["bicycle".to_string(), "car".to_string()];
-        let b = tracking_box(&sample, &ego, &report, &names).unwrap();
+        let reported = |class| Reported {
+            id: report.id,
+            class,
+            ego: report.ego,
+            score: report.score,
+            velocity: [report.velocity[0], report.velocity[1]],
+        };
+        let b = tracking_box(&sample, &ego, &reported("car")).unwrap();
         assert_eq!(
             (b.tracking_id.as_str(), b.tracking_name.as_str()),
             ("17", "car")
@@ -429,7 +487,6 @@ mod tests {
             .sum();
         assert!((dot.abs() - 1.0).abs() < 1e-12, "{:?}", b.place.rotation);
         // A class the tracker has but the tracking challenge does not is not written.
-        let odd = ["bicycle".to_string(), "barrier".to_string()];
-        assert!(tracking_box(&sample, &ego, &report, &odd).is_none());
+        assert!(tracking_box(&sample, &ego, &reported("barrier")).is_none());
     }
 }
