@@ -16,6 +16,13 @@ fn shipped_configs_load() {
         s.tracker,
         eagermot::tracking::config::TrackerConfig::kitti()
     );
+    let n = eagermot::net::service::ServiceConfig::from_file(&root.join("tracker-nuscenes.toml"))
+        .unwrap();
+    assert_eq!(
+        n.tracker,
+        eagermot::tracking::config::TrackerConfig::nuscenes()
+    );
+    assert_eq!(n.sync.lidar_timeout_ms, 1500.0);
     for f in ["kitti.toml", "kitti-tuned.toml"] {
         eagermot::tracking::config::TrackerConfig::from_file(&root.join(f)).unwrap();
     }
