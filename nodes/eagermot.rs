@@ -272,9 +272,18 @@ fn load_config(a: &TrackArgs) -> Result<TrackerConfig> {
 
 /// The tracker parameters of `--config FILE` (default config/kitti.toml's) and `--no-2d`.
 fn tracker_config(path: Option<&std::path::Path>, no_2d: bool) -> Result<TrackerConfig> {
+    tracker_config_or(path, no_2d, TrackerConfig::kitti)
+}
+
+/// The tracker parameters of `--config FILE` (else `default()`) and `--no-2d`.
+fn tracker_config_or(
+    path: Option<&std::path::Path>,
+    no_2d: bool,
+    default: fn() -> TrackerConfig,
+) -> Result<TrackerConfig> {
     let mut config = match path {
         Some(p) => TrackerConfig::from_file(p)?,
-        None => TrackerConfig::kitti(),
+        None => default(),
     };
     if no_2d {
         config.tracker.use_2d = false;
@@ -319,13 +328,7 @@ fn track_nuscenes_cmd(a: TrackArgs) -> Result<()> {
     use eagermot::app::offline::nuscenes::{named_scenes, track_nuscenes};
     use eagermot::dataset::nuscenes::{det2d::Det2dFile, read_nuscenes, submission::Submission};
     use eagermot::eval::nuscenes::split_scenes;
-    let mut config = match &a.config {
-        Some(p) => TrackerConfig::from_file(p)?,
-        None => TrackerConfig::nuscenes(),
-    };
-    if a.no_2d {
-        config.tracker.use_2d = false;
-    }
+    let config = tracker_config_or(a.config.as_deref(), a.no_2d, TrackerConfig::nuscenes)?;
     let Some(det3d) = &a.det3d else {
         bail!("nuscenes: give --det3d FILE (a detection submission JSON)");
     };

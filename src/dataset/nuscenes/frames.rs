@@ -55,8 +55,6 @@ struct Box2DDet {
 #[derive(Debug, Clone)]
 pub struct NuTrackScene<'a> {
     scene: &'a NuScene,
-    /// The channels of the rig, in [`CameraChannel::ALL`] order.
-    channels: Vec<CameraChannel>,
     cameras: Vec<Camera>,
     dets3d: Vec<Vec<Box3DDet>>,
     /// `dets2d[frame][camera]`.
@@ -91,21 +89,10 @@ impl<'a> NuTrackScene<'a> {
             .collect();
         Self {
             scene,
-            channels,
             cameras,
             dets3d,
             dets2d,
         }
-    }
-
-    /// The nuScenes scene.
-    pub fn scene(&self) -> &NuScene {
-        self.scene
-    }
-
-    /// The camera channels, in the order of [`Scene::cameras`].
-    pub fn channels(&self) -> &[CameraChannel] {
-        &self.channels
     }
 
     /// The tracker's reports as tracking-submission boxes: sample token → boxes in the global

@@ -784,7 +784,7 @@ impl NuScenesWriter {
             },
             results: self.det3d,
         };
-        write_json(&self.root.join("det3d.json"), &det3d)?;
+        det3d.write(&self.root.join("det3d.json"))?;
         let mut meta = serde_json::Map::new();
         meta.insert(
             "detector".into(),
@@ -794,7 +794,7 @@ impl NuScenesWriter {
             meta,
             results: self.det2d,
         };
-        write_json(&self.root.join("det2d.json"), &det2d)?;
+        det2d.write(&self.root.join("det2d.json"))?;
         Ok(summary)
     }
 
