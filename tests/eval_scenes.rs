@@ -628,3 +628,53 @@ fn seventeen_field_tracker_lines_score_minus_one() {
     exact(x.mota, 1.0);
     assert_eq!(x.sweep[0].threshold, -1.0);
 }
+
+#[test]
+fn final_pass_errors_are_the_boxes_behind_mota() {
+    // The car is missed in frames 20..25; a false track (id 9) with a high score covers
+    // frames 0..10; the threshold cannot remove it without the true track.
+    let gts = car_gt(50);
+    let mut trks: Vec<Obj> = (0..50)
+        .filter(|f| !(20..25).contains(f))
+        .map(|f| trk(f, 1, 0.0, CAR_BOX, 5.0))
+        .collect();
+    trks.extend((0..10).map(|f| trk(f, 9, 30.0, [1100.0, 150.0, 1200.0, 220.0], 9.0)));
+    let seq = SequenceInput::new(
+        "0000",
+        "gt/0000.txt",
+        lines(&gts),
+        "res/0000.txt",
+        Some(lines(&trks)),
+    );
+    let inputs = [seq];
+    let errors = kitti3d::final_pass_errors(&inputs, Class::Car, 0.25)
+        .unwrap()
+        .unwrap();
+    let r = evaluate_sequences(&inputs, &[Class::Car]).unwrap();
+    let x = a(&r);
+    assert_eq!(errors.threshold, x.best_threshold);
+    assert_eq!(
+        (
+            errors.missed.len() as u64,
+            errors.false_positives.len() as u64
+        ),
+        (x.fn_, x.fp)
+    );
+    let missed: Vec<u32> = errors
+        .missed
+        .iter()
+        .map(|&(s, l)| inputs[s].gt[l].line.frame)
+        .collect();
+    assert_eq!(missed, vec![20, 21, 22, 23, 24]);
+    let fp: Vec<(i64, u32)> = errors
+        .false_positives
+        .iter()
+        .map(|&(s, l)| {
+            (
+                inputs[s].tracker[l].line.track_id,
+                inputs[s].tracker[l].line.frame,
+            )
+        })
+        .collect();
+    assert_eq!(fp, (0..10).map(|f| (9, f)).collect::<Vec<_>>());
+}

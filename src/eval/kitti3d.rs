@@ -30,16 +30,21 @@ pub struct KittiBox3 {
 }
 
 impl KittiBox3 {
-    pub fn from_line(t: &TrackingLine) -> Self {
+    /// From KITTI's `h w l`, bottom-face centre and `ry`.
+    pub fn new(hwl: [f64; 3], xyz: [f64; 3], ry: f64) -> Self {
         KittiBox3 {
-            h: t.hwl[0],
-            w: t.hwl[1],
-            l: t.hwl[2],
-            x: t.xyz[0],
-            y: t.xyz[1],
-            z: t.xyz[2],
-            ry: t.ry,
+            h: hwl[0],
+            w: hwl[1],
+            l: hwl[2],
+            x: xyz[0],
+            y: xyz[1],
+            z: xyz[2],
+            ry,
         }
+    }
+
+    pub fn from_line(t: &TrackingLine) -> Self {
+        Self::new(t.hwl, t.xyz, t.ry)
     }
 
     /// Footprint corners in the (x, z) plane: the length along (cos ry, −sin ry), the width
@@ -192,10 +197,14 @@ fn as_int(v: f64) -> i64 {
 
 struct Gt {
     ignored: bool,
+    /// Index of the box's line in the sequence's ground truth.
+    line: usize,
 }
 
 struct Trk {
     track: usize,
+    /// Index of the box's line in the sequence's tracker lines.
+    line: usize,
     score: f64,
     /// Neighbour type, small, or in a DontCare region: ignored when unmatched and never
     /// matched before.
@@ -296,7 +305,10 @@ fn load_gt(
     let mut gt_frame: Vec<usize> = Vec::new();
     let mut objects: Vec<Vec<usize>> = Vec::new();
     let mut obj_of: HashMap<i64, usize> = HashMap::new();
-    for l in seq.gt.iter().filter(|l| selected(class, &l.kind)) {
+    for (line, l) in seq.gt.iter().enumerate() {
+        if !selected(class, &l.kind) {
+            continue;
+        }
         let t = &l.line;
         if t.track_id == -1 && l.kind != "dontcare" {
             continue;
@@ -315,6 +327,7 @@ fn load_gt(
         frames[f].gt.push(idx);
         gts.push(Gt {
             ignored: as_int(t.occ) > 2 || as_int(t.trunc) > 0 || Some(l.kind.as_str()) == neighbour,
+            line,
         });
         boxes.push(KittiBox3::from_line(t));
         gt_frame.push(f);
@@ -330,15 +343,18 @@ fn load_gt(
     }
 }
 
-/// The class's tracker lines (A.2) in frame order, file order within a frame; a (frame, id)
-/// twice is the note of a skipped class (A.1).
+/// The class's tracker lines (A.2) with their indices, in frame order, file order within a
+/// frame; a (frame, id) twice is the note of a skipped class (A.1).
 fn select_tracker_lines(
     seq: &SequenceInput,
     class: Class,
-) -> std::result::Result<Vec<&EvalLine>, String> {
-    let mut sel: Vec<&EvalLine> = Vec::new();
+) -> std::result::Result<Vec<(usize, &EvalLine)>, String> {
+    let mut sel: Vec<(usize, &EvalLine)> = Vec::new();
     let mut seen: HashMap<(u32, i64), usize> = HashMap::new();
-    for l in seq.tracker.iter().filter(|l| selected(class, &l.kind)) {
+    for (line, l) in seq.tracker.iter().enumerate() {
+        if !selected(class, &l.kind) {
+            continue;
+        }
         if l.line.track_id == -1 && l.kind != "dontcare" {
             continue;
         }
@@ -352,9 +368,9 @@ fn select_tracker_lines(
                 l.line.frame
             ));
         }
-        sel.push(l);
+        sel.push((line, l));
     }
-    sel.sort_by_key(|l| l.line.frame);
+    sel.sort_by_key(|(_, l)| l.line.frame);
     Ok(sel)
 }
 
@@ -362,7 +378,7 @@ fn select_tracker_lines(
 /// score averages, A.1), grouped by track, with the ignorable flag (A.3: neighbour class, at
 /// most 25 px high, or mostly inside a DontCare region).
 fn load_tracker(
-    sel: Vec<&EvalLine>,
+    sel: Vec<(usize, &EvalLine)>,
     class: Class,
     frames: &mut [FrameA],
     dc: &[Vec<[f64; 4]>],
@@ -372,7 +388,7 @@ fn load_tracker(
     let mut boxes = Vec::with_capacity(sel.len());
     let mut tracks: Vec<Vec<usize>> = Vec::new();
     let mut track_of: HashMap<i64, usize> = HashMap::new();
-    for l in sel {
+    for (line, l) in sel {
         let t = &l.line;
         let track = *track_of.entry(t.track_id).or_insert_with(|| {
             tracks.push(Vec::new());
@@ -391,6 +407,7 @@ fn load_tracker(
         }
         trks.push(Trk {
             track,
+            line,
             score: t.score.unwrap_or(-1.0),
             ignorable,
             valid: false,
@@ -454,116 +471,166 @@ impl PassStats {
     }
 }
 
-/// One pass at threshold `tau` over all sequences (A.5, A.6).
-fn run_pass(seqs: &mut [SeqA], tau: f64, max_cost: f64) -> Result<PassStats> {
+/// The errors of a pass, each a line of a sequence: `(index into the inputs, index into that
+/// sequence's ground truth or tracker lines)`.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct PassErrors {
+    /// The threshold of the pass.
+    pub threshold: f64,
+    /// Non-ignored GT boxes left unmatched (FN).
+    pub missed: Vec<(usize, usize)>,
+    /// Tracker boxes counted as FP.
+    pub false_positives: Vec<(usize, usize)>,
+}
+
+/// One pass at threshold `tau` over all sequences (A.5, A.6); `errors`, when given, receives
+/// its FN and FP boxes.
+fn run_pass(
+    seqs: &mut [SeqA],
+    tau: f64,
+    max_cost: f64,
+    mut errors: Option<&mut PassErrors>,
+) -> Result<PassStats> {
     let mut st = PassStats::default();
-    let mut sub: Vec<f64> = Vec::new();
-    let mut cols: Vec<usize> = Vec::new();
-    let mut trk_matched: Vec<bool> = Vec::new();
-    for seq in seqs.iter_mut() {
-        // Step 1: score drift, sequential summation in frame order, overwrite.
-        let mut kept = vec![true; seq.tracks.len()];
-        for (k, boxes) in seq.tracks.iter().enumerate() {
-            let mut sum = 0.0f64;
-            for &b in boxes {
-                sum += seq.trks[b].score;
-            }
-            let v = sum / boxes.len() as f64;
-            for &b in boxes {
-                seq.trks[b].score = v;
-            }
-            // `v < τ` removes the track (a NaN average never does).
-            kept[k] = v.partial_cmp(&tau) != Some(std::cmp::Ordering::Less);
+    let mut scratch = Scratch::default();
+    for (si, seq) in seqs.iter_mut().enumerate() {
+        let kept = drift_scores(seq, tau);
+        scratch.gt_match.clear();
+        scratch.gt_match.resize(seq.gts.len(), NONE);
+        for f in 0..seq.frames.len() {
+            let mut errs = errors.as_deref_mut().map(|e| (si, e));
+            count_frame(seq, f, &kept, max_cost, &mut scratch, &mut st, &mut errs)?;
         }
+        count_trajectories(seq, &scratch.gt_match, &mut st);
+    }
+    Ok(st)
+}
 
-        // Step 2 and 3: association and counting per frame.
-        let mut gt_match = vec![NONE; seq.gts.len()];
-        for fr in &seq.frames {
-            let n = fr.gt.len();
-            let mt = fr.trk.len();
-            cols.clear();
-            cols.extend((0..mt).filter(|&k| kept[seq.trks[fr.trk[k]].track]));
-            let m = cols.len();
-            trk_matched.clear();
-            trk_matched.resize(m, false);
-            let mut gt_done = vec![false; n];
-            if n > 0 && m > 0 {
-                let big = n.min(m) as f64 + 2.0;
-                sub.clear();
-                for i in 0..n {
-                    for &c in &cols {
-                        let x = fr.cost[i * mt + c];
-                        sub.push(if x <= max_cost { x } else { big });
-                    }
-                }
-                let pairs = linear_sum_assignment(&sub, n, m)?;
-                for (i, k) in pairs {
-                    let c = sub[i * m + k];
-                    if c > max_cost {
-                        continue;
-                    }
-                    let g = fr.gt[i];
-                    let t = fr.trk[cols[k]];
-                    let trk = &mut seq.trks[t];
-                    trk.valid = true;
-                    trk_matched[k] = true;
-                    gt_done[i] = true;
-                    gt_match[g] = trk.track;
-                    st.tp += 1;
-                    st.sum_iou += 1.0 - c;
-                    st.scores.push(trk.score);
-                    if seq.gts[g].ignored {
-                        st.itp += 1;
-                    }
-                }
-            }
-            for (i, &g) in fr.gt.iter().enumerate() {
-                let ign = seq.gts[g].ignored;
-                if !ign {
-                    st.n_gt += 1;
-                }
-                if !gt_done[i] {
-                    if ign {
-                        st.ifn += 1;
-                    } else {
-                        st.fn_ += 1;
-                    }
-                }
-            }
-            for (k, &c) in cols.iter().enumerate() {
-                if trk_matched[k] {
-                    continue;
-                }
-                let trk = &seq.trks[fr.trk[c]];
-                if !trk.ignorable || trk.valid {
-                    st.fp += 1;
-                }
+/// Step 1 of a pass (A.5): every track's score becomes the sequential average of its boxes'
+/// current scores (the drift); returns which tracks are kept at `tau` (a NaN average always is).
+fn drift_scores(seq: &mut SeqA, tau: f64) -> Vec<bool> {
+    let mut kept = vec![true; seq.tracks.len()];
+    for (k, boxes) in seq.tracks.iter().enumerate() {
+        let mut sum = 0.0f64;
+        for &b in boxes {
+            sum += seq.trks[b].score;
+        }
+        let v = sum / boxes.len() as f64;
+        for &b in boxes {
+            seq.trks[b].score = v;
+        }
+        kept[k] = v.partial_cmp(&tau) != Some(std::cmp::Ordering::Less);
+    }
+    kept
+}
+
+/// Buffers reused from frame to frame.
+#[derive(Default)]
+struct Scratch {
+    /// The track each GT box of the sequence is matched to (`NONE`: unmatched).
+    gt_match: Vec<usize>,
+    sub: Vec<f64>,
+    cols: Vec<usize>,
+    trk_matched: Vec<bool>,
+}
+
+/// Steps 2 and 3 of a pass (A.5) in frame `f`: the assignment of GT to the kept tracker boxes,
+/// then TP, FN, FP and the ignored counts; each matched GT box's track into `sc.gt_match`.
+fn count_frame(
+    seq: &mut SeqA,
+    f: usize,
+    kept: &[bool],
+    max_cost: f64,
+    sc: &mut Scratch,
+    st: &mut PassStats,
+    errors: &mut Option<(usize, &mut PassErrors)>,
+) -> Result<()> {
+    let fr = &seq.frames[f];
+    let n = fr.gt.len();
+    let mt = fr.trk.len();
+    sc.cols.clear();
+    sc.cols
+        .extend((0..mt).filter(|&k| kept[seq.trks[fr.trk[k]].track]));
+    let m = sc.cols.len();
+    sc.trk_matched.clear();
+    sc.trk_matched.resize(m, false);
+    let mut gt_done = vec![false; n];
+    if n > 0 && m > 0 {
+        let big = n.min(m) as f64 + 2.0;
+        sc.sub.clear();
+        for i in 0..n {
+            for &c in &sc.cols {
+                let x = fr.cost[i * mt + c];
+                sc.sub.push(if x <= max_cost { x } else { big });
             }
         }
-
-        // A.6: trajectories.
-        let mut ms: Vec<Option<usize>> = Vec::new();
-        let mut ig: Vec<bool> = Vec::new();
-        for obj in &seq.objects {
-            st.n_traj += 1;
-            ms.clear();
-            ig.clear();
-            for &g in obj {
-                ms.push((gt_match[g] != NONE).then_some(gt_match[g]));
-                ig.push(seq.gts[g].ignored);
+        for (i, k) in linear_sum_assignment(&sc.sub, n, m)? {
+            let c = sc.sub[i * m + k];
+            if c > max_cost {
+                continue;
             }
-            let (ids, frag, class) = trajectory(&ms, &ig);
-            st.ids += ids;
-            st.frag += frag;
-            match class {
-                Traj::Ignored => st.n_ign_traj += 1,
-                Traj::Mt => st.mt += 1,
-                Traj::Pt => st.pt += 1,
-                Traj::Ml => st.ml += 1,
+            let g = fr.gt[i];
+            let trk = &mut seq.trks[fr.trk[sc.cols[k]]];
+            trk.valid = true;
+            sc.trk_matched[k] = true;
+            gt_done[i] = true;
+            sc.gt_match[g] = trk.track;
+            st.tp += 1;
+            st.sum_iou += 1.0 - c;
+            st.scores.push(trk.score);
+            if seq.gts[g].ignored {
+                st.itp += 1;
             }
         }
     }
-    Ok(st)
+    for (i, &g) in fr.gt.iter().enumerate() {
+        let ign = seq.gts[g].ignored;
+        st.n_gt += u64::from(!ign);
+        match (gt_done[i], ign) {
+            (true, _) => {}
+            (false, true) => st.ifn += 1,
+            (false, false) => {
+                st.fn_ += 1;
+                if let Some((si, e)) = errors {
+                    e.missed.push((*si, seq.gts[g].line));
+                }
+            }
+        }
+    }
+    for (k, &c) in sc.cols.iter().enumerate() {
+        let trk = &seq.trks[fr.trk[c]];
+        if !sc.trk_matched[k] && (!trk.ignorable || trk.valid) {
+            st.fp += 1;
+            if let Some((si, e)) = errors {
+                e.false_positives.push((*si, trk.line));
+            }
+        }
+    }
+    Ok(())
+}
+
+/// A.6 for one sequence: IDS, FRAG and MT/PT/ML of every GT trajectory from its matches.
+fn count_trajectories(seq: &SeqA, gt_match: &[usize], st: &mut PassStats) {
+    let mut ms: Vec<Option<usize>> = Vec::new();
+    let mut ig: Vec<bool> = Vec::new();
+    for obj in &seq.objects {
+        st.n_traj += 1;
+        ms.clear();
+        ig.clear();
+        for &g in obj {
+            ms.push((gt_match[g] != NONE).then_some(gt_match[g]));
+            ig.push(seq.gts[g].ignored);
+        }
+        let (ids, frag, class) = trajectory(&ms, &ig);
+        st.ids += ids;
+        st.frag += frag;
+        match class {
+            Traj::Ignored => st.n_ign_traj += 1,
+            Traj::Mt => st.mt += 1,
+            Traj::Pt => st.pt += 1,
+            Traj::Ml => st.ml += 1,
+        }
+    }
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -656,6 +723,31 @@ pub fn evaluate_class(
     class: Class,
     iou_threshold: f64,
 ) -> Result<(Option<Kitti3dResult>, Option<String>)> {
+    evaluate(inputs, class, iou_threshold, None)
+}
+
+/// The FN and FP boxes behind the MOTA of [`evaluate_class`] (its final pass); `None` when the
+/// reference would skip the class.
+pub fn final_pass_errors(
+    inputs: &[SequenceInput],
+    class: Class,
+    iou_threshold: f64,
+) -> Result<Option<PassErrors>> {
+    let mut errors = PassErrors::default();
+    let (r, _) = evaluate(inputs, class, iou_threshold, Some(&mut errors))?;
+    Ok(r.map(|r| PassErrors {
+        threshold: r.best_threshold,
+        ..errors
+    }))
+}
+
+/// [`evaluate_class`], the final pass's errors into `errors` when given.
+fn evaluate(
+    inputs: &[SequenceInput],
+    class: Class,
+    iou_threshold: f64,
+    errors: Option<&mut PassErrors>,
+) -> Result<(Option<Kitti3dResult>, Option<String>)> {
     let mut seqs = Vec::with_capacity(inputs.len());
     for s in inputs {
         match prepare(s, class) {
@@ -680,13 +772,13 @@ pub fn evaluate_class(
     let note = (!notes.is_empty()).then(|| notes.join("; "));
     let max_cost = 1.0 - iou_threshold;
 
-    let full = run_pass(&mut seqs, FULL_PASS_THRESHOLD, max_cost)?;
+    let full = run_pass(&mut seqs, FULL_PASS_THRESHOLD, max_cost, None)?;
     let points = sweep_thresholds(&full.scores, full.tp + full.fn_);
     let mut sweep = Vec::with_capacity(points.len());
     let (mut best_mota, mut best_tau) = (0.0f64, FULL_PASS_THRESHOLD);
     let (mut s_smota, mut s_mota, mut s_motp) = (0.0f64, 0.0f64, 0.0f64);
     for &(tau, r) in &points {
-        let p = run_pass(&mut seqs, tau, max_cost)?;
+        let p = run_pass(&mut seqs, tau, max_cost, None)?;
         let pt = SweepPoint {
             threshold: tau,
             recall_label: r,
@@ -708,7 +800,7 @@ pub fn evaluate_class(
         }
         sweep.push(pt);
     }
-    let fin = run_pass(&mut seqs, best_tau, max_cost)?;
+    let fin = run_pass(&mut seqs, best_tau, max_cost, errors)?;
     let denom = (NUM_SAMPLE_POINTS - 1) as f64;
     let ratio = |a: u64, b: u64| if b == 0 { 0.0 } else { a as f64 / b as f64 };
     let recall = ratio(fin.tp, fin.tp + fin.fn_);
