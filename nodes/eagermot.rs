@@ -78,6 +78,14 @@ enum Cmd {
         #[command(flatten)]
         args: SimArgs,
     },
+    /// Search tracker parameters on data with ground truth (KITTI-format or simulated
+    /// folders): prints the table of tried points and writes the best as a configuration file.
+    Tune {
+        /// Dataset: `kitti` or `sim`.
+        dataset: String,
+        #[command(flatten)]
+        args: TuneArgs,
+    },
     /// Evaluate tracking results against the ground truth: KITTI (3D MOT and 2D HOTA), the
     /// simulator, or nuScenes (the devkit's AMOTA and CLEAR metrics).
     Eval {
@@ -592,11 +600,151 @@ fn demo(
     Ok(())
 }
 
+#[derive(clap::Args)]
+struct TuneArgs {
+    /// Folder laid out like `data/kitti` (with `label_02/`); for `sim`, scene folders written
+    /// by `eagermot sim`.
+    #[arg(long, required = true, num_args = 1..)]
+    data: Vec<PathBuf>,
+    /// `kitti`: the sequences to tune on (`train`, `all` or a list like `0000,0002`). Tune on
+    /// data you do not report on.
+    #[arg(long, default_value = "train")]
+    split: String,
+    /// The base configuration the parameters change (default: the shipped config/kitti.toml).
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// A parameter and its values, `KEY=V1|V2|...` with KEY a dotted path of the configuration
+    /// (`classes.car.max_age=3|5|7`); repeat for more.
+    #[arg(long = "param", required = true)]
+    params: Vec<String>,
+    /// `grid` (every combination) or `coordinate` (one parameter at a time, from each one's
+    /// first value, rounds until none improves).
+    #[arg(long, default_value = "grid")]
+    search: String,
+    /// The metric to maximise, averaged over --classes: `samota`, `mota` (3D protocol) or
+    /// `hota` (2D protocol).
+    #[arg(long, default_value = "samota")]
+    objective: String,
+    #[arg(long, default_value = "car,pedestrian")]
+    classes: String,
+    /// Write only tracks scoring at least this, per class (matters for `hota`).
+    #[arg(long, default_value = "")]
+    min_score: String,
+    /// Start no point after this many ...
+    #[arg(long, default_value_t = 200)]
+    max_points: usize,
+    /// ... or after this many seconds.
+    #[arg(long, default_value_t = 3600.0)]
+    max_seconds: f64,
+    /// Where to write the best configuration (TOML).
+    #[arg(long)]
+    out: PathBuf,
+    /// No progress bar.
+    #[arg(long)]
+    quiet: bool,
+}
+
+fn tune(dataset: &str, a: TuneArgs) -> Result<()> {
+    use eagermot::app::tune::{Metric, Param, Search, TuneOptions, best_config_text, table};
+    let base = match &a.config {
+        Some(p) => {
+            std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?
+        }
+        None => eagermot::tracking::config::KITTI_TOML.to_string(),
+    };
+    let opts = TuneOptions {
+        base,
+        params: a
+            .params
+            .iter()
+            .map(|p| Param::parse(p))
+            .collect::<eagermot::Result<_>>()?,
+        search: match a.search.as_str() {
+            "grid" => Search::Grid,
+            "coordinate" => Search::Coordinate,
+            s => bail!("--search {s:?}: `grid` or `coordinate`"),
+        },
+        metric: Metric::parse(&a.objective)?,
+        classes: a
+            .classes
+            .split(',')
+            .map(eagermot::eval::Class::parse)
+            .collect::<eagermot::Result<_>>()?,
+        max_points: a.max_points,
+        max_time: std::time::Duration::from_secs_f64(a.max_seconds.max(0.0)),
+    };
+    let bar = if a.quiet || opts.search == Search::Coordinate {
+        indicatif::ProgressBar::new_spinner()
+    } else {
+        let n: usize = opts.params.iter().map(|p| p.values.len()).product();
+        indicatif::ProgressBar::new(n.min(opts.max_points) as u64)
+    };
+    if a.quiet {
+        bar.set_draw_target(indicatif::ProgressDrawTarget::hidden());
+    }
+    let on_point = |p: &eagermot::app::tune::Point| {
+        bar.inc(1);
+        bar.set_message(format!("last {:.2}", 100.0 * p.score));
+    };
+    let result = match dataset {
+        "kitti" => {
+            let data = one_data_dir("kitti", &a.data)?;
+            let seqs = split(&a.split)?;
+            eagermot::app::tune::tune(
+                &opts,
+                |cfg| {
+                    let mut sources = Sources::kitti(&data);
+                    if !cfg.tracker.use_2d {
+                        sources.det2d = None;
+                    }
+                    let min = eagermot::app::offline::kitti::parse_min_score(&a.min_score, cfg)?;
+                    Ok(eagermot::app::offline::kitti::track_and_evaluate(
+                        &sources, &seqs, cfg, &min,
+                    )?
+                    .0)
+                },
+                on_point,
+            )?
+        }
+        "sim" => {
+            use eagermot::app::offline::sim::{SimScene, track_and_evaluate_scenes};
+            let datasets = read_scenes(&a.data)?;
+            let scenes: Vec<SimScene> = datasets
+                .iter()
+                .map(|(n, d)| SimScene::new(n.clone(), d))
+                .collect::<eagermot::Result<_>>()?;
+            eagermot::app::tune::tune(
+                &opts,
+                |cfg| {
+                    let min = eagermot::app::offline::kitti::parse_min_score(&a.min_score, cfg)?;
+                    Ok(track_and_evaluate_scenes(&scenes, cfg, &min)?.0)
+                },
+                on_point,
+            )?
+        }
+        _ => bail!("unknown dataset {dataset:?}: `kitti` or `sim`"),
+    };
+    bar.finish_and_clear();
+    print!("{}", table(&result, &opts));
+    let origin = match dataset {
+        "kitti" => format!("KITTI {}, split {}", a.data[0].display(), a.split),
+        _ => format!("{} simulated scenes", a.data.len()),
+    };
+    let text = best_config_text(&result, &opts, &origin)?;
+    std::fs::write(&a.out, text).with_context(|| format!("writing {}", a.out.display()))?;
+    if result.stopped_early {
+        eprintln!("note: the budget (--max-points, --max-seconds) stopped the search early");
+    }
+    println!("best configuration written to {}", a.out.display());
+    Ok(())
+}
+
 fn main() -> Result<()> {
     let cli = Cli::parse();
     match cli.cmd {
         Cmd::Track { dataset, args } => track(&dataset, args),
         Cmd::Eval { dataset, args } => eval(&dataset, args),
+        Cmd::Tune { dataset, args } => tune(&dataset, args),
         Cmd::Sim { args } => sim(args),
         Cmd::Demo {
             lockstep,

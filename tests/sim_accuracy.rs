@@ -87,7 +87,7 @@ fn ground_truth_as_results_is_perfect_and_a_shift_is_not() {
 #[test]
 fn two_d_detections_beat_no_2d_and_keep_far_tracks() {
     // The KITTI-train-tuned parameters (on the simulator's train seeds 1–3 the same
-    // pedestrian values win: `cargo run --release --example tune -- sim-train ...`).
+    // pedestrian values win: `eagermot tune sim` on them).
     let mut with = TrackerConfig::from_file(std::path::Path::new(concat!(
         env!("CARGO_MANIFEST_DIR"),
         "/config/kitti-tuned.toml"

@@ -6,3 +6,4 @@ pub mod demo;
 pub mod node;
 pub mod offline;
 pub mod replay;
+pub mod tune;

@@ -174,6 +174,9 @@ pub struct TrackerConfig {
     pub classes: BTreeMap<String, ClassParams>,
 }
 
+/// config/kitti.toml, the default configuration, as shipped.
+pub const KITTI_TOML: &str = include_str!("../../config/kitti.toml");
+
 impl TrackerConfig {
     /// Reads and checks a TOML file.
     pub fn from_file(path: &Path) -> Result<Self> {
@@ -190,7 +193,7 @@ impl TrackerConfig {
     /// The reference's best KITTI parameters (the same as `config/kitti.toml`).
     pub fn kitti() -> Self {
         // The file is embedded so that the default and the shipped file cannot disagree.
-        match Self::from_toml(include_str!("../../config/kitti.toml")) {
+        match Self::from_toml(KITTI_TOML) {
             Ok(c) => c,
             Err(e) => panic!("config/kitti.toml shipped with the crate is invalid: {e}"),
         }
