@@ -26,6 +26,21 @@ fn shipped_configs_load() {
     for f in ["kitti.toml", "kitti-tuned.toml"] {
         eagermot::tracking::config::TrackerConfig::from_file(&root.join(f)).unwrap();
     }
+    // The AB3DMOT-like baseline: 3D only, 3D IoU 0.01, optimal assignment, Age_max 2,
+    // min_hits 3, no ego-motion compensation, every detection kept.
+    use eagermot::tracking::config::{FirstStageMetric, Matching};
+    let ab =
+        eagermot::tracking::config::TrackerConfig::from_file(&root.join("ab3dmot.toml")).unwrap();
+    assert!(!ab.tracker.use_2d && !ab.tracker.ego_motion);
+    assert_eq!(ab.tracker.first_stage_metric, FirstStageMetric::Iou3d);
+    assert_eq!(ab.tracker.matching, Matching::Hungarian);
+    for c in ab.classes.values() {
+        assert_eq!(
+            (c.first_stage_threshold, c.max_age, c.min_hits),
+            (0.01, 2, 3)
+        );
+        assert!(c.det_score < -1e6);
+    }
     let nu = eagermot::tracking::config::TrackerConfig::from_file(&root.join("nuscenes.toml"));
     assert_eq!(
         nu.unwrap(),

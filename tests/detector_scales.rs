@@ -35,8 +35,10 @@ fn a_fitted_calibration_makes_the_output_independent_of_the_score_scale() {
         config(ScoreCalibration::Fit),
         config(ScoreCalibration::None),
     );
+    let logit = logit_config(3.0, 2.0);
     let base_fit = run(&original, &fit);
     let base_none = run(&original, &none);
+    let base_logit = run(&original, &logit);
     let reports: usize = base_fit.iter().flatten().map(Vec::len).sum();
     assert!(reports > 1000, "{reports} reported track frames");
     for (k, (name, f)) in transforms().into_iter().enumerate() {
@@ -51,6 +53,10 @@ fn a_fitted_calibration_makes_the_output_independent_of_the_score_scale() {
             run(&src, &fit) == base_fit,
             "{name}: the fitted calibration gives other tracks"
         );
+        assert!(
+            run(&src, &logit) == base_logit,
+            "{name}: the fitted logistic calibration gives other tracks"
+        );
         // On the detector's own scale the logit threshold det_score = 0 keeps every
         // probability and every 3s + 20, and the scores differ: other output.
         assert!(
@@ -58,6 +64,42 @@ fn a_fitted_calibration_makes_the_output_independent_of_the_score_scale() {
             "{name}: score_calibration = none ignores the scale?"
         );
     }
+}
+
+fn logit_config(center: f64, spread: f64) -> TrackerConfig {
+    let mut cfg = config(ScoreCalibration::FitLogit);
+    cfg.tracker.fit_center = center;
+    cfg.tracker.fit_spread = spread;
+    cfg
+}
+
+#[test]
+fn the_logistic_scale_is_the_quantiles_centred_and_spread_as_configured() {
+    let sim = eagermot::dataset::sim::Sim::from_preset("urban-intersection", None, 5).unwrap();
+    let ds = sim.dataset(30);
+    let scores = |cfg: &TrackerConfig| -> Vec<f64> {
+        ds.inputs(cfg)
+            .iter()
+            .flat_map(|f| f.dets3d.iter().map(|d| d.score).collect::<Vec<_>>())
+            .collect()
+    };
+    let q = scores(&config(ScoreCalibration::Fit));
+    let unit = scores(&logit_config(0.0, 1.0));
+    let moved = scores(&logit_config(3.0, 2.0));
+    assert!(q.len() > 100 && q.len() == unit.len() && q.len() == moved.len());
+    for ((&q, &u), &m) in q.iter().zip(&unit).zip(&moved) {
+        assert!((u - (q / (1.0 - q)).ln()).abs() < 1e-12);
+        assert!((m - (3.0 + 2.0 * u)).abs() < 1e-12);
+    }
+    // Negative and positive scores both occur: the scale is not (0, 1).
+    assert!(unit.iter().any(|&s| s < -1.0) && unit.iter().any(|&s| s > 1.0));
+    // The settings are checked.
+    let text = eagermot::tracking::config::KITTI_TOML.replace(
+        "score_calibration = \"none\"",
+        "score_calibration = \"fit_logit\"\nfit_spread = 0.0",
+    );
+    let err = TrackerConfig::from_toml(&text).unwrap_err().to_string();
+    assert!(err.contains("tracker.fit_spread"), "{err}");
 }
 
 #[test]

@@ -78,18 +78,18 @@ impl ScoreTables {
         Self { d3, d2 }
     }
 
-    /// Replaces every detection's score by its quantile in its class's table (a class without
-    /// a table keeps its score).
-    pub fn apply(&self, frames: &mut [FrameInput]) {
+    /// Replaces every detection's score by `scale(q)`, q its quantile in its class's table (a
+    /// class without a table keeps its score).
+    pub fn apply(&self, frames: &mut [FrameInput], scale: impl Fn(f64) -> f64) {
         for f in frames {
             for d in &mut f.dets3d {
                 if let Some(t) = d.class.of(&self.d3) {
-                    d.score = t.quantile(d.score);
+                    d.score = scale(t.quantile(d.score));
                 }
             }
             for d in f.dets2d.iter_mut().flatten() {
                 if let Some(t) = d.class.of(&self.d2) {
-                    d.score = t.quantile(d.score);
+                    d.score = scale(t.quantile(d.score));
                 }
             }
         }

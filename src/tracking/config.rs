@@ -53,6 +53,18 @@ pub enum ScoreCalibration {
     /// (fitted by the dataset adapter on the detector's output), in (0, 1), whatever the
     /// detector's scale; `det_score`, `seg_score` and the reported scores are on this scale.
     Fit,
+    /// As `fit`, the quantile q then put on a logistic scale of the configuration's choosing,
+    /// `fit_center + fit_spread · ln(q / (1 − q))`: a detector-independent scale shaped like a
+    /// detector's logits, on which the score rule's halving and the thresholds act as they do
+    /// on logits.
+    FitLogit,
+}
+
+impl ScoreCalibration {
+    /// True when scores are replaced by a fitted calibration.
+    pub fn fits(self) -> bool {
+        self != ScoreCalibration::None
+    }
 }
 
 fn default_calibration() -> ScoreCalibration {
@@ -156,6 +168,26 @@ pub struct TrackerParams {
     /// How scores are read (default `none`: the detector's own scale).
     #[serde(default = "default_calibration")]
     pub score_calibration: ScoreCalibration,
+    /// `fit_logit`: the score of the median detection (default 0).
+    #[serde(default)]
+    pub fit_center: f64,
+    /// `fit_logit`: the scale's spread, > 0 (default 1).
+    #[serde(default = "default_spread")]
+    pub fit_spread: f64,
+}
+
+fn default_spread() -> f64 {
+    1.0
+}
+
+impl TrackerParams {
+    /// The score a detection of quantile `q` gets under the configured calibration.
+    pub fn calibrated(&self, q: f64) -> f64 {
+        match self.score_calibration {
+            ScoreCalibration::FitLogit => self.fit_center + self.fit_spread * (q / (1.0 - q)).ln(),
+            _ => q,
+        }
+    }
 }
 
 fn default_long_ago() -> u32 {
@@ -214,6 +246,15 @@ impl TrackerConfig {
             return Err(ConfigError::invalid(
                 "tracker.frame_period",
                 "must be a positive number of seconds",
+            ));
+        }
+        if !t.fit_center.is_finite() {
+            return Err(ConfigError::invalid("tracker.fit_center", "must be finite"));
+        }
+        if !(t.fit_spread.is_finite() && t.fit_spread > 0.0) {
+            return Err(ConfigError::invalid(
+                "tracker.fit_spread",
+                "must be a positive number",
             ));
         }
         let k = &self.kalman;

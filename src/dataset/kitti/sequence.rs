@@ -9,7 +9,7 @@ use super::label::{ResultFile, TrackingLine};
 use super::oxts::{read_oxts, velo_poses};
 use crate::dataset::{Scene, SceneResults, track_scene};
 use crate::error::{Error, Result};
-use crate::tracking::config::{ScoreCalibration, TrackerConfig};
+use crate::tracking::config::TrackerConfig;
 use crate::tracking::detection::{ClassId, Detection2D, Detection3D};
 use crate::tracking::geometry::{Box2D, Camera, wrap_angle};
 use crate::tracking::tracker::{FrameInput, OutputTrack, TrackReport, TrackerStats};
@@ -122,8 +122,9 @@ pub fn load_sequence(src: &Sources, seq: &str, cfg: &TrackerConfig) -> Result<Se
             })],
         })
         .collect();
-    if cfg.tracker.score_calibration == ScoreCalibration::Fit {
-        super::calibration::folder_tables(src, cfg)?.apply(&mut frames);
+    if cfg.tracker.score_calibration.fits() {
+        super::calibration::folder_tables(src, cfg)?
+            .apply(&mut frames, |q| cfg.tracker.calibrated(q));
     }
     Ok(Sequence {
         name: seq.to_string(),
