@@ -20,7 +20,7 @@ fn run(src: &Sources, cfg: &TrackerConfig) -> Vec<Vec<Vec<TrackReport>>> {
 }
 
 fn config(calibration: ScoreCalibration) -> TrackerConfig {
-    let mut cfg = TrackerConfig::kitti();
+    let mut cfg = TrackerConfig::kitti_reference();
     cfg.tracker.score_calibration = calibration;
     cfg
 }
@@ -94,7 +94,7 @@ fn the_logistic_scale_is_the_quantiles_centred_and_spread_as_configured() {
     // Negative and positive scores both occur: the scale is not (0, 1).
     assert!(unit.iter().any(|&s| s < -1.0) && unit.iter().any(|&s| s > 1.0));
     // The settings are checked.
-    let text = eagermot::tracking::config::KITTI_TOML.replace(
+    let text = eagermot::tracking::config::KITTI_REFERENCE_TOML.replace(
         "score_calibration = \"none\"",
         "score_calibration = \"fit_logit\"\nfit_spread = 0.0",
     );

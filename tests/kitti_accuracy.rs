@@ -2,8 +2,10 @@
 //! detections), scored with the project's evaluator (AB3DMOT protocol, 3D IoU 0.25).
 //!
 //! Floors: AB3DMOT's published numbers with the same detections (car sAMOTA 93.34, MOTA
-//! 86.47); pedestrian sAMOTA ≥ 80 with the train-tuned parameters. And fusion is the point of
-//! the method: the 2D detections must improve car sAMOTA and MOTA over `--no-2d`.
+//! 86.47) for the reference parameters; pedestrian sAMOTA ≥ 80 with the train-tuned ones; the
+//! default (config/kitti.toml, chosen on train) a little under what it reached on val when it
+//! was chosen (car 95.67 / 91.78, pedestrian 82.99 / 77.60, cyclist 79.62). And fusion is the
+//! point of the method: the 2D detections must improve car sAMOTA and MOTA over `--no-2d`.
 
 mod common;
 
@@ -36,7 +38,7 @@ fn a(rep: &Report, c: Class) -> (f64, f64) {
 fn reference_parameters_beat_ab3dmot_on_val_and_fusion_helps() {
     let cfg = TrackerConfig::from_file(std::path::Path::new(concat!(
         env!("CARGO_MANIFEST_DIR"),
-        "/config/kitti.toml"
+        "/config/kitti-reference.toml"
     )))
     .unwrap();
     let Some(with2d) = run(&cfg) else { return };
@@ -74,4 +76,25 @@ fn tuned_parameters_meet_the_floors_on_val() {
     assert!(ps >= 80.0, "pedestrian sAMOTA {ps:.2}");
     let (cs, _) = a(&rep, Class::Cyclist);
     assert!(cs >= 70.0, "cyclist sAMOTA {cs:.2}");
+}
+
+#[test]
+fn the_default_meets_its_floors_on_val() {
+    let cfg = TrackerConfig::kitti();
+    let file = TrackerConfig::from_file(std::path::Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/config/kitti.toml"
+    )))
+    .unwrap();
+    assert_eq!(cfg, file);
+    let Some(rep) = run(&cfg) else { return };
+    let (s, m) = a(&rep, Class::Car);
+    assert!(s >= 95.0 && m >= 91.0, "car sAMOTA {s:.2} MOTA {m:.2}");
+    let (ps, pm) = a(&rep, Class::Pedestrian);
+    assert!(
+        ps >= 82.0 && pm >= 77.0,
+        "pedestrian sAMOTA {ps:.2} MOTA {pm:.2}"
+    );
+    let (cs, _) = a(&rep, Class::Cyclist);
+    assert!(cs >= 75.0, "cyclist sAMOTA {cs:.2}");
 }

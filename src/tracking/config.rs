@@ -208,6 +208,8 @@ pub struct TrackerConfig {
 
 /// config/kitti.toml, the default configuration, as shipped.
 pub const KITTI_TOML: &str = include_str!("../../config/kitti.toml");
+/// config/kitti-reference.toml, the reference implementation's values, as shipped.
+pub const KITTI_REFERENCE_TOML: &str = include_str!("../../config/kitti-reference.toml");
 
 impl TrackerConfig {
     /// Reads and checks a TOML file.
@@ -222,12 +224,20 @@ impl TrackerConfig {
         Ok(cfg)
     }
 
-    /// The reference's best KITTI parameters (the same as `config/kitti.toml`).
+    /// The default KITTI parameters (the same as `config/kitti.toml`, chosen on train).
     pub fn kitti() -> Self {
         // The file is embedded so that the default and the shipped file cannot disagree.
         match Self::from_toml(KITTI_TOML) {
             Ok(c) => c,
             Err(e) => panic!("config/kitti.toml shipped with the crate is invalid: {e}"),
+        }
+    }
+
+    /// The reference implementation's KITTI parameters (`config/kitti-reference.toml`).
+    pub fn kitti_reference() -> Self {
+        match Self::from_toml(KITTI_REFERENCE_TOML) {
+            Ok(c) => c,
+            Err(e) => panic!("config/kitti-reference.toml shipped with the crate is invalid: {e}"),
         }
     }
 
@@ -362,8 +372,14 @@ mod tests {
 
     #[test]
     fn shipped_kitti_config_is_valid() {
-        let c = TrackerConfig::kitti();
+        let c = TrackerConfig::kitti_reference();
         assert_eq!(c.class_names(), vec!["car", "cyclist", "pedestrian"]);
+        // The default: the same classes, scores through the fitted logistic scale.
+        let d = TrackerConfig::kitti();
+        assert_eq!(d.class_names(), c.class_names());
+        assert_eq!(d.tracker.score_calibration, ScoreCalibration::FitLogit);
+        assert_eq!((d.tracker.fit_center, d.tracker.fit_spread), (3.0, 2.0));
+        assert_eq!(c.tracker.score_calibration, ScoreCalibration::None);
         let car = c.classes["car"];
         assert_eq!(car.first_stage_threshold, 3.5);
         assert_eq!(c.classes["pedestrian"].seg_score, 0.5);
@@ -391,7 +407,7 @@ mod tests {
             ("iou3d", FirstStageMetric::Iou3d),
             ("ground_distance", FirstStageMetric::GroundDistance),
         ] {
-            let toml = include_str!("../../config/kitti.toml").replace(
+            let toml = KITTI_REFERENCE_TOML.replace(
                 "first_stage_metric = \"scaled_distance\"",
                 &format!("first_stage_metric = \"{text}\""),
             );
@@ -402,14 +418,13 @@ mod tests {
 
     #[test]
     fn errors_name_the_field() {
-        let text = include_str!("../../config/kitti.toml")
-            .replace("fusion_iou = 0.01", "fusion_iou = 1.5");
+        let text = KITTI_REFERENCE_TOML.replace("fusion_iou = 0.01", "fusion_iou = 1.5");
         let e = TrackerConfig::from_toml(&text).unwrap_err();
         assert!(
             matches!(&e, ConfigError::Invalid { field, .. } if field.ends_with(".fusion_iou")),
             "{e}"
         );
-        let text = include_str!("../../config/kitti.toml").replace("max_age = 3", "max_agee = 3");
+        let text = KITTI_REFERENCE_TOML.replace("max_age = 3", "max_agee = 3");
         let e = TrackerConfig::from_toml(&text).unwrap_err();
         assert!(
             matches!(&e, ConfigError::Syntax(m) if m.contains("max_agee")),

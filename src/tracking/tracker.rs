@@ -768,7 +768,7 @@ mod tests {
     }
 
     fn tracker() -> (Tracker, ClassId, ClassId) {
-        let cfg = TrackerConfig::kitti();
+        let cfg = TrackerConfig::kitti_reference();
         let car = cfg.class_id("car").unwrap();
         let ped = cfg.class_id("pedestrian").unwrap();
         (Tracker::new(cfg, vec![camera()]), car, ped)
@@ -821,7 +821,7 @@ mod tests {
 
     #[test]
     fn coasting_tracks_are_reported_for_report_coasting_frames() {
-        let mut cfg = TrackerConfig::kitti();
+        let mut cfg = TrackerConfig::kitti_reference();
         let car = cfg.class_id("car").unwrap();
         if let Some(p) = cfg.classes.get_mut("car") {
             p.report_coasting = 1;
@@ -846,7 +846,7 @@ mod tests {
         assert_eq!(t.tracks().len(), 1);
         // The reference's rule (report_coasting 0) reports no unmatched track: see
         // birth_2d_only_update_and_death.
-        let bad = include_str!("../../config/kitti.toml").replace(
+        let bad = crate::tracking::config::KITTI_REFERENCE_TOML.replace(
             "max_age_2d = 3\n\n[classes.pedestrian]",
             "max_age_2d = 3\nreport_coasting = 3\n\n[classes.pedestrian]",
         );
