@@ -108,7 +108,7 @@ fn six_camera_nodes_give_the_offline_numbers() {
 
     // The reference parameters (scores as the detectors give them): with the default's fitted
     // calibration the exact equality does not hold yet (car AMOTP 0.3684 against 0.3682; to be
-    // found, docs/results.md "The default configuration").
+    // found; docs/results.md, "The default configuration").
     let params = Path::new(env!("CARGO_MANIFEST_DIR")).join("config/kitti-reference.toml");
     let tracker_cfg = out.join("tracker.toml");
     std::fs::write(
