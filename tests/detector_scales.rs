@@ -1,5 +1,6 @@
-//! Detectors score on different scales (issue 10): with `score_calibration = "fit"` the
-//! tracker's output does not depend on the scale at all. The PointRCNN detections with their
+//! Detectors score on different scales (issue 10): with `score_calibration = "fit"` or
+//! `"fit_logit"` (the default configuration's) the tracker's output does not depend on the
+//! scale at all. The PointRCNN detections with their
 //! scores mapped to sigmoid probabilities, by `3s + 20` and to a power of the sigmoid give the
 //! same tracks, boxes and reported scores as the logits; with the detector's own scale
 //! (`none`), the same changes give other tracks.
@@ -35,7 +36,9 @@ fn a_fitted_calibration_makes_the_output_independent_of_the_score_scale() {
         config(ScoreCalibration::Fit),
         config(ScoreCalibration::None),
     );
-    let logit = logit_config(3.0, 2.0);
+    // The default configuration itself (fit_logit 3 / 2, thresholds on that scale).
+    let logit = TrackerConfig::kitti();
+    assert_eq!(logit.tracker.score_calibration, ScoreCalibration::FitLogit);
     let base_fit = run(&original, &fit);
     let base_none = run(&original, &none);
     let base_logit = run(&original, &logit);
