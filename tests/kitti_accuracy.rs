@@ -6,6 +6,8 @@
 //! default (config/kitti.toml, chosen on train) a little under what it reached on val when it
 //! was chosen (car 95.67 / 91.78, pedestrian 82.99 / 77.60, cyclist 79.62). And fusion is the
 //! point of the method: the 2D detections must improve car sAMOTA and MOTA over `--no-2d`.
+//! A degraded detector (20 % of the boxes dropped, 0.2 m centre noise) must cost the default
+//! less than it costs the AB3DMOT-like baseline (config/ab3dmot.toml), class by class.
 
 mod common;
 
@@ -15,8 +17,16 @@ use eagermot::eval::{Class, Report};
 use eagermot::tracking::config::TrackerConfig;
 
 fn run(cfg: &TrackerConfig) -> Option<Report> {
+    run_with(cfg, None)
+}
+
+/// As [`run`], the 3D detections read from `det3d` when given.
+fn run_with(cfg: &TrackerConfig, det3d: Option<&std::path::Path>) -> Option<Report> {
     let data = common::kitti_data()?;
     let mut src = Sources::kitti(&data);
+    if let Some(d) = det3d {
+        src.det3d = d.to_path_buf();
+    }
     if !cfg.tracker.use_2d {
         src.det2d = None;
     }
@@ -97,4 +107,35 @@ fn the_default_meets_its_floors_on_val() {
     );
     let (cs, _) = a(&rep, Class::Cyclist);
     assert!(cs >= 75.0, "cyclist sAMOTA {cs:.2}");
+}
+
+#[test]
+fn a_degraded_detector_costs_the_default_less_than_the_baseline() {
+    let Some(data) = common::kitti_data() else {
+        return;
+    };
+    let dir = common::temp_dir("degraded");
+    let lines = common::scales::write_degraded(&Sources::kitti(&data).det3d, &dir, 7);
+    assert!(lines > 10_000, "{lines} lines");
+    let ab3dmot = TrackerConfig::from_file(std::path::Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/config/ab3dmot.toml"
+    )))
+    .unwrap();
+    let default = TrackerConfig::kitti();
+    let loss = |cfg: &TrackerConfig, c: Class| {
+        let (s0, m0) = a(&run_with(cfg, None).unwrap(), c);
+        let (s1, m1) = a(&run_with(cfg, Some(&dir)).unwrap(), c);
+        (s0 - s1, m0 - m1)
+    };
+    for c in Class::ALL {
+        let (ds, dm) = loss(&default, c);
+        let (bs, bm) = loss(&ab3dmot, c);
+        eprintln!("{c}: default loses {ds:.2} / {dm:.2}, baseline {bs:.2} / {bm:.2}");
+        assert!(ds > 0.0 && bs > 0.0, "{c}: the degradation must hurt");
+        assert!(
+            ds < bs && dm < bm,
+            "{c}: default {ds:.2}/{dm:.2}, baseline {bs:.2}/{bm:.2}"
+        );
+    }
 }
