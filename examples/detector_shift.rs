@@ -10,9 +10,9 @@
 mod scales;
 
 use eagermot::app::offline::kitti::track_and_evaluate;
+use eagermot::app::tune::point_config;
 use eagermot::dataset::kitti::{Sources, split};
 use eagermot::eval::{Class, Report};
-use eagermot::tracking::config::TrackerConfig;
 use std::path::PathBuf;
 
 fn row(name: &str, r: &Report) -> String {
@@ -31,23 +31,16 @@ fn main() -> anyhow::Result<()> {
     let (Some(config), Some(split_name)) = (args.first(), args.get(1)) else {
         anyhow::bail!("usage: detector_shift CONFIG SPLIT [key=value ...]");
     };
-    let mut doc: toml::Table = std::fs::read_to_string(config)?.parse()?;
-    for kv in &args[2..] {
-        let (k, v) = kv
-            .split_once('=')
-            .ok_or_else(|| anyhow::anyhow!("expected key=value, got {kv:?}"))?;
-        let parts: Vec<&str> = k.split('.').collect();
-        let mut t = &mut doc;
-        for p in &parts[..parts.len() - 1] {
-            t = t
-                .get_mut(*p)
-                .and_then(|v| v.as_table_mut())
-                .ok_or_else(|| anyhow::anyhow!("no table {p}"))?;
-        }
-        let value = format!("x = {v}").parse::<toml::Table>()?.remove("x");
-        t.insert(parts[parts.len() - 1].into(), value.unwrap_or(v.into()));
-    }
-    let cfg = TrackerConfig::from_toml(&toml::to_string(&doc)?)?;
+    // The overrides are applied as `eagermot tune` applies a point.
+    let overrides = args[2..]
+        .iter()
+        .map(|kv| {
+            kv.split_once('=')
+                .map(|(k, v)| (k.to_string(), v.to_string()))
+                .ok_or_else(|| anyhow::anyhow!("expected key=value, got {kv:?}"))
+        })
+        .collect::<anyhow::Result<Vec<_>>>()?;
+    let cfg = point_config(&std::fs::read_to_string(config)?, &overrides)?;
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
     let data = root.join("../shared/data/kitti");
     let original = Sources::kitti(&data);

@@ -6,6 +6,7 @@
 //! compares, decays or reports it. The table is fitted on the detector's own output (the
 //! dataset adapters say which: every sequence of a KITTI detection folder, a simulated scene).
 
+use crate::tracking::config::{TrackerConfig, TrackerParams};
 use crate::tracking::detection::ClassId;
 use crate::tracking::tracker::FrameInput;
 
@@ -44,6 +45,14 @@ impl ScoreTable {
     }
 }
 
+/// When `cfg` asks for a fitted calibration, calibrates the frames' scores with tables fitted
+/// on these frames' own detections (a simulated or a nuScenes scene).
+pub fn calibrate_own(frames: &mut [FrameInput], cfg: &TrackerConfig) {
+    if cfg.tracker.score_calibration.fits() {
+        ScoreTables::fit_frames(frames, cfg.classes.len()).apply(frames, &cfg.tracker);
+    }
+}
+
 /// Per class, the tables of a detector's 3D and 2D scores.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct ScoreTables {
@@ -78,9 +87,11 @@ impl ScoreTables {
         Self { d3, d2 }
     }
 
-    /// Replaces every detection's score by `scale(q)`, q its quantile in its class's table (a
-    /// class without a table keeps its score).
-    pub fn apply(&self, frames: &mut [FrameInput], scale: impl Fn(f64) -> f64) {
+    /// Replaces every detection's score by its calibrated value under `params`
+    /// ([`TrackerParams::calibrated`] of its quantile in its class's table; a class without a
+    /// table keeps its score).
+    pub fn apply(&self, frames: &mut [FrameInput], params: &TrackerParams) {
+        let scale = |q| params.calibrated(q);
         for f in frames {
             for d in &mut f.dets3d {
                 if let Some(t) = d.class.of(&self.d3) {

@@ -123,8 +123,7 @@ pub fn load_sequence(src: &Sources, seq: &str, cfg: &TrackerConfig) -> Result<Se
         })
         .collect();
     if cfg.tracker.score_calibration.fits() {
-        super::calibration::folder_tables(src, cfg)?
-            .apply(&mut frames, |q| cfg.tracker.calibrated(q));
+        super::calibration::folder_tables(src, cfg)?.apply(&mut frames, &cfg.tracker);
     }
     Ok(Sequence {
         name: seq.to_string(),

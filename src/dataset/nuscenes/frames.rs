@@ -14,7 +14,7 @@ use super::det2d::{Det2dFile, ImageBox};
 use super::reader::{CameraChannel, NuCamera, NuSample, NuScene, Pose};
 use super::submission::{BoxPlace, DetectionBox, Submission, TrackingBox};
 use crate::dataset::Scene;
-use crate::tracking::calibration::ScoreTables;
+use crate::tracking::calibration::calibrate_own;
 use crate::tracking::config::TrackerConfig;
 use crate::tracking::detection::{Detection2D, Detection3D};
 use crate::tracking::geometry::{Box2D, Box3D, Camera};
@@ -195,11 +195,8 @@ impl Scene for NuTrackScene<'_> {
             .zip(self.dets3d.iter().zip(&self.dets2d))
             .map(|(s, (d3, d2))| frame_input(s, t0, d3, d2, cfg))
             .collect();
-        if cfg.tracker.score_calibration.fits() {
-            // Fitted on the scene's own detections (docs/algorithm.md §0.1).
-            ScoreTables::fit_frames(&frames, cfg.classes.len())
-                .apply(&mut frames, |q| cfg.tracker.calibrated(q));
-        }
+        // Fitted on the scene's own detections (docs/algorithm.md §0.1).
+        calibrate_own(&mut frames, cfg);
         Cow::Owned(frames)
     }
 }

@@ -17,7 +17,7 @@
 
 use super::{GtObject, SimClass, SimDet2D, SimDet3D, SimFrame};
 use crate::error::{Error, ParseError, Result};
-use crate::tracking::calibration::ScoreTables;
+use crate::tracking::calibration::calibrate_own;
 use crate::tracking::config::TrackerConfig;
 use crate::tracking::geometry::{Box2D, Box3D};
 use crate::tracking::rig::Rig;
@@ -176,11 +176,8 @@ impl Dataset {
     /// The frames as the tracker takes them, with `cfg`'s class indices.
     pub fn inputs(&self, cfg: &TrackerConfig) -> Vec<FrameInput> {
         let mut frames: Vec<FrameInput> = self.frames.iter().map(|f| f.to_input(cfg)).collect();
-        if cfg.tracker.score_calibration.fits() {
-            // Fitted on the scene's own detections (docs/algorithm.md §0.1).
-            ScoreTables::fit_frames(&frames, cfg.classes.len())
-                .apply(&mut frames, |q| cfg.tracker.calibrated(q));
-        }
+        // Fitted on the scene's own detections (docs/algorithm.md §0.1).
+        calibrate_own(&mut frames, cfg);
         frames
     }
 }
