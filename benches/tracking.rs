@@ -16,6 +16,8 @@
 //! target/bench-nuscenes, read back through the tables, the detection submission and the 2D
 //! file as `eagermot track nuscenes` reads them, then tracked `EAGERMOT_BENCH_REPEAT` times
 //! with config/nuscenes.toml, with and without 2D.
+//!
+//! `EAGERMOT_BENCH_ONLY=kitti,crowd,nuscenes` (any of them, comma-separated) runs only those.
 
 use eagermot::dataset::kitti::VAL;
 use eagermot::dataset::kitti::{Sources, load_sequence, track_sequence};
@@ -120,13 +122,21 @@ fn main() {
     let data = std::env::var_os("EAGERMOT_KITTI")
         .map(PathBuf::from)
         .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/data/kitti"));
-    if data.is_dir() {
-        kitti(&data, repeat);
-    } else {
-        eprintln!("no KITTI data at {}: set EAGERMOT_KITTI", data.display());
+    let only = std::env::var("EAGERMOT_BENCH_ONLY").unwrap_or_default();
+    let wanted = |w: &str| only.is_empty() || only.split(',').any(|o| o == w);
+    if wanted("kitti") {
+        if data.is_dir() {
+            kitti(&data, repeat);
+        } else {
+            eprintln!("no KITTI data at {}: set EAGERMOT_KITTI", data.display());
+        }
     }
-    crowd(repeat);
-    nuscenes(repeat);
+    if wanted("crowd") {
+        crowd(repeat);
+    }
+    if wanted("nuscenes") {
+        nuscenes(repeat);
+    }
 }
 
 fn nuscenes(repeat: usize) {
@@ -181,6 +191,17 @@ fn nuscenes(repeat: usize) {
             fps(times[times.len() / 2]),
             times[times.len() / 2].as_secs_f64() * 1e3 / n as f64
         );
+        if let (_, Some(p), _) = run(&cfg, &cams, &frames, true) {
+            print_phases(
+                if use_2d {
+                    "nuScenes with 2D"
+                } else {
+                    "nuScenes without 2D"
+                },
+                &p,
+                n,
+            );
+        }
     }
 }
 

@@ -4,6 +4,7 @@
 //! is not admissible (below θ).
 
 use crate::tracking::config::Matching;
+use crate::tracking::geometry::Rect;
 
 /// The admissible affinities of a `rows × cols` matrix, kept sparse: `(row, col, value)` in
 /// row-major order (the order greedy matching breaks ties in).
@@ -58,22 +59,22 @@ impl Affinity {
     }
 
     /// The spatial gate (docs/algorithm.md §2): as [`Affinity::build_sparse`], the candidates
-    /// of row `i` being the columns whose x-interval (`col_spans`: `(column, lo, hi)`) overlaps
-    /// the row's, `row_span(i)` (`None`: the row has no candidate).
+    /// of row `i` being the columns whose rectangle (`col_rects`: `(column, rectangle)`)
+    /// touches the row's, `row_rect(i)` (`None`: the row has no candidate).
     pub fn gated(
         rows: usize,
         cols: usize,
-        col_spans: impl IntoIterator<Item = (usize, f64, f64)>,
-        row_span: impl Fn(usize) -> Option<(f64, f64)>,
+        col_rects: impl IntoIterator<Item = (usize, Rect)>,
+        row_rect: impl Fn(usize) -> Option<Rect>,
         f: impl FnMut(usize, usize) -> Option<f64>,
     ) -> Self {
-        let index = IntervalIndex::new(col_spans);
+        let index = RectIndex::new(col_rects);
         Self::build_sparse(
             rows,
             cols,
             |i, out| {
-                if let Some((lo, hi)) = row_span(i) {
-                    index.query(lo, hi, out);
+                if let Some(r) = row_rect(i) {
+                    index.query(&r, out);
                 }
             },
             f,
@@ -89,45 +90,52 @@ impl Affinity {
     }
 }
 
-/// Intervals on a line, indexed for overlap queries: the spatial gate of the associations (a
-/// pair whose boxes do not overlap in x, or whose centres are farther apart in x than a
-/// distance threshold, cannot be admissible).
-#[derive(Debug, Clone, Default)]
-pub struct IntervalIndex {
-    /// `(lo, hi, id)` sorted by `lo`.
-    sorted: Vec<(f64, f64, usize)>,
-    /// The longest interval (bounds how far left of a query an overlapping one can start).
-    max_len: f64,
+/// Rectangles indexed for intersection queries: the spatial gate of the associations (a pair
+/// whose image boxes do not overlap has IoU 0; a pair of 3D boxes whose centres are farther
+/// apart in x or y than a distance threshold is farther apart than it). A sweep along x: the
+/// rectangles sorted by their left edge, a query scans those whose left edge lies within
+/// `[q.min x − widest, q.max x]` and keeps the ones that touch it. (Rebuilt for every class,
+/// camera and frame, it beats parry's bounding-volume hierarchy by about 2× and a uniform
+/// grid by 20 % on the nuScenes-sized scene, docs/results.md; a test checks it against
+/// parry's.)
+#[derive(Debug, Default)]
+pub struct RectIndex {
+    /// `(rectangle, id)` sorted by `min[0]`.
+    rects: Vec<(Rect, usize)>,
+    /// The widest rectangle's width in x.
+    widest: f64,
 }
 
-impl IntervalIndex {
-    /// Indexes `(id, lo, hi)`; intervals with non-finite or reversed bounds are left out.
-    pub fn new(intervals: impl IntoIterator<Item = (usize, f64, f64)>) -> Self {
-        let mut sorted: Vec<(f64, f64, usize)> = intervals
+impl RectIndex {
+    /// Indexes `(id, rectangle)`; rectangles with non-finite or reversed bounds are left out.
+    pub fn new(rects: impl IntoIterator<Item = (usize, Rect)>) -> Self {
+        let mut rects: Vec<(Rect, usize)> = rects
             .into_iter()
-            .filter(|&(_, lo, hi)| lo.is_finite() && hi.is_finite() && lo <= hi)
-            .map(|(id, lo, hi)| (lo, hi, id))
+            .filter(|(_, r)| r.is_valid())
+            .map(|(id, r)| (r, id))
             .collect();
-        sorted.sort_by(|a, b| a.0.total_cmp(&b.0));
-        let max_len = sorted
+        rects.sort_by(|a, b| a.0.min[0].total_cmp(&b.0.min[0]));
+        let widest = rects
             .iter()
-            .map(|&(lo, hi, _)| hi - lo)
+            .map(|(r, _)| r.max[0] - r.min[0])
             .fold(0.0, f64::max);
-        Self { sorted, max_len }
+        Self { rects, widest }
     }
 
-    /// Appends the ids of the intervals that intersect `[lo, hi]` (closed) to `out`.
-    pub fn query(&self, lo: f64, hi: f64, out: &mut Vec<usize>) {
-        if !(lo.is_finite() && hi.is_finite()) || lo > hi {
+    /// Appends the ids of the rectangles that touch `q` to `out` (any order).
+    pub fn query(&self, q: &Rect, out: &mut Vec<usize>) {
+        if !q.is_valid() {
             return;
         }
-        let start = self.sorted.partition_point(|e| e.0 < lo - self.max_len);
-        for &(l, h, id) in &self.sorted[start..] {
-            if l > hi {
+        let start = self
+            .rects
+            .partition_point(|(r, _)| r.min[0] < q.min[0] - self.widest);
+        for (r, id) in &self.rects[start..] {
+            if r.min[0] > q.max[0] {
                 break;
             }
-            if h >= lo {
-                out.push(id);
+            if r.touches(q) {
+                out.push(*id);
             }
         }
     }
@@ -212,39 +220,64 @@ mod tests {
         assert_eq!(greedy(&t), vec![(0, 0)]);
     }
 
+    /// Rectangles spread over a plane (deterministic), some large, some degenerate.
+    fn rects(n: usize, seed: u64) -> Vec<Rect> {
+        let mut u = crate::tracking::geometry::test_uniform(seed);
+        (0..n)
+            .map(|_| {
+                let (x, y) = (60.0 * u(), 40.0 * u());
+                let (w, h) = (2.0 + 10.0 * u() * u(), 1.0 + 6.0 * u() * u());
+                Rect {
+                    min: [x, y],
+                    max: [x + w, y + h],
+                }
+            })
+            .collect()
+    }
+
     #[test]
     fn sparse_build_equals_the_full_one() {
-        // Boxes on a line: admissible when the intervals overlap; the index must find every
-        // such pair, in the same order.
-        let rows: Vec<(f64, f64)> = (0..40).map(|i| (i as f64 * 1.7 % 23.0, 2.5)).collect();
-        let cols: Vec<(f64, f64)> = (0..55)
-            .map(|j| (j as f64 * 2.3 % 29.0, 0.5 + (j % 4) as f64))
-            .collect();
-        let f = |i: usize, j: usize| {
-            let (a, b) = (rows[i], cols[j]);
-            let ov = (a.0 + a.1).min(b.0 + b.1) - a.0.max(b.0);
-            (ov >= 0.0).then_some(ov + 0.01 * ((i * 7 + j * 3) % 5) as f64)
+        // Admissible when the rectangles touch; the index must find every such pair, and
+        // matching must not change.
+        for n_cols in [40, 300] {
+            let rows = rects(120, 7);
+            let cols = rects(n_cols, 11);
+            let f = |i: usize, j: usize| {
+                let (a, b) = (rows[i], cols[j]);
+                a.touches(&b)
+                    .then_some(a.max[0].min(b.max[0]) + 0.01 * ((i * 7 + j * 3) % 5) as f64)
+            };
+            let full = Affinity::build(rows.len(), cols.len(), f);
+            let sparse = Affinity::gated(
+                rows.len(),
+                cols.len(),
+                cols.iter().copied().enumerate(),
+                |i| Some(rows[i]),
+                f,
+            );
+            assert!(full.pairs.len() > 60, "{}", full.pairs.len());
+            assert_eq!(full.pairs, sparse.pairs);
+            assert_eq!(greedy(&full), greedy(&sparse));
+        }
+        // Touching edges count; bad rectangles are left out, bad queries find nothing.
+        let unit = |x: f64, y: f64| Rect {
+            min: [x, y],
+            max: [x + 1.0, y + 1.0],
         };
-        let full = Affinity::build(rows.len(), cols.len(), f);
-        let index = IntervalIndex::new(cols.iter().enumerate().map(|(j, c)| (j, c.0, c.0 + c.1)));
-        let sparse = Affinity::build_sparse(
-            rows.len(),
-            cols.len(),
-            |i, out| index.query(rows[i].0, rows[i].0 + rows[i].1, out),
-            f,
-        );
-        assert!(full.pairs.len() > 100);
-        assert_eq!(full.pairs, sparse.pairs);
-        assert_eq!(greedy(&full), greedy(&sparse));
-        assert_eq!(full.get(3, 4), sparse.get(3, 4));
-        // Bad intervals are left out, bad queries find nothing.
-        let bad = IntervalIndex::new([(0, f64::NAN, 1.0), (1, 2.0, 1.0), (2, 0.0, 1.0)]);
-        let mut out = Vec::new();
-        bad.query(-10.0, 10.0, &mut out);
-        assert_eq!(out, vec![2]);
-        out.clear();
-        bad.query(f64::NAN, 10.0, &mut out);
-        assert!(out.is_empty());
+        for n in [3, 60] {
+            let mut set: Vec<(usize, Rect)> =
+                (0..n).map(|k| (k, unit(10.0 * k as f64, 0.0))).collect();
+            set[0].1.min[0] = f64::NAN;
+            set[1].1.max[1] = -1.0;
+            set[2].1 = unit(1.0, 1.0);
+            let index = RectIndex::new(set.iter().copied());
+            let mut out = Vec::new();
+            index.query(&unit(0.0, 0.0), &mut out);
+            assert_eq!(out, vec![2]);
+            out.clear();
+            index.query(&Rect::around(f64::NAN, 0.0, 1.0), &mut out);
+            assert!(out.is_empty());
+        }
     }
 
     #[test]
@@ -260,5 +293,34 @@ mod tests {
         assert!(greedy(&e).is_empty() && optimal(&e).is_empty());
         let n = Affinity::build(2, 2, |_, _| Some(f64::NAN));
         assert!(greedy(&n).is_empty() && optimal(&n).is_empty());
+    }
+
+    #[test]
+    fn the_sweep_finds_what_parrys_bvh_finds() {
+        use parry2d_f64::bounding_volume::Aabb;
+        use parry2d_f64::math::Vector;
+        use parry2d_f64::partitioning::{Bvh, BvhBuildStrategy};
+        let aabb = |r: &Rect| {
+            Aabb::new(
+                Vector::new(r.min[0], r.min[1]),
+                Vector::new(r.max[0], r.max[1]),
+            )
+        };
+        let cols = rects(400, 3);
+        let index = RectIndex::new(cols.iter().copied().enumerate());
+        let leaves: Vec<Aabb> = cols.iter().map(aabb).collect();
+        let bvh = Bvh::from_leaves(BvhBuildStrategy::Binned, &leaves);
+        let mut found = 0;
+        for q in rects(200, 5) {
+            let mut ours = Vec::new();
+            index.query(&q, &mut ours);
+            ours.sort_unstable();
+            let mut theirs: Vec<usize> =
+                bvh.intersect_aabb(&aabb(&q)).map(|l| l as usize).collect();
+            theirs.sort_unstable();
+            assert_eq!(ours, theirs, "{q:?}");
+            found += ours.len();
+        }
+        assert!(found > 400, "{found}");
     }
 }

@@ -51,14 +51,12 @@ pub fn fuse(
         }
         let projected: Vec<Option<Box2D>> =
             dets3d.iter().map(|d| cam.project_box(&d.bbox)).collect();
-        // Boxes with a positive IoU overlap in x.
+        // Boxes with a positive IoU overlap.
         let aff = Affinity::gated(
             dets3d.len(),
             d2.len(),
-            d2.iter()
-                .enumerate()
-                .map(|(j, d)| (j, d.bbox.x1, d.bbox.x2)),
-            |i| projected[i].map(|b| (b.x1, b.x2)),
+            d2.iter().enumerate().map(|(j, d)| (j, d.bbox.rect())),
+            |i| projected[i].map(|b| b.rect()),
             |i, j| {
                 let d3 = &dets3d[i];
                 let b = projected[i]?;

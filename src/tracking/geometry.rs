@@ -9,6 +9,35 @@
 use nalgebra::{Matrix3x4, Matrix4, Vector3, Vector4};
 use std::f64::consts::PI;
 
+/// An axis-aligned rectangle, `[min x, min y]` to `[max x, max y]` (closed).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Rect {
+    pub min: [f64; 2],
+    pub max: [f64; 2],
+}
+
+impl Rect {
+    /// The square of half-side `r` around `(x, y)`.
+    pub fn around(x: f64, y: f64, r: f64) -> Self {
+        Self {
+            min: [x - r, y - r],
+            max: [x + r, y + r],
+        }
+    }
+
+    /// Finite, not reversed.
+    pub fn is_valid(&self) -> bool {
+        (0..2).all(|k| {
+            self.min[k].is_finite() && self.max[k].is_finite() && self.min[k] <= self.max[k]
+        })
+    }
+
+    /// Closed intersection test (touching rectangles intersect).
+    pub fn touches(&self, o: &Rect) -> bool {
+        (0..2).all(|k| self.min[k] <= o.max[k] && o.min[k] <= self.max[k])
+    }
+}
+
 /// An axis-aligned image box, pixels, `x1 <= x2`, `y1 <= y2`.
 #[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
 pub struct Box2D {
@@ -19,6 +48,14 @@ pub struct Box2D {
 }
 
 impl Box2D {
+    /// The box as a rectangle (for the spatial gate).
+    pub fn rect(&self) -> Rect {
+        Rect {
+            min: [self.x1, self.y1],
+            max: [self.x2, self.y2],
+        }
+    }
+
     pub fn new(x1: f64, y1: f64, x2: f64, y2: f64) -> Self {
         Self { x1, y1, x2, y2 }
     }
@@ -223,7 +260,8 @@ pub fn ground_distance(a: &Box3D, b: &Box3D) -> f64 {
     ((a.center[0] - b.center[0]).powi(2) + (a.center[1] - b.center[1]).powi(2)).sqrt()
 }
 
-/// A pinhole camera: a 3×4 projection of camera-frame points (x right, y down, z forward,
+/// A pinhole camera (built by [`Camera::new`], which precomputes from the public fields: they
+/// are not to be changed afterwards): a 3×4 projection of camera-frame points (x right, y down, z forward,
 /// as KITTI's rectified frame), the transform from the ego/LiDAR frame to that frame, and the
 /// image size.
 #[derive(Debug, Clone, PartialEq)]
@@ -237,6 +275,8 @@ pub struct Camera {
     pub height: f64,
     /// projection · cam_from_ego, precomputed.
     full: Matrix3x4<f64>,
+    /// The frustum planes of [`Camera::may_see`] and their normals' lengths, precomputed.
+    planes: [(Vector4<f64>, f64); 5],
 }
 
 impl Camera {
@@ -247,13 +287,19 @@ impl Camera {
         width: f64,
         height: f64,
     ) -> Self {
+        let full = projection * cam_from_ego;
+        let row = |k: usize| full.row(k).transpose();
+        let (q0, q1, q2) = (row(0), row(1), row(2));
+        let planes = [q2, q0, q2 * width - q0, q1, q2 * height - q1]
+            .map(|p| (p, (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt()));
         Self {
             name: name.into(),
             projection,
             cam_from_ego,
             width,
             height,
-            full: projection * cam_from_ego,
+            full,
+            planes,
         }
     }
 
@@ -268,13 +314,9 @@ impl Camera {
         if !r.is_finite() {
             return true;
         }
-        let row = |k: usize| self.full.row(k).transpose();
-        let (q0, q1, q2) = (row(0), row(1), row(2));
-        let planes = [q2, q0, q2 * self.width - q0, q1, q2 * self.height - q1];
-        planes.iter().all(|p| {
-            let n = (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt();
-            p.dot(&c) >= -r * n * (1.0 + 1e-9) - 1e-9
-        })
+        self.planes
+            .iter()
+            .all(|(p, n)| p.dot(&c) >= -r * n * (1.0 + 1e-9) - 1e-9)
     }
 
     /// Projects an ego-frame point; `None` when it is not in front of the camera (depth ≤ 0).

@@ -7,6 +7,12 @@
 //! `F = I + dt · E` (E moves velocity into position), `Q(dt) = Q_frame · dt/T` with the velocity
 //! entries converted to (m/s)² (÷ T²), and `P0`'s velocity entries likewise. At `dt = T` this is
 //! the frame-based filter with its velocity expressed per second.
+//!
+//! With diagonal `P0`, `Q` and `R` and this `F`, the covariance never couples more than a position
+//! and its own velocity: it is block-diagonal, three 2×2 blocks `(x, vx)`, `(y, vy)`, `(z, vz)`
+//! and four variances `θ, l, w, h`. The filter keeps those blocks only and runs seven small
+//! filters instead of one 10×10 one; the result is the full filter's to rounding (a test below
+//! runs the dense 10×10 equations beside it).
 
 use crate::tracking::config::KalmanParams;
 use crate::tracking::geometry::{Box3D, align_yaw, wrap_angle};
@@ -16,11 +22,22 @@ pub type State = SVector<f64, 10>;
 pub type Cov = SMatrix<f64, 10, 10>;
 pub type Meas = SVector<f64, 7>;
 
-/// One track's filter.
+/// The covariance of one position coordinate and its velocity: `[[xx, xv], [xv, vv]]`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct AxisCov {
+    xx: f64,
+    xv: f64,
+    vv: f64,
+}
+
+/// One track's filter: the state and its (block-diagonal) covariance.
 #[derive(Debug, Clone, PartialEq)]
 pub struct KalmanFilter {
     pub x: State,
-    pub p: Cov,
+    /// Position/velocity blocks, x, y, z.
+    axes: [AxisCov; 3],
+    /// Variances of θ, l, w, h.
+    shape: [f64; 4],
 }
 
 /// The filter's noise model, converted once from [`KalmanParams`] for a nominal period.
@@ -60,19 +77,28 @@ pub fn measurement(b: &Box3D) -> Meas {
     ])
 }
 
+/// The gain of a scalar measurement of variance `p` with noise `r`; `None` when `p + r` is not
+/// a positive finite number (the innovation covariance is not invertible).
+fn gain(p: f64, r: f64) -> Option<f64> {
+    let s = p + r;
+    (s > 0.0 && s.is_finite()).then(|| p / s)
+}
+
 impl KalmanFilter {
     /// A new filter at a detected box, velocity 0, covariance `P0`.
     pub fn new(model: &KalmanModel, b: &Box3D) -> Self {
         let mut x = State::zeros();
         x.fixed_rows_mut::<7>(0).copy_from(&measurement(b));
-        let mut p = Cov::zeros();
-        for i in 0..7 {
-            p[(i, i)] = model.p0_state;
+        let axis = AxisCov {
+            xx: model.p0_state,
+            xv: 0.0,
+            vv: model.p0_vel,
+        };
+        Self {
+            x,
+            axes: [axis; 3],
+            shape: [model.p0_state; 4],
         }
-        for i in 7..10 {
-            p[(i, i)] = model.p0_vel;
-        }
-        Self { x, p }
     }
 
     /// The box of the current state.
@@ -86,34 +112,35 @@ impl KalmanFilter {
         [self.x[7], self.x[8], self.x[9]]
     }
 
+    /// The full 10×10 covariance `P`.
+    pub fn covariance(&self) -> Cov {
+        let mut p = Cov::zeros();
+        for (k, a) in self.axes.iter().enumerate() {
+            p[(k, k)] = a.xx;
+            p[(k, 7 + k)] = a.xv;
+            p[(7 + k, k)] = a.xv;
+            p[(7 + k, 7 + k)] = a.vv;
+        }
+        for (i, v) in self.shape.iter().enumerate() {
+            p[(3 + i, 3 + i)] = *v;
+        }
+        p
+    }
+
     /// Predicts `dt` seconds ahead: `x ← F x`, `P ← F P Fᵀ + Q(dt)`.
     pub fn predict(&mut self, model: &KalmanModel, dt: f64) {
         if !(dt > 0.0 && dt.is_finite()) {
             return;
         }
-        for k in 0..3 {
+        for (k, a) in self.axes.iter_mut().enumerate() {
             self.x[k] += dt * self.x[7 + k];
+            // F = [[1, dt], [0, 1]] on (position, velocity).
+            a.xx += dt * (2.0 * a.xv + dt * a.vv) + model.q_state_rate * dt;
+            a.xv += dt * a.vv;
+            a.vv += model.q_vel_rate * dt;
         }
-        // F P Fᵀ with F = I + dt·E, E[k, 7+k] = 1 (k < 3), written out to avoid 10×10 products:
-        // rows k < 3 of F P are P[k,:] + dt·P[7+k,:], then the same on the columns.
-        let p = &mut self.p;
-        for k in 0..3 {
-            for j in 0..10 {
-                let v = p[(7 + k, j)];
-                p[(k, j)] += dt * v;
-            }
-        }
-        for k in 0..3 {
-            for i in 0..10 {
-                let v = p[(i, 7 + k)];
-                p[(i, k)] += dt * v;
-            }
-        }
-        for i in 0..7 {
-            p[(i, i)] += model.q_state_rate * dt;
-        }
-        for i in 7..10 {
-            p[(i, i)] += model.q_vel_rate * dt;
+        for v in &mut self.shape {
+            *v += model.q_state_rate * dt;
         }
         self.x[3] = wrap_angle(self.x[3]);
     }
@@ -125,29 +152,34 @@ impl KalmanFilter {
     pub fn update(&mut self, model: &KalmanModel, b: &Box3D) -> bool {
         let mut z = measurement(b);
         z[3] = align_yaw(z[3], self.x[3]);
-        let hx = self.x.fixed_rows::<7>(0).into_owned();
-        let y = z - hx;
-        // S = H P Hᵀ + R = P[0..7, 0..7] + R.
-        let mut s = self.p.fixed_view::<7, 7>(0, 0).into_owned();
-        for i in 0..7 {
-            s[(i, i)] += model.r;
+        let r = model.r;
+        let (mut ka, mut ks) = ([0.0; 3], [0.0; 4]);
+        for (g, a) in ka.iter_mut().zip(&self.axes) {
+            let Some(v) = gain(a.xx, r) else { return false };
+            *g = v;
         }
-        let Some(s_inv) = s.cholesky().map(|c| c.inverse()) else {
-            return false;
-        };
-        // K = P Hᵀ S⁻¹ = P[:, 0..7] S⁻¹.
-        let pht = self.p.fixed_view::<10, 7>(0, 0).into_owned();
-        let k = pht * s_inv;
-        self.x += k * y;
-        // I − KH: identity with −K in the first 7 columns.
-        let mut ikh = Cov::identity();
-        for i in 0..10 {
-            for j in 0..7 {
-                ikh[(i, j)] -= k[(i, j)];
-            }
+        for (g, v) in ks.iter_mut().zip(&self.shape) {
+            let Some(v) = gain(*v, r) else { return false };
+            *g = v;
         }
-        let krk = (k * k.transpose()) * model.r;
-        self.p = ikh * self.p * ikh.transpose() + krk;
+        for (k, (a, k1)) in self.axes.iter_mut().zip(ka).enumerate() {
+            // K = [k1, k2] = [xx, xv] / (xx + r).
+            let k2 = a.xv / (a.xx + r);
+            let y = z[k] - self.x[k];
+            self.x[k] += k1 * y;
+            self.x[7 + k] += k2 * y;
+            // Joseph form with I − KH = [[1 − k1, 0], [−k2, 1]].
+            let g = 1.0 - k1;
+            let AxisCov { xx, xv, vv } = *a;
+            a.xx = g * g * xx + k1 * k1 * r;
+            a.xv = g * (xv - k2 * xx) + k1 * k2 * r;
+            a.vv = vv - 2.0 * k2 * xv + k2 * k2 * (xx + r);
+        }
+        for (i, (v, k)) in self.shape.iter_mut().zip(ks).enumerate() {
+            self.x[3 + i] += k * (z[3 + i] - self.x[3 + i]);
+            let g = 1.0 - k;
+            *v = g * g * *v + k * k * r;
+        }
         self.x[3] = wrap_angle(self.x[3]);
         true
     }
@@ -167,15 +199,15 @@ mod tests {
         let b = Box3D::new([1.0, 2.0, 0.5], [4.0, 2.0, 1.5], 0.3);
         let mut kf = KalmanFilter::new(&m, &b);
         // Velocity variance in (m/s)²: 10 000 / 0.1².
-        assert!((kf.p[(7, 7)] - 1.0e6).abs() < 1e-6);
+        assert!((kf.covariance()[(7, 7)] - 1.0e6).abs() < 1e-6);
         kf.predict(&m, 0.1);
         // P[x,x] = 10 + dt²·1e6 + 1 = 10 + 10 000 + 1; P[x,vx] = dt·1e6 = 1e5.
-        assert!((kf.p[(0, 0)] - 10_011.0).abs() < 1e-6);
-        assert!((kf.p[(0, 7)] - 1.0e5).abs() < 1e-6);
+        assert!((kf.covariance()[(0, 0)] - 10_011.0).abs() < 1e-6);
+        assert!((kf.covariance()[(0, 7)] - 1.0e5).abs() < 1e-6);
         // P[vx,vx] = 1e6 + 0.01/0.01 = 1e6 + 1.
-        assert!((kf.p[(7, 7)] - 1_000_001.0).abs() < 1e-6);
+        assert!((kf.covariance()[(7, 7)] - 1_000_001.0).abs() < 1e-6);
         // P[θ,θ] = 10 + 1.
-        assert!((kf.p[(3, 3)] - 11.0).abs() < 1e-9);
+        assert!((kf.covariance()[(3, 3)] - 11.0).abs() < 1e-9);
         // Update with x measured 1 m ahead: gain on x = Pxx / (Pxx + r).
         let mut z = b;
         z.center[0] += 1.0;
@@ -185,7 +217,7 @@ mod tests {
         // Velocity gain: P[vx,x] / S = 1e5 / 10 011.01 per metre of innovation.
         assert!((kf.x[7] - 1.0e5 / 10_011.01).abs() < 1e-6);
         // Posterior variance of x: Pxx·r/(Pxx + r) (Joseph form gives the same).
-        assert!((kf.p[(0, 0)] - 10_011.0 * 0.01 / 10_011.01).abs() < 1e-9);
+        assert!((kf.covariance()[(0, 0)] - 10_011.0 * 0.01 / 10_011.01).abs() < 1e-9);
     }
 
     #[test]
@@ -221,5 +253,81 @@ mod tests {
         kf.update(&m, &z);
         let d = crate::tracking::geometry::wrap_angle(kf.x[3] - 3.15);
         assert!(d.abs() < 0.05, "{}", kf.x[3]);
+    }
+
+    /// The dense 10×10 filter (the reference's equations as written).
+    fn dense_predict(x: &mut State, p: &mut Cov, m: &KalmanModel, dt: f64) {
+        let mut f = Cov::identity();
+        let mut q = Cov::zeros();
+        for k in 0..3 {
+            f[(k, 7 + k)] = dt;
+            q[(7 + k, 7 + k)] = m.q_vel_rate * dt;
+        }
+        for i in 0..7 {
+            q[(i, i)] = m.q_state_rate * dt;
+        }
+        *x = f * *x;
+        *p = f * *p * f.transpose() + q;
+    }
+
+    fn dense_update(x: &mut State, p: &mut Cov, m: &KalmanModel, z: &Meas) {
+        let mut h = SMatrix::<f64, 7, 10>::zeros();
+        for i in 0..7 {
+            h[(i, i)] = 1.0;
+        }
+        let r = SMatrix::<f64, 7, 7>::identity() * m.r;
+        let s = h * *p * h.transpose() + r;
+        let k = *p * h.transpose() * s.try_inverse().unwrap();
+        *x += k * (z - h * *x);
+        let ikh = Cov::identity() - k * h;
+        *p = ikh * *p * ikh.transpose() + k * r * k.transpose();
+    }
+
+    #[test]
+    fn block_filter_equals_the_dense_one() {
+        let params = KalmanParams {
+            p0_state: 3.0,
+            p0_velocity: 50.0,
+            q_state: 0.7,
+            q_velocity: 0.2,
+            r: 0.4,
+        };
+        let m = KalmanModel::new(&params, 0.5);
+        let b = Box3D::new([1.0, -2.0, 0.5], [4.0, 2.0, 1.5], 0.3);
+        let mut kf = KalmanFilter::new(&m, &b);
+        let (mut x, mut p) = (kf.x, kf.covariance());
+        for step in 0..12 {
+            let dt = 0.25 + 0.1 * f64::from(step % 4);
+            kf.predict(&m, dt);
+            dense_predict(&mut x, &mut p, &m, dt);
+            if step % 3 != 2 {
+                let t = f64::from(step);
+                let z = Box3D::new(
+                    [1.0 + 2.0 * t, -2.0 + 0.5 * t, 0.5 + 0.01 * t],
+                    [4.0 + 0.1 * t.sin(), 2.0, 1.5],
+                    0.3 + 0.02 * t,
+                );
+                assert!(kf.update(&m, &z));
+                dense_update(&mut x, &mut p, &m, &measurement(&z));
+            }
+            let dp = (kf.covariance() - p).abs().max() / p.abs().max();
+            let dx = (kf.x - x).abs().max();
+            assert!(dp < 1e-12 && dx < 1e-9, "step {step}: dP {dp:e}, dx {dx:e}");
+        }
+    }
+
+    #[test]
+    fn a_non_invertible_innovation_leaves_the_filter_unchanged() {
+        let params = KalmanParams {
+            r: -10.0,
+            ..KalmanParams::default()
+        };
+        let m = KalmanModel::new(&params, 0.1);
+        let b = Box3D::new([0.0, 0.0, 0.0], [4.0, 2.0, 1.5], 0.0);
+        let mut kf = KalmanFilter::new(&m, &b);
+        let before = kf.clone();
+        let z = Box3D::new([1.0, 0.0, 0.0], [4.0, 2.0, 1.5], 0.0);
+        assert!(!kf.update(&m, &z));
+        assert_eq!(kf, before);
     }
 }
