@@ -4,7 +4,7 @@
 //! Floors: AB3DMOT's published numbers with the same detections (car sAMOTA 93.34, MOTA
 //! 86.47) for the reference parameters; pedestrian sAMOTA ≥ 80 with the train-tuned ones; the
 //! default (config/kitti.toml, chosen on train) a little under what it reached on val when it
-//! was chosen (car 95.67 / 91.78, pedestrian 82.99 / 77.60, cyclist 79.62). And fusion is the
+//! was chosen (car 96.47 / 91.90, pedestrian 82.40 / 79.16, cyclist 79.62). And fusion is the
 //! point of the method: the 2D detections must improve car sAMOTA and MOTA over `--no-2d`.
 //! A degraded detector (20 % of the boxes dropped, 0.2 m centre noise) must cost the default
 //! less than it costs the AB3DMOT-like baseline (config/ab3dmot.toml), class by class.
@@ -99,10 +99,10 @@ fn the_default_meets_its_floors_on_val() {
     assert_eq!(cfg, file);
     let Some(rep) = run(&cfg) else { return };
     let (s, m) = a(&rep, Class::Car);
-    assert!(s >= 95.0 && m >= 91.0, "car sAMOTA {s:.2} MOTA {m:.2}");
+    assert!(s >= 96.0 && m >= 91.5, "car sAMOTA {s:.2} MOTA {m:.2}");
     let (ps, pm) = a(&rep, Class::Pedestrian);
     assert!(
-        ps >= 82.0 && pm >= 77.0,
+        ps >= 82.0 && pm >= 78.5,
         "pedestrian sAMOTA {ps:.2} MOTA {pm:.2}"
     );
     let (cs, _) = a(&rep, Class::Cyclist);

@@ -62,11 +62,20 @@ fn the_command_writes_the_best_point_with_its_origin() {
     assert_eq!(rows.len(), 4, "{stdout}");
     let best: Vec<&&str> = rows.iter().filter(|r| r.contains("**best**")).collect();
     assert_eq!(best.len(), 1);
-    assert!(best[0].contains("| 3.5 | 3 |"), "{stdout}");
+    // The marked row is the one with the highest mean (last column), and θ 0.01 loses.
+    let cells = |r: &str| -> Vec<String> { r.split('|').map(|c| c.trim().to_string()).collect() };
+    let mean = |r: &str| -> f64 { cells(r)[cells(r).len() - 2].parse().unwrap() };
+    let top = rows.iter().map(|r| mean(r)).fold(f64::MIN, f64::max);
+    assert_eq!(mean(best[0]), top, "{stdout}");
+    let (theta, age): (f64, u32) = {
+        let c = cells(best[0]);
+        (c[2].parse().unwrap(), c[3].parse().unwrap())
+    };
+    assert_eq!(theta, 3.5, "{stdout}");
     // The file is a configuration with the chosen values and says where they come from.
     let cfg = TrackerConfig::from_file(&out).unwrap();
     let car = &cfg.classes["car"];
-    assert_eq!((car.first_stage_threshold, car.max_age), (3.5, 3));
+    assert_eq!((car.first_stage_threshold, car.max_age), (theta, age));
     let text = std::fs::read_to_string(&out).unwrap();
     assert!(
         text.contains("split 0000,0003") && text.contains("sAMOTA of car"),

@@ -63,6 +63,7 @@ pub fn track_scene(scene: &impl Scene, cfg: &TrackerConfig) -> Tracked {
         let out = tracker.step(f);
         elapsed += t0.elapsed();
         frames.push(out);
+        add_backfill(&mut frames, tracker.take_backfill());
     }
     let mut ids: Vec<u64> = frames.iter().flatten().map(|t| t.id).collect();
     ids.sort_unstable();
@@ -72,5 +73,19 @@ pub fn track_scene(scene: &impl Scene, cfg: &TrackerConfig) -> Tracked {
         tracker_time: elapsed,
         stats: tracker.stats(),
         tracks: ids.len(),
+    }
+}
+
+/// Adds backfilled reports (`(tracker frame number from 1, report)`, see
+/// [`Tracker::take_backfill`]) to the frames already reported.
+pub fn add_backfill(frames: &mut [Vec<TrackReport>], backfill: Vec<(u64, TrackReport)>) {
+    for (n, r) in backfill {
+        let slot = usize::try_from(n)
+            .ok()
+            .and_then(|n| n.checked_sub(1))
+            .and_then(|k| frames.get_mut(k));
+        if let Some(f) = slot {
+            f.push(r);
+        }
     }
 }

@@ -112,6 +112,50 @@ pub struct ClassParams {
     /// default, is the reference's rule: only tracks matched in the frame are reported.
     #[serde(default)]
     pub report_coasting: u32,
+    /// When a track is confirmed, also report the frames before, since its birth, in which it
+    /// was matched but not yet confirmed (default false: the reference reports from
+    /// confirmation on). Offline runs write them into those frames' results; the networked
+    /// tracker publishes them late (`TrackFrame::late`; see
+    /// [`Tracker::take_backfill`](crate::tracking::tracker::Tracker::take_backfill)).
+    #[serde(default)]
+    pub backfill: bool,
+    /// This class's Kalman numbers where they differ from `[kalman]` (default: none).
+    #[serde(default, skip_serializing_if = "KalmanOverride::is_empty")]
+    pub kalman: KalmanOverride,
+}
+
+/// Per-class replacements of `[kalman]` values (`[classes.NAME.kalman]`); a missing key keeps
+/// the `[kalman]` value.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct KalmanOverride {
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub p0_state: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub p0_velocity: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub q_state: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub q_velocity: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub r: Option<f64>,
+}
+
+impl KalmanOverride {
+    pub fn is_empty(&self) -> bool {
+        *self == Self::default()
+    }
+
+    /// `base` with this override's values put in.
+    pub fn over(&self, base: &KalmanParams) -> KalmanParams {
+        KalmanParams {
+            p0_state: self.p0_state.unwrap_or(base.p0_state),
+            p0_velocity: self.p0_velocity.unwrap_or(base.p0_velocity),
+            q_state: self.q_state.unwrap_or(base.q_state),
+            q_velocity: self.q_velocity.unwrap_or(base.q_velocity),
+            r: self.r.unwrap_or(base.r),
+        }
+    }
 }
 
 /// Constant-velocity Kalman filter numbers, at the nominal frame period.
@@ -194,6 +238,25 @@ fn default_long_ago() -> u32 {
     10
 }
 
+/// Every Kalman number positive and finite; `at` names the section in the error.
+fn check_kalman(at: &str, k: &KalmanParams) -> std::result::Result<(), ConfigError> {
+    for (name, v) in [
+        ("p0_state", k.p0_state),
+        ("p0_velocity", k.p0_velocity),
+        ("q_state", k.q_state),
+        ("q_velocity", k.q_velocity),
+        ("r", k.r),
+    ] {
+        if !(v.is_finite() && v > 0.0) {
+            return Err(ConfigError::invalid(
+                format!("{at}.{name}"),
+                format!("must be positive and finite, is {v}"),
+            ));
+        }
+    }
+    Ok(())
+}
+
 /// The whole tracker configuration.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -267,20 +330,12 @@ impl TrackerConfig {
                 "must be a positive number",
             ));
         }
-        let k = &self.kalman;
-        for (name, v) in [
-            ("kalman.p0_state", k.p0_state),
-            ("kalman.p0_velocity", k.p0_velocity),
-            ("kalman.q_state", k.q_state),
-            ("kalman.q_velocity", k.q_velocity),
-            ("kalman.r", k.r),
-        ] {
-            if !(v.is_finite() && v > 0.0) {
-                return Err(ConfigError::invalid(
-                    name,
-                    format!("must be positive and finite, is {v}"),
-                ));
-            }
+        check_kalman("kalman", &self.kalman)?;
+        for (name, c) in &self.classes {
+            check_kalman(
+                &format!("classes.{name}.kalman"),
+                &c.kalman.over(&self.kalman),
+            )?;
         }
         if self.classes.is_empty() {
             return Err(ConfigError::invalid(

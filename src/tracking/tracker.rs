@@ -6,7 +6,9 @@ use crate::tracking::association::{Affinity, match_pairs};
 use crate::tracking::config::{ClassParams, FirstStageMetric, ScoreRule, TrackerConfig};
 use crate::tracking::detection::{ClassId, Detection2D, Detection3D};
 use crate::tracking::fusion::{Instance, fuse};
-use crate::tracking::geometry::{Box2D, Box3D, Camera, ground_distance, iou_3d, scaled_distance};
+use crate::tracking::geometry::{
+    Box2D, Box3D, Camera, Rect, ground_distance, iou_3d, scaled_distance,
+};
 use crate::tracking::kalman::{KalmanFilter, KalmanModel};
 use nalgebra::Matrix4;
 use std::time::{Duration, Instant};
@@ -42,6 +44,9 @@ pub struct Track {
     pub last_update: UpdateKind,
     /// The camera and 2D box of this frame's 2D match (fused or second stage), if any.
     pub matched2d: Option<(usize, Box2D)>,
+    /// `backfill`: the reports of the frames (tracker frame numbers) in which the
+    /// not yet confirmed track was matched.
+    pub pending: Vec<(u64, TrackReport)>,
 }
 
 /// One frame of input. Boxes are in the ego frame; `ego_pose` maps ego → world.
@@ -203,7 +208,8 @@ struct Matched {
 pub struct Tracker {
     params: Vec<ClassParams>,
     cfg: TrackerConfig,
-    model: KalmanModel,
+    /// The Kalman model of each class (its `[classes.NAME.kalman]` over `[kalman]`).
+    models: Vec<KalmanModel>,
     cameras: Vec<Camera>,
     tracks: Vec<Track>,
     next_id: u64,
@@ -211,16 +217,22 @@ pub struct Tracker {
     last_time: Option<f64>,
     stats: TrackerStats,
     profile: Option<PhaseTimes>,
+    /// `backfill`: earlier frames' reports of tracks confirmed since the last
+    /// [`Tracker::take_backfill`].
+    backfill: Vec<(u64, TrackReport)>,
 }
 
 impl Tracker {
     /// A tracker for a rig of cameras (possibly none), ids starting at 1.
     pub fn new(cfg: TrackerConfig, cameras: Vec<Camera>) -> Self {
-        let model = KalmanModel::new(&cfg.kalman, cfg.tracker.frame_period);
+        let params = cfg.class_params();
+        let models = (params.iter())
+            .map(|p| KalmanModel::new(&p.kalman.over(&cfg.kalman), cfg.tracker.frame_period))
+            .collect();
         Self {
-            params: cfg.class_params(),
+            params,
             cfg,
-            model,
+            models,
             cameras,
             tracks: Vec::new(),
             next_id: 1,
@@ -228,6 +240,7 @@ impl Tracker {
             last_time: None,
             stats: TrackerStats::default(),
             profile: None,
+            backfill: Vec::new(),
         }
     }
 
@@ -283,6 +296,18 @@ impl Tracker {
 
     pub fn next_id(&self) -> u64 {
         self.next_id
+    }
+
+    /// The frames run so far: the number of the frame the last step reported.
+    pub fn frame_count(&self) -> u64 {
+        self.frame_count
+    }
+
+    /// With `backfill`: the reports of earlier frames that tracks confirmed since
+    /// the last call earned, as `(frame number, report)` (frame numbers as
+    /// [`Tracker::frame_count`] counts, from 1), oldest first per track. Empty otherwise.
+    pub fn take_backfill(&mut self) -> Vec<(u64, TrackReport)> {
+        std::mem::take(&mut self.backfill)
     }
 
     /// Runs one frame and returns the reported tracks (see [`ScoreRule`]).
@@ -430,7 +455,7 @@ impl Tracker {
     /// predicted boxes, tracking frame.
     fn predict(&mut self, dt: f64) -> Vec<Box3D> {
         for t in &mut self.tracks {
-            t.kf.predict(&self.model, dt);
+            t.kf.predict(&self.models[t.class.index()], dt);
             t.age += 1;
             t.time_since_update += 1;
             t.time_since_2d_update += 1;
@@ -444,13 +469,19 @@ impl Tracker {
     /// tracks, on the configured metric and θ_3d; each match updates its track (§4).
     fn first_stage(&mut self, frame: &Frame, matched: &mut Matched) {
         let (instances, predicted) = (&frame.instances, &frame.predicted);
-        for class in (0..self.params.len()).map(ClassId::from_index) {
-            let trk_idx: Vec<usize> = (0..self.tracks.len())
-                .filter(|&k| self.tracks[k].class == class)
-                .collect();
-            let inst3d: Vec<usize> = (0..instances.len())
-                .filter(|&k| instances[k].class == class && instances[k].det3d.is_some())
-                .collect();
+        let n_classes = self.params.len();
+        let trk_by_class = indices_by_class(n_classes, self.tracks.iter().map(|t| Some(t.class)));
+        let inst_by_class = indices_by_class(
+            n_classes,
+            instances
+                .iter()
+                .map(|i| i.det3d.is_some().then_some(i.class)),
+        );
+        for (c, (trk_idx, inst3d)) in trk_by_class.iter().zip(&inst_by_class).enumerate() {
+            if trk_idx.is_empty() || inst3d.is_empty() {
+                continue;
+            }
+            let class = ClassId::from_index(c);
             let dets: Vec<Option<&Box3D>> = inst3d
                 .iter()
                 .map(|&k| instances[k].det3d.map(|d| &frame.world3d[d]))
@@ -476,7 +507,7 @@ impl Tracker {
     fn update_3d(&mut self, track: usize, inst: &Instance, frame: &Frame) {
         let Some(d) = inst.det3d else { return };
         let t = &mut self.tracks[track];
-        t.kf.update(&self.model, &frame.world3d[d]);
+        t.kf.update(&self.models[t.class.index()], &frame.world3d[d]);
         t.score = frame.dets3d[d].score;
         t.time_since_update = 0;
         t.hits += 1;
@@ -493,14 +524,29 @@ impl Tracker {
     /// where its box is largest; each match updates its track (§4).
     fn second_stage(&mut self, frame: &Frame, matched: &mut Matched) {
         let instances = &frame.instances;
-        for class in (0..self.params.len()).map(ClassId::from_index) {
-            let left: Vec<usize> = (0..self.tracks.len())
-                .filter(|&k| self.tracks[k].class == class && !matched.tracks[k])
-                .collect();
-            if left.is_empty() {
+        let n_classes = self.params.len();
+        let left_by_class = indices_by_class(
+            n_classes,
+            (self.tracks.iter().zip(&matched.tracks)).map(|(t, m)| (!m).then_some(t.class)),
+        );
+        // The 2D-only instances of each class, per camera.
+        let mut inst2d_by_class = vec![vec![Vec::new(); self.cameras.len()]; n_classes];
+        for (k, it) in instances.iter().enumerate() {
+            if let (None, Some((c, _))) = (it.det3d, it.det2d) {
+                if let Some(slot) = inst2d_by_class
+                    .get_mut(it.class.index())
+                    .and_then(|v| v.get_mut(c))
+                {
+                    slot.push(k);
+                }
+            }
+        }
+        for (c, (left, inst2d)) in left_by_class.iter().zip(&inst2d_by_class).enumerate() {
+            if left.is_empty() || inst2d.iter().all(Vec::is_empty) {
                 continue;
             }
-            let best = self.second_stage_matches(class, &left, frame);
+            let class = ClassId::from_index(c);
+            let best = self.second_stage_matches(class, left, inst2d, frame);
             for (j, b) in best.iter().enumerate() {
                 let Some((c, ii, _)) = *b else { continue };
                 let Some((_, jd)) = instances[ii].det2d else {
@@ -513,12 +559,14 @@ impl Tracker {
         }
     }
 
-    /// The second stage's matches of one class in every camera: per track of `left`, its
-    /// largest-area camera match `(camera, instance, area of the track's box)`.
+    /// The second stage's matches of one class in every camera (`inst2d[c]`: the class's
+    /// 2D-only instances of camera `c`): per track of `left`, its largest-area camera match
+    /// `(camera, instance, area of the track's box)`.
     fn second_stage_matches(
         &self,
         class: ClassId,
         left: &[usize],
+        inst2d: &[Vec<usize>],
         frame: &Frame,
     ) -> Vec<Option<(usize, usize, f64)>> {
         let (instances, predicted) = (&frame.instances, &frame.predicted);
@@ -528,13 +576,7 @@ impl Tracker {
             .iter()
             .map(|&k| predicted[k].transformed(&frame.ego_from_world))
             .collect();
-        for (c, cam) in self.cameras.iter().enumerate() {
-            let inst2d: Vec<usize> = (0..instances.len())
-                .filter(|&k| {
-                    let it = &instances[k];
-                    it.class == class && it.det3d.is_none() && it.det2d.is_some_and(|d| d.0 == c)
-                })
-                .collect();
+        for ((c, cam), inst2d) in self.cameras.iter().enumerate().zip(inst2d) {
             if inst2d.is_empty() {
                 continue;
             }
@@ -551,15 +593,15 @@ impl Tracker {
                     .det2d
                     .map(|(_, jd)| frame.dets2d[c][jd].bbox)
             };
-            // Boxes with a positive IoU overlap in x.
+            // Boxes with a positive IoU overlap.
             let aff = Affinity::gated(
                 inst2d.len(),
                 left.len(),
                 track_boxes
                     .iter()
                     .enumerate()
-                    .filter_map(|(j, b)| b.map(|b| (j, b.x1, b.x2))),
-                |i| det_box(i).map(|b| (b.x1, b.x2)),
+                    .filter_map(|(j, b)| b.map(|b| (j, b.rect()))),
+                |i| det_box(i).map(|b| b.rect()),
                 |i, j| {
                     let iou = track_boxes[j]?.iou(&det_box(i)?);
                     (iou >= theta && iou > 0.0).then_some(iou)
@@ -602,7 +644,7 @@ impl Tracker {
             let mut t = Track {
                 id: self.next_id,
                 class: inst.class,
-                kf: KalmanFilter::new(&self.model, &frame.world3d[d]),
+                kf: KalmanFilter::new(&self.models[inst.class.index()], &frame.world3d[d]),
                 score: frame.dets3d[d].score,
                 hits: 1,
                 age: 1,
@@ -611,6 +653,7 @@ impl Tracker {
                 boxes2d: vec![None; n_cams],
                 last_update: UpdateKind::Born,
                 matched2d: None,
+                pending: Vec::new(),
             };
             if let Some((c, j2)) = inst.det2d {
                 set_2d(&mut t, c, frame.dets2d[c][j2].bbox);
@@ -623,34 +666,33 @@ impl Tracker {
 
     /// Report (docs/algorithm.md §6): the tracks matched in this frame (or coasting for at
     /// most `report_coasting` frames) that the score rule reports, with their reported score.
-    fn report(&self, frame: &Frame, out: &mut Vec<TrackReport>) {
-        for t in &self.tracks {
+    ///
+    /// With `backfill`, a matched track that is not confirmed yet keeps the report it
+    /// would have made as confirmed; once confirmed, those go to [`Tracker::take_backfill`].
+    fn report(&mut self, frame: &Frame, out: &mut Vec<TrackReport>) {
+        let mut tracks = std::mem::take(&mut self.tracks);
+        for t in &mut tracks {
             let p = &self.params[t.class.index()];
             let confirmed = t.hits >= p.min_hits
                 || (self.frame_count <= u64::from(p.min_hits) && t.hits >= t.age);
             if t.time_since_update > p.report_coasting {
                 continue;
             }
+            if p.backfill && !confirmed && t.time_since_update == 0 {
+                if let Some(score) = self.reported_score(t, p, true) {
+                    let r = track_report(t, frame, score, false);
+                    t.pending.push((self.frame_count, r));
+                }
+            }
             let Some(score) = self.reported_score(t, p, confirmed) else {
                 continue;
             };
-            let world = t.kf.state_box();
-            out.push(TrackReport {
-                id: t.id,
-                class: t.class,
-                world,
-                ego: world.transformed(&frame.ego_from_world),
-                velocity: t.kf.velocity(),
-                score,
-                confirmed,
-                hits: t.hits,
-                age: t.age,
-                time_since_update: t.time_since_update,
-                time_since_2d_update: t.time_since_2d_update,
-                last_update: t.last_update,
-                matched2d: t.matched2d,
-            });
+            if confirmed && !t.pending.is_empty() {
+                self.backfill.append(&mut t.pending);
+            }
+            out.push(track_report(t, frame, score, confirmed));
         }
+        self.tracks = tracks;
     }
 
     /// The score rule (docs/algorithm.md §6): `None` when the track is not reported. The
@@ -678,6 +720,41 @@ impl Tracker {
     }
 }
 
+/// A track's report in this frame with the given score.
+fn track_report(t: &Track, frame: &Frame, score: f64, confirmed: bool) -> TrackReport {
+    let world = t.kf.state_box();
+    TrackReport {
+        id: t.id,
+        class: t.class,
+        world,
+        ego: world.transformed(&frame.ego_from_world),
+        velocity: t.kf.velocity(),
+        score,
+        confirmed,
+        hits: t.hits,
+        age: t.age,
+        time_since_update: t.time_since_update,
+        time_since_2d_update: t.time_since_2d_update,
+        last_update: t.last_update,
+        matched2d: t.matched2d,
+    }
+}
+
+/// The positions of the items of each class (`None`: the item takes no part), ascending:
+/// `out[class]`.
+fn indices_by_class(
+    n_classes: usize,
+    classes: impl Iterator<Item = Option<ClassId>>,
+) -> Vec<Vec<usize>> {
+    let mut out = vec![Vec::new(); n_classes];
+    for (k, class) in classes.enumerate() {
+        if let Some(v) = class.and_then(|c| out.get_mut(c.index())) {
+            v.push(k);
+        }
+    }
+    out
+}
+
 /// Overwrites the track's 2D box in camera `c`, `time_since_2d_update = 0`.
 fn set_2d(t: &mut Track, c: usize, b: Box2D) {
     if let Some(slot) = t.boxes2d.get_mut(c) {
@@ -688,9 +765,9 @@ fn set_2d(t: &mut Track, c: usize, b: Box2D) {
 }
 
 /// The first stage's affinities of detections (`None`: no 3D box) and predicted tracks, behind
-/// the spatial gate (docs/algorithm.md §2): as half-widths in x around the centres, both
-/// distances are at least |Δx| (the track a point, the detection ±θ); overlapping footprints
-/// are within the sum of their half-diagonals. With an infinite distance θ no gate applies.
+/// the spatial gate (docs/algorithm.md §2): as squares around the centres, both distances are
+/// at least |Δx| and |Δy| (the track a point, the detection ±θ); overlapping footprints are
+/// within the sum of their half-diagonals in x and in y. With an infinite distance θ no gate applies.
 fn first_stage_affinities(
     metric: FirstStageMetric,
     theta: f64,
@@ -706,18 +783,13 @@ fn first_stage_affinities(
         _ if is_det => theta,
         _ => 0.0,
     };
-    let span = |b: &Box3D, is_det: bool| {
-        let w = half_width(b, is_det);
-        (b.center[0] - w, b.center[0] + w)
-    };
+    let rect =
+        |b: &Box3D, is_det: bool| Rect::around(b.center[0], b.center[1], half_width(b, is_det));
     Affinity::gated(
         dets.len(),
         trks.len(),
-        trks.iter().enumerate().map(|(j, b)| {
-            let (lo, hi) = span(b, false);
-            (j, lo, hi)
-        }),
-        |i| dets[i].map(|b| span(b, true)),
+        trks.iter().enumerate().map(|(j, b)| (j, rect(b, false))),
+        |i| dets[i].map(|b| rect(b, true)),
         pair,
     )
 }
@@ -733,6 +805,10 @@ fn first_stage_affinity(
 ) -> Option<f64> {
     match metric {
         FirstStageMetric::ScaledDistance => {
+            // The yaw factor is at least 1: a pair already farther than θ is out without it.
+            if ground_distance(det, trk) > theta {
+                return None;
+            }
             let d = scaled_distance(det, trk);
             (d <= theta).then_some(-d)
         }
@@ -883,6 +959,79 @@ mod tests {
         let out = t.step(&frame(6, vec![car_at(30.0, car, 4.0)], vec![]));
         assert_eq!(out.len(), 1);
         assert_ne!(out[0].id, ids[0]);
+    }
+
+    #[test]
+    fn a_class_kalman_override_changes_that_class_only() {
+        let run = |q_velocity: Option<f64>| {
+            let mut cfg = TrackerConfig::kitti_reference();
+            cfg.classes.get_mut("pedestrian").unwrap().kalman.q_velocity = q_velocity;
+            let (car, ped) = (
+                cfg.class_id("car").unwrap(),
+                cfg.class_id("pedestrian").unwrap(),
+            );
+            let mut t = Tracker::new(cfg, vec![camera()]);
+            for f in 0..6 {
+                let x = 8.0 + 0.02 * f64::from(f * f);
+                let mut p = car_at(x, ped, 3.0);
+                p.bbox.center[1] = 5.0;
+                p.bbox.size = [0.8, 0.6, 1.7];
+                t.step(&frame(f, vec![p, car_at(30.0 + x, car, 3.0)], vec![]));
+            }
+            let v = |c: ClassId| {
+                t.tracks()
+                    .iter()
+                    .find(|k| k.class == c)
+                    .unwrap()
+                    .kf
+                    .velocity()
+            };
+            (v(car), v(ped))
+        };
+        let (car0, ped0) = run(None);
+        let (car1, ped1) = run(Some(5.0));
+        assert_eq!(car0, car1, "the car's filter is not the pedestrian's");
+        assert!((ped0[0] - ped1[0]).abs() > 1e-3, "{ped0:?} vs {ped1:?}");
+        let mut cfg = TrackerConfig::kitti_reference();
+        cfg.classes.get_mut("pedestrian").unwrap().kalman.r = Some(-1.0);
+        let e = cfg.validate().unwrap_err().to_string();
+        assert!(e.contains("classes.pedestrian.kalman.r"), "{e}");
+    }
+
+    #[test]
+    fn backfill_reports_the_frames_before_confirmation() {
+        let mut cfg = TrackerConfig::kitti_reference();
+        let pc = cfg.classes.get_mut("pedestrian").unwrap();
+        pc.min_hits = 3;
+        pc.backfill = true;
+        let ped = cfg.class_id("pedestrian").unwrap();
+        let mut t = Tracker::new(cfg.clone(), vec![camera()]);
+        for f in 0..3 {
+            t.step(&frame(f, vec![], vec![]));
+        }
+        let mut p = car_at(8.0, ped, 3.0);
+        p.bbox.size = [0.8, 0.6, 1.7];
+        // Hits at frames 4 and 5 (tracker frame numbers), a miss at 6, confirmed at 7.
+        for (f, dets) in [(3, vec![p]), (4, vec![p]), (5, vec![]), (6, vec![p])] {
+            let out = t.step(&frame(f, dets, vec![]));
+            let back = t.take_backfill();
+            if f < 6 {
+                assert!(out.is_empty() && back.is_empty(), "frame {f}");
+            } else {
+                assert_eq!(out.len(), 1);
+                let frames: Vec<u64> = back.iter().map(|(n, _)| *n).collect();
+                assert_eq!(frames, vec![4, 5], "the matched frames, not the miss");
+                assert!(back.iter().all(|(_, r)| r.id == out[0].id && !r.confirmed));
+            }
+        }
+        assert!(t.take_backfill().is_empty(), "taken once");
+        // Off (the reference): nothing is backfilled; a track that dies unconfirmed neither.
+        cfg.classes.get_mut("pedestrian").unwrap().backfill = false;
+        let mut t = Tracker::new(cfg, vec![camera()]);
+        for f in 0..8 {
+            t.step(&frame(f, vec![p], vec![]));
+            assert!(t.take_backfill().is_empty());
+        }
     }
 
     #[test]
