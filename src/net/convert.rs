@@ -147,17 +147,22 @@ pub fn track_msg(t: &TrackReport, class_names: &[String], camera_names: &[String
 
 /// The tracks of received track frames, in order; frames that no LiDAR sweep drove (no
 /// sequence number) are left out.
+///
+/// Late tracks (a class with `backfill`) are given to the frames they belong to.
 pub fn received_tracks(frames: &[TrackFrame]) -> impl Iterator<Item = OutputTrack<'_>> {
-    frames.iter().flat_map(|f| {
-        let frame = f.lidar_seq.and_then(|v| u32::try_from(v).ok());
-        let ego_from_world = f
-            .ego_pose
-            .to_matrix()
+    let ego_from_world = |p: &Pose| {
+        p.to_matrix()
             .try_inverse()
-            .unwrap_or_else(Matrix4::identity);
-        f.tracks.iter().filter_map(move |t| {
+            .unwrap_or_else(Matrix4::identity)
+    };
+    frames.iter().flat_map(move |f| {
+        let inv = ego_from_world(&f.ego_pose);
+        let now = f.tracks.iter().map(move |t| (f.lidar_seq, inv, t));
+        let late =
+            (f.late.iter()).map(move |lt| (lt.lidar_seq, ego_from_world(&lt.ego_pose), &lt.track));
+        now.chain(late).filter_map(|(seq, ego_from_world, t)| {
             Some(OutputTrack {
-                frame: frame?,
+                frame: seq.and_then(|v| u32::try_from(v).ok())?,
                 id: t.id,
                 class: &t.class,
                 ego: Box3D::new(t.center, t.size, t.yaw).transformed(&ego_from_world),

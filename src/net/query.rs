@@ -114,6 +114,12 @@ impl TrackQuery {
                 .filter(|t| self.matches(t))
                 .cloned()
                 .collect(),
+            late: f
+                .late
+                .iter()
+                .filter(|lt| self.matches(&lt.track))
+                .cloned()
+                .collect(),
             ..f.clone()
         }
     }
@@ -208,6 +214,7 @@ mod tests {
             frame_id: "world".into(),
             ego_pose: Pose::IDENTITY,
             tracks,
+            late: vec![],
         }
     }
 

@@ -231,6 +231,24 @@ pub struct TrackFrame {
     /// into the ego frame.
     pub ego_pose: Pose,
     pub tracks: Vec<TrackMsg>,
+    /// Reports for earlier steps, published late: the tracks of a class with `backfill` that
+    /// this step confirmed, in the earlier steps where they were matched (docs/wire.md §3.4).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub late: Vec<LateTrack>,
+}
+
+/// A track as it was reported for an earlier step (see [`TrackFrame::late`]).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LateTrack {
+    /// The earlier step.
+    pub step: u64,
+    /// That step's LiDAR sequence number, if a sweep drove it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub lidar_seq: Option<u64>,
+    /// That step's ego pose (ego → world).
+    pub ego_pose: Pose,
+    pub track: TrackMsg,
 }
 
 /// One track's recent history: answered on `<prefix>/<site>/tracks/<id>`.
@@ -408,11 +426,19 @@ impl Message for TrackFrame {
     }
     fn validate(&self, l: &Limits) -> Result<(), DecodeError> {
         count(self.tracks.len(), l)?;
-        for t in &self.tracks {
+        count(self.late.len(), l)?;
+        for t in self
+            .tracks
+            .iter()
+            .chain(self.late.iter().map(|lt| &lt.track))
+        {
             finite(&t.center, "tracks.center")?;
             finite(&t.size, "tracks.size")?;
             finite(&t.velocity, "tracks.velocity")?;
             finite(&[t.yaw, t.score], "tracks.yaw/score")?;
+        }
+        for lt in &self.late {
+            check_pose(&lt.ego_pose)?;
         }
         check_pose(&self.ego_pose)
     }
@@ -516,6 +542,68 @@ mod tests {
         assert_eq!(
             decode::<Boxes3DBatch>(&bytes, &Limits::default()).unwrap(),
             b
+        );
+    }
+
+    #[test]
+    fn late_tracks_round_trip_and_are_checked() {
+        let track = TrackMsg {
+            id: 3,
+            class: "car".into(),
+            score: 0.9,
+            confirmed: false,
+            center: [1.0, 2.0, 0.5],
+            size: [4.0, 1.8, 1.5],
+            yaw: 0.2,
+            velocity: [1.0, 0.0, 0.0],
+            hits: 1,
+            age: 1,
+            time_since_update: 0,
+            time_since_2d_update: 10,
+            update: UpdateMsg::Born,
+            camera: None,
+            bbox2d: None,
+        };
+        let frame = TrackFrame {
+            version: SCHEMA_VERSION,
+            site: "s".into(),
+            step: 5,
+            capture_ns: 5,
+            lidar_seq: Some(5),
+            cameras: vec![],
+            frame_id: "world".into(),
+            ego_pose: Pose::IDENTITY,
+            tracks: vec![TrackMsg {
+                confirmed: true,
+                ..track.clone()
+            }],
+            late: vec![LateTrack {
+                step: 3,
+                lidar_seq: Some(3),
+                ego_pose: Pose::IDENTITY,
+                track,
+            }],
+        };
+        let l = Limits::default();
+        assert_eq!(decode::<TrackFrame>(&encode(&frame), &l).unwrap(), frame);
+        // A frame without late tracks does not carry the field.
+        let plain = TrackFrame {
+            late: vec![],
+            ..frame.clone()
+        };
+        assert!(encode(&plain).len() < encode(&frame).len());
+        assert_eq!(decode::<TrackFrame>(&encode(&plain), &l).unwrap(), plain);
+        let mut bad = frame.clone();
+        bad.late[0].track.center[0] = f64::NAN;
+        assert_eq!(
+            decode::<TrackFrame>(&encode(&bad), &l).unwrap_err().kind(),
+            "non_finite"
+        );
+        let mut bad = frame;
+        bad.late[0].ego_pose.rotation = [2.0, 0.0, 0.0, 0.0];
+        assert_eq!(
+            decode::<TrackFrame>(&encode(&bad), &l).unwrap_err().kind(),
+            "invalid_value"
         );
     }
 

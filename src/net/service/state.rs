@@ -9,7 +9,8 @@ use crate::net::query::History;
 use crate::net::ratelog::RateLimitedLog;
 use crate::net::sync::{DropReason, SyncedFrame, Synchroniser};
 use crate::net::wire::{
-    CameraStatus, DecodeError, LatencyStatus, Limits, Pose, SCHEMA_VERSION, Status, TrackFrame,
+    CameraStatus, DecodeError, LateTrack, LatencyStatus, Limits, Pose, SCHEMA_VERSION, Status,
+    TrackFrame,
 };
 use crate::tracking::detection::{Detection2D, Detection3D};
 use crate::tracking::tracker::{FrameInput, Tracker};
@@ -201,7 +202,12 @@ pub struct Stepper {
     t0_ns: Option<u64>,
     /// The latest sweep's ego pose (camera-only steps keep it).
     last_pose: Matrix4<f64>,
+    /// The last [`RECENT_STEPS`] steps' `(step, lidar_seq, ego pose)`, for late tracks.
+    recent: VecDeque<(u64, Option<u64>, Pose)>,
 }
+
+/// How many steps back a late (backfilled) track can go: far more than `min_hits · max_age`.
+const RECENT_STEPS: usize = 256;
 
 impl Stepper {
     /// Runs the tracker on a synchronised frame and makes its track frame.
@@ -238,6 +244,16 @@ impl Stepper {
             dets2d,
         };
         let reports = self.tracker.step(&input);
+        let ego_pose = if world {
+            Pose::from_matrix(&pose)
+        } else {
+            Pose::IDENTITY
+        };
+        self.recent.push_back((self.steps, lidar_seq, ego_pose));
+        if self.recent.len() > RECENT_STEPS {
+            self.recent.pop_front();
+        }
+        let late = self.late_tracks(cameras);
         self.steps += 1;
         TrackFrame {
             version: SCHEMA_VERSION,
@@ -247,16 +263,32 @@ impl Stepper {
             lidar_seq,
             cameras: fused,
             frame_id: if world { "world" } else { "ego" }.into(),
-            ego_pose: if world {
-                Pose::from_matrix(&pose)
-            } else {
-                Pose::IDENTITY
-            },
+            ego_pose,
             tracks: reports
                 .iter()
                 .map(|t| track_msg(t, &self.class_names, cameras))
                 .collect(),
+            late,
         }
+    }
+
+    /// The tracker's backfilled reports (`backfill`) as late tracks of the steps they belong
+    /// to (tracker frame `n` is step `n − 1`); a step older than the kept ones is dropped.
+    fn late_tracks(&mut self, cameras: &[String]) -> Vec<LateTrack> {
+        let backfill = self.tracker.take_backfill();
+        backfill
+            .iter()
+            .filter_map(|(n, r)| {
+                let step = n.checked_sub(1)?;
+                let (_, lidar_seq, pose) = self.recent.iter().find(|(s, _, _)| *s == step)?;
+                Some(LateTrack {
+                    step,
+                    lidar_seq: *lidar_seq,
+                    ego_pose: *pose,
+                    track: track_msg(r, &self.class_names, cameras),
+                })
+            })
+            .collect()
     }
 }
 
@@ -289,6 +321,7 @@ impl State {
                 camera_only_steps: 0,
                 t0_ns: None,
                 last_pose: Matrix4::identity(),
+                recent: VecDeque::new(),
             },
             started: Instant::now(),
         }
