@@ -86,6 +86,13 @@ enum Cmd {
         #[command(flatten)]
         args: TuneArgs,
     },
+    /// Fuzz every decoder of untrusted input (wire messages, KITTI and nuScenes files,
+    /// configurations, query selectors) with structure-aware mutations of real inputs; fails
+    /// on a panic, a hang or memory over the bound, keeping the input.
+    Fuzz {
+        #[command(flatten)]
+        args: FuzzArgs,
+    },
     /// Evaluate tracking results against the ground truth: KITTI (3D MOT and 2D HOTA), the
     /// simulator, or nuScenes (the devkit's AMOTA and CLEAR metrics).
     Eval {
@@ -644,6 +651,72 @@ struct TuneArgs {
     quiet: bool,
 }
 
+#[derive(clap::Args)]
+struct FuzzArgs {
+    /// Inputs per target.
+    #[arg(long, default_value_t = 100_000)]
+    inputs: u64,
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Only these targets, comma-separated (default: all).
+    #[arg(long, default_value = "")]
+    targets: String,
+    /// A KITTI tracking folder whose files seed the KITTI targets (left out without it).
+    #[arg(long)]
+    kitti: Option<PathBuf>,
+    /// Where the simulated seeds and any finding's input are written.
+    #[arg(long, default_value = "target/fuzz")]
+    out: PathBuf,
+    /// An input taking longer than this is a hang, ms.
+    #[arg(long, default_value_t = 1000)]
+    hang_ms: u64,
+    /// Peak resident memory over this is a finding, MiB.
+    #[arg(long, default_value_t = 1024)]
+    max_rss_mib: u64,
+}
+
+fn fuzz(a: FuzzArgs) -> Result<()> {
+    use eagermot::app::fuzz::{FuzzOptions, peak_rss, run, table};
+    let o = FuzzOptions {
+        inputs: a.inputs,
+        seed: a.seed,
+        only: (a.targets.split(','))
+            .map(str::trim)
+            .filter(|s| !s.is_empty())
+            .map(String::from)
+            .collect(),
+        kitti: a.kitti,
+        out: a.out,
+        hang: std::time::Duration::from_millis(a.hang_ms),
+        max_rss: a.max_rss_mib << 20,
+    };
+    let reports = run(&o, |r| {
+        eprintln!(
+            "{}: {} inputs, {} findings, {:.1} s",
+            r.name,
+            r.inputs,
+            r.findings(),
+            r.elapsed.as_secs_f64()
+        )
+    })?;
+    print!("{}", table(&reports));
+    let rss = peak_rss();
+    if let Some(b) = rss {
+        println!("peak resident memory: {} MiB", b >> 20);
+    }
+    let findings: u64 = reports.iter().map(|r| r.findings()).sum();
+    if findings > 0 {
+        bail!(
+            "{findings} finding(s); their inputs are in {}",
+            o.out.display()
+        );
+    }
+    if rss.is_some_and(|b| b > o.max_rss) {
+        bail!("peak resident memory over {} MiB", a.max_rss_mib);
+    }
+    Ok(())
+}
+
 fn tune(dataset: &str, a: TuneArgs) -> Result<()> {
     use eagermot::app::tune::{Metric, Param, Search, TuneOptions, best_config_text, table};
     let base = match &a.config {
@@ -745,6 +818,7 @@ fn main() -> Result<()> {
         Cmd::Track { dataset, args } => track(&dataset, args),
         Cmd::Eval { dataset, args } => eval(&dataset, args),
         Cmd::Tune { dataset, args } => tune(&dataset, args),
+        Cmd::Fuzz { args } => fuzz(args),
         Cmd::Sim { args } => sim(args),
         Cmd::Demo {
             lockstep,

@@ -3,6 +3,7 @@
 //! one-command demo of the whole networked system.
 
 pub mod demo;
+pub mod fuzz;
 pub mod node;
 pub mod offline;
 pub mod replay;

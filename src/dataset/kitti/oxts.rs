@@ -19,7 +19,11 @@ pub struct Oxts {
 
 /// Reads `oxts/NNNN.txt` (30 fields a line; the first 6 are used).
 pub fn read_oxts(path: &Path) -> Result<Vec<Oxts>> {
-    let text = crate::error::read_to_string(path)?;
+    parse_oxts(&crate::error::read_to_string(path)?, path)
+}
+
+/// Parses the text of an oxts file; errors name `path` and the line.
+pub fn parse_oxts(text: &str, path: &Path) -> Result<Vec<Oxts>> {
     let mut out = Vec::new();
     for (i, line) in text.lines().enumerate() {
         let f: Vec<&str> = line.split_whitespace().collect();

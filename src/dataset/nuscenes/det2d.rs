@@ -72,7 +72,12 @@ impl Det2dFile {
     /// Reads and checks a file.
     pub fn read(path: &Path) -> Result<Self> {
         let file = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
-        let f: Self = serde_json::from_reader(std::io::BufReader::new(file))
+        Self::from_reader(std::io::BufReader::new(file), path)
+    }
+
+    /// Parses and checks a file's content from `r`; errors name `path`.
+    pub fn from_reader(r: impl std::io::Read, path: &Path) -> Result<Self> {
+        let f: Self = serde_json::from_reader(r)
             .map_err(|e| Error::Data(format!("{}: {e}", path.display())))?;
         f.check()
             .map_err(|m| Error::Data(format!("{}: {m}", path.display())))?;

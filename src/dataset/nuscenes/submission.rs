@@ -155,7 +155,12 @@ impl<B: SubmissionBox + for<'de> Deserialize<'de>> Submission<B> {
     /// Reads and checks a submission file.
     pub fn read(path: &Path) -> Result<Self> {
         let file = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
-        let s: Self = serde_json::from_reader(std::io::BufReader::new(file))
+        Self::from_reader(std::io::BufReader::new(file), path)
+    }
+
+    /// Parses and checks a submission from `r`; errors name `path`.
+    pub fn from_reader(r: impl std::io::Read, path: &Path) -> Result<Self> {
+        let s: Self = serde_json::from_reader(r)
             .map_err(|e| Error::Data(format!("{}: {e}", path.display())))?;
         s.check()
             .map_err(|m| Error::Data(format!("{}: {m}", path.display())))?;

@@ -176,14 +176,23 @@ table!(LogRecord, "log");
 pub fn read_table<T: Table>(dir: &Path, keep: impl FnMut(&T) -> bool) -> Result<Vec<T>> {
     let path = dir.join(T::FILE);
     let file = File::open(&path).map_err(|e| Error::io(&path, e))?;
-    let mut de = serde_json::Deserializer::from_reader(BufReader::with_capacity(1 << 20, file));
+    read_table_from(BufReader::with_capacity(1 << 20, file), &path, keep)
+}
+
+/// [`read_table`] from a reader; errors name `path`.
+pub fn read_table_from<T: Table>(
+    r: impl std::io::Read,
+    path: &Path,
+    keep: impl FnMut(&T) -> bool,
+) -> Result<Vec<T>> {
+    let mut de = serde_json::Deserializer::from_reader(r);
     let seed = Filtered {
         keep,
         _record: PhantomData,
     };
     seed.deserialize(&mut de)
         .and_then(|rows| de.end().map(|()| rows))
-        .map_err(|e| json_error(&path, e))
+        .map_err(|e| json_error(path, e))
 }
 
 /// Reads all records of `dir/T::FILE` (see [`read_table`]).
