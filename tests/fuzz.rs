@@ -84,3 +84,36 @@ fn an_unknown_target_is_refused_by_name() {
         "{err}"
     );
 }
+
+/// The bounds take effect: with a 0 ms hang bound every input is a hang, kept as a finding;
+/// with a 1 MiB memory bound the run fails on memory; `--targets` runs only the one named.
+#[test]
+fn the_hang_and_memory_bounds_take_effect() {
+    let run = |extra: &[&str], dir: &str| {
+        let out = common::temp_dir(dir);
+        let o = Command::new(EAGERMOT)
+            .args(["fuzz", "--inputs", "50", "--targets", "query", "--out"])
+            .arg(&out)
+            .args(extra)
+            .output()
+            .unwrap();
+        let text = format!(
+            "{}{}",
+            String::from_utf8_lossy(&o.stdout),
+            String::from_utf8_lossy(&o.stderr)
+        );
+        (o.status.success(), text, out)
+    };
+    let (ok, text, _) = run(&[], "fuzz-bounds-none");
+    assert!(ok, "{text}");
+    assert_eq!(text.matches("| query |").count(), 1, "{text}");
+    assert!(!text.contains("| wire-"), "only the named target: {text}");
+    let (ok, text, out) = run(&["--hang-ms", "0"], "fuzz-bounds-hang");
+    assert!(!ok && text.contains("finding"), "{text}");
+    assert!(out.join("query-hang-1.bin").exists(), "{text}");
+    let (ok, text, _) = run(&["--max-rss-mib", "1"], "fuzz-bounds-rss");
+    assert!(
+        !ok && text.contains("peak resident memory over 1 MiB"),
+        "{text}"
+    );
+}
