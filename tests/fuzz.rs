@@ -59,7 +59,11 @@ fn every_decoder_survives_mutated_real_inputs() {
         let n = |k: usize| -> u64 { cells[k].parse().unwrap() };
         assert_eq!(n(2), 3000, "{row}");
         assert!(n(3) > 0 && n(4) > 0, "accepted and rejected: {row}");
-        assert_eq!((n(5), n(6)), (0, 0), "{row}");
+        assert_eq!(
+            (n(5), n(6), n(7)),
+            (0, 0, 0),
+            "panics, hangs, over memory: {row}"
+        );
     }
 }
 
@@ -86,7 +90,8 @@ fn an_unknown_target_is_refused_by_name() {
 }
 
 /// The bounds take effect: with a 0 ms hang bound every input is a hang, kept as a finding;
-/// with a 1 MiB memory bound the run fails on memory; `--targets` runs only the one named.
+/// with a 1 MiB memory bound the first input is over it, kept as a finding; `--targets`
+/// runs only the one named.
 #[test]
 fn the_hang_and_memory_bounds_take_effect() {
     let run = |extra: &[&str], dir: &str| {
@@ -111,9 +116,7 @@ fn the_hang_and_memory_bounds_take_effect() {
     let (ok, text, out) = run(&["--hang-ms", "0"], "fuzz-bounds-hang");
     assert!(!ok && text.contains("finding"), "{text}");
     assert!(out.join("query-hang-1.bin").exists(), "{text}");
-    let (ok, text, _) = run(&["--max-rss-mib", "1"], "fuzz-bounds-rss");
-    assert!(
-        !ok && text.contains("peak resident memory over 1 MiB"),
-        "{text}"
-    );
+    let (ok, text, out) = run(&["--max-rss-mib", "1"], "fuzz-bounds-rss");
+    assert!(!ok && text.contains("finding"), "{text}");
+    assert!(out.join("query-memory-1.bin").exists(), "{text}");
 }

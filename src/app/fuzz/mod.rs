@@ -40,14 +40,20 @@ pub struct TargetReport {
     pub rejected: u64,
     pub panics: u64,
     pub hangs: u64,
+    /// 1 when the process's peak memory first went over the bound during this target (the
+    /// input that took it there is kept; the peak only grows, so later ones are not told).
+    pub memory: u64,
     /// The slowest input.
     pub slowest: Duration,
     pub elapsed: Duration,
+    /// The process's peak resident memory after this target (it only grows: the first
+    /// target after which it jumps is the one that took it), bytes.
+    pub peak_rss: Option<u64>,
 }
 
 impl TargetReport {
     pub fn findings(&self) -> u64 {
-        self.panics + self.hangs
+        self.panics + self.hangs + self.memory
     }
 }
 
@@ -72,9 +78,11 @@ pub fn run(o: &FuzzOptions, mut progress: impl FnMut(&TargetReport)) -> Result<V
     let mut out = Vec::new();
     let hook = std::panic::take_hook();
     std::panic::set_hook(Box::new(|_| {}));
+    let mut over = false;
     for (k, t) in chosen.enumerate() {
         let mut rng = Rng::stream(o.seed, k as u64, 0);
-        let r = fuzz_target(t, o, &mut rng);
+        let mut r = fuzz_target(t, o, &mut rng, &mut over);
+        r.peak_rss = peak_rss();
         progress(&r);
         out.push(r);
     }
@@ -83,7 +91,8 @@ pub fn run(o: &FuzzOptions, mut progress: impl FnMut(&TargetReport)) -> Result<V
 }
 
 /// `o.inputs` mutated inputs through one target.
-fn fuzz_target(t: &Target, o: &FuzzOptions, rng: &mut Rng) -> TargetReport {
+/// `over`: the memory bound was passed already (by this target or an earlier one).
+fn fuzz_target(t: &Target, o: &FuzzOptions, rng: &mut Rng, over: &mut bool) -> TargetReport {
     let mut r = TargetReport {
         name: t.name.to_string(),
         ..TargetReport::default()
@@ -116,6 +125,11 @@ fn fuzz_target(t: &Target, o: &FuzzOptions, rng: &mut Rng) -> TargetReport {
             r.hangs += 1;
             keep_finding(&o.out, t.name, "hang", r.hangs, &input);
         }
+        if !*over && peak_rss().is_some_and(|b| b > o.max_rss) {
+            *over = true;
+            r.memory = 1;
+            keep_finding(&o.out, t.name, "memory", 1, &input);
+        }
     }
     r.elapsed = t0.elapsed();
     r
@@ -142,18 +156,22 @@ pub fn peak_rss() -> Option<u64> {
 /// The reports as a Markdown table.
 pub fn table(reports: &[TargetReport]) -> String {
     let mut s = String::from(
-        "| target | inputs | accepted | rejected | panics | hangs | slowest | time |\n\
-         |---|---:|---:|---:|---:|---:|---:|---:|\n",
+        "| target | inputs | accepted | rejected | panics | hangs | over memory | slowest | time | peak memory |\n\
+         |---|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n",
     );
     for r in reports {
+        let rss = r
+            .peak_rss
+            .map_or("?".to_string(), |b| format!("{} MiB", b >> 20));
         s.push_str(&format!(
-            "| {} | {} | {} | {} | {} | {} | {:.2} ms | {:.1} s |\n",
+            "| {} | {} | {} | {} | {} | {} | {} | {:.2} ms | {:.1} s | {rss} |\n",
             r.name,
             r.inputs,
             r.accepted,
             r.rejected,
             r.panics,
             r.hangs,
+            r.memory,
             r.slowest.as_secs_f64() * 1e3,
             r.elapsed.as_secs_f64()
         ));
@@ -195,7 +213,7 @@ mod tests {
         };
         let hook = std::panic::take_hook();
         std::panic::set_hook(Box::new(|_| {}));
-        let r = fuzz_target(&t, &options(&out), &mut Rng::new(5));
+        let r = fuzz_target(&t, &options(&out), &mut Rng::new(5), &mut false);
         std::panic::set_hook(hook);
         assert_eq!(r.inputs, 2000);
         assert!(r.panics > 0 && r.accepted > 0 && r.rejected > 0, "{r:?}");

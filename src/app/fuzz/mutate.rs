@@ -74,6 +74,7 @@ pub fn mutate(rng: &mut Rng, shape: Shape, seed: &[u8], other: &[u8]) -> Vec<u8>
             _ if shape != Shape::Cbor && below(rng, 2) == 0 => text(rng, &v),
             _ => bytes(rng, &v, other),
         };
+        v.truncate(MAX_INPUT);
     }
     v
 }
@@ -201,6 +202,21 @@ fn structured(rng: &mut Rng, shape: Shape, v: &[u8]) -> Option<Vec<u8>> {
     }
 }
 
+/// The length of a "huge" array of an item of `size` bytes: 20 000 to 40 000 items, fewer for
+/// big items so that the array stays under [`MAX_GROWTH`] bytes (the fuzzer's own memory is
+/// not the decoder's).
+fn huge(rng: &mut Rng, size: usize) -> usize {
+    (20_000 + below(rng, 20_000))
+        .min(MAX_GROWTH / size.max(1))
+        .max(2)
+}
+
+/// The most bytes one mutation may add to an input's tree.
+const MAX_GROWTH: usize = 2 << 20;
+
+/// The largest mutated input, bytes (a longer one is cut).
+pub const MAX_INPUT: usize = 16 << 20;
+
 fn count_cbor(v: &ciborium::Value) -> usize {
     use ciborium::Value as V;
     1 + match v {
@@ -250,7 +266,10 @@ fn cbor_mutant(rng: &mut Rng, v: &ciborium::Value) -> ciborium::Value {
         }
         (3, V::Array(a)) if !a.is_empty() => {
             let item = a[below(rng, a.len())].clone();
-            V::Array(vec![item; 20_000 + below(rng, 20_000)])
+            let mut enc = Vec::new();
+            let size = ciborium::into_writer(&item, &mut enc).map_or(MAX_GROWTH, |()| enc.len());
+            let n = huge(rng, size);
+            V::Array(vec![item; n])
         }
         (4, _) => {
             let mut x = V::Integer(1.into());
@@ -325,7 +344,9 @@ fn json_mutant(rng: &mut Rng, v: &serde_json::Value) -> serde_json::Value {
         }
         (2, V::Array(a)) if !a.is_empty() => {
             let item = a[below(rng, a.len())].clone();
-            V::Array(vec![item; 20_000 + below(rng, 20_000)])
+            let size = serde_json::to_vec(&item).map_or(MAX_GROWTH, |v| v.len());
+            let n = huge(rng, size);
+            V::Array(vec![item; n])
         }
         (3, _) => {
             let mut x = json!(1);
