@@ -41,15 +41,20 @@ fn router_args(port: u16, users: &std::path::Path) -> ZenohArgs {
     a
 }
 
-/// A client session of `user` (its password) connected to the router.
-async fn login(user: &str, port: u16) -> zenoh::Session {
+/// The flags of a client `user` (its password) connecting to the router.
+fn client_args(user: &str, port: u16) -> ZenohArgs {
     let mut a = ZenohArgs::loopback("acl", vec![], vec![endpoint(port)]);
     a.mode = Some("client".into());
     a.cfg = vec![
         format!("transport/auth/usrpwd/user:{user:?}"),
         format!("transport/auth/usrpwd/password:{:?}", password(user)),
     ];
-    ztimeout!(a.open()).expect("session")
+    a
+}
+
+/// A client session of `user` connected to the router.
+async fn login(user: &str, port: u16) -> zenoh::Session {
+    ztimeout!(client_args(user, port).open()).expect("session")
 }
 
 /// What a subscriber received: the payloads as text.
@@ -284,17 +289,7 @@ fn the_nodes_run_under_the_acl() {
         ],
     );
     let (rc, _) = Proc::spawn(LIDAR, &lidar, &out.join("lidar.log")).wait(Duration::from_secs(90));
-    let st = rt.block_on(async {
-        let s = login("monitor", port).await;
-        let st = ztimeout!(eagermot::net::monitor::query_status(
-            &s,
-            &eagermot::net::Keys::new("eagermot", "north"),
-            Duration::from_secs(3)
-        ))
-        .unwrap_or_default();
-        ztimeout!(s.close()).ok();
-        st
-    });
+    let st = site_status(&rt, &client_args("monitor", port), "north");
     assert_eq!(
         rc,
         0,

@@ -10,7 +10,7 @@
 mod common;
 
 use common::net::*;
-use eagermot::net::{Keys, ZenohArgs, monitor::query_status};
+use eagermot::net::ZenohArgs;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
@@ -151,17 +151,7 @@ fn nodes_talk_over_tls_with_passwords_and_strangers_are_refused() {
             ca.to_str().unwrap()
         )];
         args.cfg.extend(login(password));
-        rt.block_on(async {
-            let s = ztimeout!(args.open()).expect("session");
-            let st = ztimeout!(query_status(
-                &s,
-                &Keys::new("eagermot", site),
-                Duration::from_secs(3)
-            ))
-            .unwrap_or_default();
-            ztimeout!(s.close()).ok();
-            st
-        })
+        site_status(&rt, &args, site)
     };
     let st = status_as(&ca, "s3cret");
     assert_eq!(st.len(), 1, "status over TLS");
@@ -239,10 +229,7 @@ fn mutual_tls_admits_only_nodes_with_a_certificate_of_the_sites_ca() {
     t.extend(tls_cfg("listen_private_key", &key));
     t.extend(tls_cfg("listen_certificate", &cert));
     t.extend(tls_cfg("root_ca_certificate", &ca));
-    t.extend([
-        "--cfg".to_string(),
-        "transport/link/tls/enable_mtls:true".to_string(),
-    ]);
+    t.extend(["--cfg".to_string(), MTLS.to_string()]);
     let _tracker = Proc::spawn(TRACKER, &t, &out.join("tracker.log"));
     wait_listening(port);
 
@@ -312,17 +299,7 @@ fn mutual_tls_admits_only_nodes_with_a_certificate_of_the_sites_ca() {
         args.cfg
             .push(format!("transport/link/tls/{k}:{:?}", p.to_str().unwrap()));
     }
-    let st = runtime().block_on(async {
-        let s = ztimeout!(args.open()).expect("session");
-        let st = ztimeout!(query_status(
-            &s,
-            &Keys::new("eagermot", site),
-            Duration::from_secs(3)
-        ))
-        .unwrap_or_default();
-        ztimeout!(s.close()).ok();
-        st
-    });
+    let st = site_status(&runtime(), &args, site);
     assert_eq!(st.len(), 1, "status over mutual TLS");
     assert_eq!(
         (st[0].steps, st[0].lidar_batches),

@@ -133,6 +133,29 @@ pub async fn session(site: &str, port: u16) -> zenoh::Session {
     crate::ztimeout!(args.open()).expect("zenoh session")
 }
 
+/// The status of `site`'s tracker, read through a session opened with `args` (empty when
+/// no tracker answers within 3 s, or the session is refused).
+pub fn site_status(
+    rt: &tokio::runtime::Runtime,
+    args: &eagermot::net::ZenohArgs,
+    site: &str,
+) -> Vec<eagermot::net::wire::Status> {
+    rt.block_on(async {
+        let Ok(s) = crate::ztimeout!(args.open()) else {
+            return Vec::new();
+        };
+        let keys = eagermot::net::Keys::new("eagermot", site);
+        let st = crate::ztimeout!(eagermot::net::monitor::query_status(
+            &s,
+            &keys,
+            Duration::from_secs(3)
+        ))
+        .unwrap_or_default();
+        crate::ztimeout!(s.close()).ok();
+        st
+    })
+}
+
 /// Waits until `cond` holds, polling, for at most `timeout`.
 pub async fn eventually(timeout: Duration, mut cond: impl FnMut() -> bool) -> bool {
     let t0 = Instant::now();
