@@ -276,18 +276,8 @@ fn the_nodes_run_under_the_acl() {
         ),
         &out.join("tracker.log"),
     );
-    let lidar = node(
-        "north-lidar",
-        &[
-            "--data",
-            data.to_str().unwrap(),
-            "--seq",
-            "0014",
-            "--lockstep",
-            "--timeout-s",
-            "30",
-        ],
-    );
+    let mut lidar = node("north-lidar", &[]);
+    lidar.extend(lockstep_replay(&data, "0014", "30"));
     let (rc, _) = Proc::spawn(LIDAR, &lidar, &out.join("lidar.log")).wait(Duration::from_secs(90));
     let st = site_status(&rt, &client_args("monitor", port), "north");
     assert_eq!(

@@ -119,20 +119,8 @@ fn nodes_talk_over_tls_with_passwords_and_strangers_are_refused() {
     wait_listening(port);
 
     let lidar = |ca: &Path, password: &str, timeout: &str| {
-        let mut a = strings(&[
-            "--no-multicast-scouting",
-            "--site",
-            site,
-            "--connect",
-            &ep,
-            "--data",
-            data.to_str().unwrap(),
-            "--seq",
-            "0014",
-            "--lockstep",
-            "--timeout-s",
-            timeout,
-        ]);
+        let mut a = strings(&["--no-multicast-scouting", "--site", site, "--connect", &ep]);
+        a.extend(lockstep_replay(&data, "0014", timeout));
         a.extend(tls_cfg("root_ca_certificate", ca));
         for kv in login(password) {
             a.extend(["--cfg".to_string(), kv]);
@@ -234,20 +222,8 @@ fn mutual_tls_admits_only_nodes_with_a_certificate_of_the_sites_ca() {
     wait_listening(port);
 
     let lidar = |identity: Option<(&Path, &Path)>, timeout: &str| {
-        let mut a = strings(&[
-            "--no-multicast-scouting",
-            "--site",
-            site,
-            "--connect",
-            &ep,
-            "--data",
-            data.to_str().unwrap(),
-            "--seq",
-            "0014",
-            "--lockstep",
-            "--timeout-s",
-            timeout,
-        ]);
+        let mut a = strings(&["--no-multicast-scouting", "--site", site, "--connect", &ep]);
+        a.extend(lockstep_replay(&data, "0014", timeout));
         a.extend(tls_cfg("root_ca_certificate", &ca));
         if let Some((c, k)) = identity {
             // A connecting node presents its certificate only with mTLS on its side too.

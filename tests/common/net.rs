@@ -133,6 +133,20 @@ pub async fn session(site: &str, port: u16) -> zenoh::Session {
     crate::ztimeout!(args.open()).expect("zenoh session")
 }
 
+/// A lock-step replay's data flags: `--data D --seq S --lockstep --timeout-s T` (the LiDAR
+/// or camera node waits at most T seconds for the tracker).
+pub fn lockstep_replay(data: &Path, seq: &str, timeout_s: &str) -> Vec<String> {
+    strings(&[
+        "--data",
+        data.to_str().unwrap(),
+        "--seq",
+        seq,
+        "--lockstep",
+        "--timeout-s",
+        timeout_s,
+    ])
+}
+
 /// The status of `site`'s tracker, read through a session opened with `args` (empty when
 /// no tracker answers within 3 s, or the session is refused).
 pub fn site_status(
