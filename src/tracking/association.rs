@@ -114,7 +114,7 @@ impl RectIndex {
             .filter(|(_, r)| r.is_valid())
             .map(|(id, r)| (r, id))
             .collect();
-        rects.sort_by(|a, b| a.0.min[0].total_cmp(&b.0.min[0]));
+        rects.sort_unstable_by(|a, b| a.0.min[0].total_cmp(&b.0.min[0]).then(a.1.cmp(&b.1)));
         let widest = rects
             .iter()
             .map(|(r, _)| r.max[0] - r.min[0])
@@ -153,8 +153,8 @@ pub fn match_pairs(method: Matching, a: &Affinity) -> Vec<(usize, usize)> {
 /// lower column first); a pair is taken when neither side is matched yet.
 pub fn greedy(a: &Affinity) -> Vec<(usize, usize)> {
     let mut pairs: Vec<(f64, usize, usize)> = a.pairs.iter().map(|&(i, j, v)| (v, i, j)).collect();
-    // Stable sort on the value only: generation order (row-major) breaks ties.
-    pairs.sort_by(|x, y| y.0.total_cmp(&x.0));
+    // Ties: generation order, which is row-major (rows, then columns, ascending).
+    pairs.sort_unstable_by(|x, y| y.0.total_cmp(&x.0).then((x.1, x.2).cmp(&(y.1, y.2))));
     let mut row_used = vec![false; a.rows];
     let mut col_used = vec![false; a.cols];
     let mut out = Vec::new();

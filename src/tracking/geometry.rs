@@ -303,6 +303,19 @@ impl Camera {
         }
     }
 
+    /// The same camera for points in another frame: `ego_from_other` maps them into the ego
+    /// frame (the tracker projects its world-frame tracks with `ego_from_world`, once per
+    /// camera and frame, instead of moving every box into the ego frame first).
+    pub fn seen_from(&self, ego_from_other: &Matrix4<f64>) -> Camera {
+        Camera::new(
+            self.name.clone(),
+            self.projection,
+            self.cam_from_ego * ego_from_other,
+            self.width,
+            self.height,
+        )
+    }
+
     /// A cheap, conservative frustum test: `false` only when [`Camera::project_box`] is
     /// certainly `None`, i.e. the box's bounding sphere lies wholly behind the camera or beyond
     /// one image edge. Each test is a plane of the 3×4 matrix: depth `q₂ > 0`, `u ≥ 0` as

@@ -541,12 +541,19 @@ impl Tracker {
                 }
             }
         }
+        // The cameras for world-frame boxes: tracks are projected without moving each into
+        // the ego frame.
+        let world_cams: Vec<Camera> = self
+            .cameras
+            .iter()
+            .map(|c| c.seen_from(&frame.ego_from_world))
+            .collect();
         for (c, (left, inst2d)) in left_by_class.iter().zip(&inst2d_by_class).enumerate() {
             if left.is_empty() || inst2d.iter().all(Vec::is_empty) {
                 continue;
             }
             let class = ClassId::from_index(c);
-            let best = self.second_stage_matches(class, left, inst2d, frame);
+            let best = self.second_stage_matches(class, left, inst2d, &world_cams, frame);
             for (j, b) in best.iter().enumerate() {
                 let Some((c, ii, _)) = *b else { continue };
                 let Some((_, jd)) = instances[ii].det2d else {
@@ -560,32 +567,32 @@ impl Tracker {
     }
 
     /// The second stage's matches of one class in every camera (`inst2d[c]`: the class's
-    /// 2D-only instances of camera `c`): per track of `left`, its largest-area camera match
-    /// `(camera, instance, area of the track's box)`.
+    /// 2D-only instances of camera `c`; `world_cams[c]`: camera `c` for world-frame points):
+    /// per track of `left`, its largest-area camera match `(camera, instance, area of the
+    /// track's box)`.
     fn second_stage_matches(
         &self,
         class: ClassId,
         left: &[usize],
         inst2d: &[Vec<usize>],
+        world_cams: &[Camera],
         frame: &Frame,
     ) -> Vec<Option<(usize, usize, f64)>> {
         let (instances, predicted) = (&frame.instances, &frame.predicted);
         let theta = self.params[class.index()].second_stage_iou;
         let mut best: Vec<Option<(usize, usize, f64)>> = vec![None; left.len()];
-        let left_ego: Vec<Box3D> = left
-            .iter()
-            .map(|&k| predicted[k].transformed(&frame.ego_from_world))
-            .collect();
-        for ((c, cam), inst2d) in self.cameras.iter().enumerate().zip(inst2d) {
+        for ((c, cam), inst2d) in world_cams.iter().enumerate().zip(inst2d) {
             if inst2d.is_empty() {
                 continue;
             }
             let track_boxes: Vec<Option<Box2D>> = left
                 .iter()
-                .zip(&left_ego)
-                .map(|(&k, ego)| {
-                    cam.project_box(ego)
-                        .or(self.tracks[k].boxes2d.get(c).copied().flatten())
+                .map(|&k| {
+                    cam.project_box(&predicted[k]).or(self.tracks[k]
+                        .boxes2d
+                        .get(c)
+                        .copied()
+                        .flatten())
                 })
                 .collect();
             let det_box = |i: usize| {
