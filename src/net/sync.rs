@@ -109,6 +109,20 @@ pub struct CameraCounters {
     pub dropped: BTreeMap<String, u64>,
     /// Times its sequence started afresh without its token going away (see [`Restart`]).
     pub restarts: u64,
+    /// Batches never received: gaps in its sequence numbers (see [`missed`]).
+    pub missed: u64,
+}
+
+/// Batches a sensor numbered but the tracker never received, when batch `seq` is accepted
+/// after `seen` (the last accepted sequence number, kept across the sensor's token going
+/// away): `seq − seen − 1` when `seq` goes on past `seen + 1` (lost in transit, e.g. while the
+/// link was cut, or dropped by the network under congestion); 0 when the sequence continues,
+/// starts, or starts afresh (a restarted node counts from 0 again).
+pub fn missed(seen: Option<u64>, seq: u64) -> u64 {
+    match seen {
+        Some(s) if seq > s => seq - s - 1,
+        _ => 0,
+    }
 }
 
 /// The last accepted batch of a sensor: its sequence number and capture time.
@@ -149,6 +163,8 @@ struct CameraState {
     /// Its liveliness token is present.
     token: bool,
     last: Option<LastBatch>,
+    /// The last accepted sequence number, kept when the token goes (for [`missed`]).
+    seen: Option<u64>,
     last_arrival: Option<Instant>,
     pending: VecDeque<Stamped<()>>,
     counters: CameraCounters,
@@ -161,6 +177,8 @@ pub struct Synchroniser<L, C> {
     cams: Vec<CameraState>,
     cam_msgs: Vec<VecDeque<C>>,
     lidar_last: BTreeMap<String, LastBatch>,
+    /// Each LiDAR's last accepted sequence number, kept when its token goes (for [`missed`]).
+    lidar_seen: BTreeMap<String, u64>,
     lidar_last_arrival: Option<Instant>,
     sweeps: VecDeque<Stamped<L>>,
     last_step_ns: Option<u64>,
@@ -169,7 +187,15 @@ pub struct Synchroniser<L, C> {
     pub lidar_batches: u64,
     /// Times a LiDAR's sequence started afresh without its token going away.
     pub lidar_restarts: u64,
+    /// Times a LiDAR's liveliness token went away (a LiDAR that had sent a batch).
+    pub lidars_gone: u64,
+    /// Sweeps never received: gaps in the LiDARs' sequence numbers (see [`missed`]).
+    pub lidar_missed: u64,
 }
+
+/// LiDAR names whose last sequence number is remembered at most (the sensor names of one
+/// site; beyond, a new name's gaps are not counted).
+const MAX_LIDARS: usize = 1000;
 
 impl<L, C> Synchroniser<L, C> {
     pub fn new(cfg: SyncConfig) -> Self {
@@ -178,12 +204,15 @@ impl<L, C> Synchroniser<L, C> {
             cams: Vec::new(),
             cam_msgs: Vec::new(),
             lidar_last: BTreeMap::new(),
+            lidar_seen: BTreeMap::new(),
             lidar_last_arrival: None,
             sweeps: VecDeque::new(),
             last_step_ns: None,
             drops: BTreeMap::new(),
             lidar_batches: 0,
             lidar_restarts: 0,
+            lidars_gone: 0,
+            lidar_missed: 0,
         }
     }
 
@@ -196,6 +225,7 @@ impl<L, C> Synchroniser<L, C> {
         self.cams.push(CameraState {
             token: false,
             last: None,
+            seen: None,
             last_arrival: None,
             pending: VecDeque::new(),
             counters: CameraCounters::default(),
@@ -244,6 +274,9 @@ impl<L, C> Synchroniser<L, C> {
     /// comes back (a restarted node counts from 0 again).
     pub fn lidar_gone(&mut self, sensor: &str) {
         self.lidar_last.remove(sensor);
+        if self.lidar_seen.contains_key(sensor) {
+            self.lidars_gone += 1;
+        }
     }
 
     fn count(&mut self, d: DropReason) {
@@ -287,6 +320,18 @@ impl<L, C> Synchroniser<L, C> {
         if restart == Restart::Yes {
             self.lidar_restarts += 1;
             tracing::info!("LiDAR {sensor} restarted its sequence at {}", s.seq);
+        } else {
+            let gap = missed(self.lidar_seen.get(sensor).copied(), s.seq);
+            if gap > 0 {
+                self.lidar_missed += gap;
+                tracing::debug!(
+                    "LiDAR {sensor}: {gap} sweeps never received before {}",
+                    s.seq
+                );
+            }
+        }
+        if self.lidar_seen.len() < MAX_LIDARS || self.lidar_seen.contains_key(sensor) {
+            self.lidar_seen.insert(sensor.to_string(), s.seq);
         }
         self.lidar_batches += 1;
         let last = LastBatch {
@@ -357,7 +402,17 @@ impl<L, C> Synchroniser<L, C> {
         if restart == Restart::Yes {
             c.counters.restarts += 1;
             tracing::info!("camera {cam} restarted its sequence at {}", s.seq);
+        } else {
+            let gap = missed(c.seen, s.seq);
+            if gap > 0 {
+                c.counters.missed += gap;
+                tracing::debug!(
+                    "camera {cam}: {gap} batches never received before {}",
+                    s.seq
+                );
+            }
         }
+        c.seen = Some(s.seq);
         c.last = Some(LastBatch {
             seq: s.seq,
             capture_ns: s.capture_ns,
@@ -661,5 +716,45 @@ mod tests {
         s.push_lidar("b", st(1, 50, t0, 1), WALL).unwrap();
         assert_eq!(s.poll(t0).unwrap().lidar.unwrap().msg, 1);
         assert_eq!(s.poll(t0).unwrap().lidar.unwrap().msg, 2);
+    }
+
+    /// Gaps in a sensor's sequence numbers are counted as missed, also across its token going
+    /// away and coming back (the same node, reconnected); a node that restarts (its count
+    /// starts again lower) misses nothing; a LiDAR's token going away is counted.
+    #[test]
+    fn sequence_gaps_are_counted_as_missed_and_a_lidar_going_away_is_counted() {
+        let t0 = Instant::now();
+        let mut s: Synchroniser<u32, u32> = Synchroniser::new(SyncConfig::default());
+        let c = s.add_camera();
+        s.push_lidar("l", st(0, 0, t0, 1), WALL).unwrap();
+        s.push_lidar("l", st(1, 100, t0, 1), WALL).unwrap();
+        s.push_lidar("l", st(5, 500, t0, 1), WALL).unwrap();
+        assert_eq!(s.lidar_missed, 3);
+        s.push_camera(c, st(0, 0, t0, 1), WALL).unwrap();
+        s.push_camera(c, st(2, 200, t0, 1), WALL).unwrap();
+        assert_eq!(s.camera_counters(c).unwrap().missed, 1);
+        // The camera's link is cut: its token goes, it comes back with seq 10: 7 missed.
+        s.camera_gone(c);
+        s.push_camera(c, st(10, 1000, t0, 1), WALL).unwrap();
+        assert_eq!(s.camera_counters(c).unwrap().missed, 8);
+        // Restarted (from 0 again): nothing missed, and 1, 2 follow.
+        s.camera_gone(c);
+        s.push_camera(c, st(0, 1100, t0, 1), WALL).unwrap();
+        s.push_camera(c, st(1, 1200, t0, 1), WALL).unwrap();
+        assert_eq!(s.camera_counters(c).unwrap().missed, 8);
+        // The LiDAR goes away (counted) and a new node starts from 0: nothing missed; a
+        // restart without the token going away neither.
+        assert_eq!(s.lidars_gone, 0);
+        s.lidar_gone("l");
+        s.lidar_gone("never-sent");
+        assert_eq!(s.lidars_gone, 1);
+        s.push_lidar("l", st(0, 600, t0, 1), WALL).unwrap();
+        s.push_lidar("l", st(1, 700, t0, 1), WALL).unwrap();
+        s.push_lidar("l", st(0, 800, t0, 1), WALL).unwrap();
+        assert_eq!((s.lidar_missed, s.lidar_restarts), (3, 1));
+        // Rejected batches are not a gap's end: a duplicate changes nothing.
+        assert!(s.push_lidar("l", st(0, 800, t0, 1), WALL).is_err());
+        s.push_lidar("l", st(1, 900, t0, 1), WALL).unwrap();
+        assert_eq!(s.lidar_missed, 3);
     }
 }

@@ -279,6 +279,10 @@ pub struct CameraStatus {
     pub gone: u64,
     /// Times its sequence started afresh while its token stayed (a restart; docs/wire.md §6).
     pub restarts: u64,
+    /// Batches it numbered that never arrived (gaps in its `seq`; docs/wire.md §6). Absent in
+    /// the status of an older tracker: 0.
+    #[serde(default)]
+    pub missed: u64,
 }
 
 /// Latency from the arrival of a step's last input to the publication of its track frame.
@@ -306,6 +310,12 @@ pub struct Status {
     pub lidar_batches: u64,
     /// Times a LiDAR's sequence started afresh while its token stayed (docs/wire.md §6).
     pub lidar_restarts: u64,
+    /// Times a LiDAR's liveliness token went away (absent in an older tracker's status: 0).
+    #[serde(default)]
+    pub lidar_gone: u64,
+    /// Sweeps numbered by a LiDAR that never arrived (gaps in its `seq`; absent: 0).
+    #[serde(default)]
+    pub lidar_missed: u64,
     pub cameras: Vec<CameraStatus>,
     /// Every rejected or dropped input, by kind (decode errors, sync drops, unknown classes).
     pub rejected: BTreeMap<String, u64>,

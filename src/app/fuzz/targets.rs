@@ -164,6 +164,8 @@ fn status_seed() -> Status {
         tracks_active: 17,
         lidar_batches: 117,
         lidar_restarts: 0,
+        lidar_gone: 0,
+        lidar_missed: 0,
         cameras: vec![CameraStatus {
             sensor: "image_02".into(),
             alive: true,
@@ -172,6 +174,7 @@ fn status_seed() -> Status {
             dropped: BTreeMap::from([("late".to_string(), 2)]),
             gone: 0,
             restarts: 0,
+            missed: 0,
         }],
         rejected: BTreeMap::from([("malformed".to_string(), 4)]),
         latency: LatencyStatus {

@@ -54,6 +54,8 @@ impl Shared {
                 tracks_active: 0,
                 lidar_batches: 0,
                 lidar_restarts: 0,
+                lidar_gone: 0,
+                lidar_missed: 0,
                 cameras: Vec::new(),
                 rejected: BTreeMap::new(),
                 latency: LatencyStatus::default(),
@@ -349,6 +351,7 @@ impl State {
                     dropped: c.dropped,
                     gone: self.cameras.gone.get(i).copied().unwrap_or(0),
                     restarts: c.restarts,
+                    missed: c.missed,
                 }
             })
             .collect();
@@ -361,6 +364,8 @@ impl State {
             tracks_active: self.stepper.tracker.tracks().len() as u64,
             lidar_batches: self.sync.lidar_batches,
             lidar_restarts: self.sync.lidar_restarts,
+            lidar_gone: self.sync.lidars_gone,
+            lidar_missed: self.sync.lidar_missed,
             cameras,
             rejected: self.rejections.by_kind(&self.sync.drops),
             latency: self.latencies.status(),
