@@ -165,6 +165,9 @@ struct CameraState {
     last: Option<LastBatch>,
     /// The last accepted sequence number, kept when the token goes (for [`missed`]).
     seen: Option<u64>,
+    /// Its latest batch was refused as `future` (its clock is ahead): it is not waited for
+    /// until a batch of it is accepted again.
+    ahead: bool,
     last_arrival: Option<Instant>,
     pending: VecDeque<Stamped<()>>,
     counters: CameraCounters,
@@ -226,6 +229,7 @@ impl<L, C> Synchroniser<L, C> {
             token: false,
             last: None,
             seen: None,
+            ahead: false,
             last_arrival: None,
             pending: VecDeque::new(),
             counters: CameraCounters::default(),
@@ -394,11 +398,15 @@ impl<L, C> Synchroniser<L, C> {
         let restart = match verdict {
             Ok(r) => r,
             Err(d) => {
+                if d == DropReason::Future {
+                    self.cams[cam].ahead = true;
+                }
                 self.count_cam(cam, d);
                 return Err(d);
             }
         };
         let c = &mut self.cams[cam];
+        c.ahead = false;
         if restart == Restart::Yes {
             c.counters.restarts += 1;
             tracing::info!("camera {cam} restarted its sequence at {}", s.seq);
@@ -456,11 +464,13 @@ impl<L, C> Synchroniser<L, C> {
             .min()
     }
 
-    /// Whether camera `cam` can still send a batch for time `t`: it is alive and has nothing
-    /// pending at or after `t − tolerance`.
+    /// Whether camera `cam` can still send a batch for time `t`: it is alive, its latest
+    /// batch was not refused as `future` (a camera whose clock runs ahead would only make
+    /// every sweep wait the whole deadline for a batch that will be refused too), and it has
+    /// nothing pending at or after `t − tolerance`.
     fn waiting_for(&self, cam: usize, t: u64, now: Instant) -> bool {
         let tol = (self.cfg.tolerance_ms * 1e6) as u64;
-        if !self.camera_alive(cam, now) {
+        if !self.camera_alive(cam, now) || self.cams[cam].ahead {
             return false;
         }
         !self.cams[cam]
@@ -756,5 +766,40 @@ mod tests {
         assert!(s.push_lidar("l", st(0, 800, t0, 1), WALL).is_err());
         s.push_lidar("l", st(1, 900, t0, 1), WALL).unwrap();
         assert_eq!(s.lidar_missed, 3);
+    }
+
+    /// A camera whose clock runs ahead (its batches refused as `future`) keeps its token, but
+    /// a sweep does not wait the deadline for it; once a batch of it is accepted it is waited
+    /// for again.
+    #[test]
+    fn a_camera_refused_as_future_is_not_waited_for() {
+        let t0 = Instant::now();
+        let mut s: Synchroniser<u32, u32> = Synchroniser::new(SyncConfig::default());
+        let c = s.add_camera();
+        s.camera_present(c);
+        let ahead = 6_000; // ms, beyond max_future_ms
+        assert_eq!(
+            s.push_camera(c, st(0, ahead, t0, 1), WALL),
+            Err(DropReason::Future)
+        );
+        s.push_lidar("l", st(0, 0, t0, 1), WALL).unwrap();
+        let f = s
+            .poll(t0)
+            .expect("no wait for a camera whose batches are refused");
+        assert!(f.cameras.is_empty());
+        // Its clock is right again: its next batch is accepted, and it is waited for again.
+        s.push_camera(c, st(1, 50, t0, 1), WALL).unwrap();
+        s.push_lidar("l", st(1, 100, t0, 1), WALL).unwrap();
+        s.push_lidar("l", st(2, 200, t0, 1), WALL).unwrap();
+        assert_eq!(
+            s.poll(t0).unwrap().cameras.len(),
+            1,
+            "the batch at 50 ms, for 100 ms"
+        );
+        assert!(
+            s.poll(t0).is_none(),
+            "waits for the camera's batch for 200 ms"
+        );
+        assert!(s.poll(t0 + Duration::from_millis(101)).is_some());
     }
 }
