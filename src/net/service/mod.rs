@@ -84,9 +84,16 @@ async fn run(
 ) -> Result<()> {
     let max_bytes = cfg.limits().max_bytes;
     let inputs = Inputs::declare(&session, &keys, cfg.service.queue, max_bytes).await?;
+    // Drop, never Block: a subscriber that stops reading (a stuck monitor) must not stall the
+    // tracker. With Block a put waits while that subscriber's link queue is full (up to
+    // Zenoh's `wait_before_close`, 5 s, then the link is closed); with Drop it waits at most
+    // `wait_before_drop` (1 ms) and the frame is dropped for that subscriber only. Drop is
+    // Zenoh's default for puts; it is set here so that it is not changed by accident
+    // (tests/net_faults.rs, a monitor that stops reading for 10 s).
     let publisher = session
         .declare_publisher(keys.tracks())
         .encoding(Encoding::APPLICATION_CBOR)
+        .congestion_control(zenoh::qos::CongestionControl::Drop)
         .await
         .map_err(Error::zenoh)?;
     let _token = session
