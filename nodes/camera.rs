@@ -32,6 +32,16 @@ struct Args {
     /// Uniform jitter of the capture times, ± ms.
     #[arg(long, default_value_t = 0.0)]
     jitter_ms: f64,
+    /// Fault injection, a burst of the camera's rate: from this frame ...
+    #[arg(long, requires = "burst_frames")]
+    burst_at: Option<usize>,
+    /// ... for this many frames ...
+    #[arg(long, requires = "burst_at")]
+    burst_frames: Option<usize>,
+    /// ... this many batches per frame, evenly over the period, each with the detections of
+    /// the nearest frame.
+    #[arg(long, default_value_t = 10)]
+    burst_factor: u32,
 }
 
 #[tokio::main(flavor = "multi_thread", worker_threads = 2)]
@@ -45,6 +55,13 @@ async fn main() -> anyhow::Result<()> {
     let mut o = a.replay.options(&camera.name);
     o.offset_ms = a.offset_ms;
     o.jitter_ms = a.jitter_ms;
+    if let (Some(from), Some(frames)) = (a.burst_at, a.burst_frames) {
+        o.burst = Some(replay::Burst {
+            from,
+            frames,
+            factor: a.burst_factor.clamp(1, 1000),
+        });
+    }
     let names = r.config.class_names();
     let keys = a.zenoh.keys();
     let s = replay::replay_camera(&session, &keys, &r.frames, c, camera, &names, &o).await?;

@@ -26,6 +26,10 @@ struct Args {
     /// Before frame 0, wait until the tracker sees this many live cameras.
     #[arg(long, default_value_t = 0)]
     wait_cameras: usize,
+    /// Hold no liveliness token (as a detector that declares none): the tracker learns of a
+    /// restart from the sequence numbers alone (docs/wire.md §6).
+    #[arg(long)]
+    no_liveliness: bool,
 }
 
 #[tokio::main(flavor = "multi_thread", worker_threads = 2)]
@@ -36,6 +40,7 @@ async fn main() -> anyhow::Result<()> {
     let session = a.zenoh.open().await?;
     let mut o = a.replay.options(&r.lidar);
     o.wait_cameras = a.wait_cameras;
+    o.liveliness = !a.no_liveliness;
     let names = r.config.class_names();
     let s = replay::replay_lidar(&session, &a.zenoh.keys(), &r.frames, &names, &o).await?;
     tracing::info!("published {} sweeps, {} boxes", s.frames, s.boxes);

@@ -4,7 +4,9 @@
 use clap::Parser;
 use eagermot::app::node::init_logging;
 use eagermot::net::ZenohArgs;
-use eagermot::net::monitor::{Recorder, format_status, format_tracks, query_status, query_tracks};
+use eagermot::net::monitor::{
+    Recorder, format_status, format_tracks, missing_steps, query_status, query_tracks,
+};
 use std::time::{Duration, Instant};
 
 #[derive(Parser)]
@@ -47,6 +49,10 @@ struct Args {
     /// Live mode: no table (for scripts).
     #[arg(long)]
     quiet: bool,
+    /// Live mode, fault injection: when the first frame arrives the subscriber stops reading
+    /// for this many seconds (a stuck consumer; the tracker must not notice).
+    #[arg(long, default_value_t = 0.0)]
+    stall_s: f64,
 }
 
 /// Writes the track frames of a replayed simulated scene as result files.
@@ -93,7 +99,8 @@ async fn main() -> anyhow::Result<()> {
             }
         }
     } else {
-        let rec = Recorder::start(&session, &keys).await?;
+        let stall = Duration::from_secs_f64(a.stall_s.clamp(0.0, 3600.0));
+        let rec = Recorder::start_stalling(&session, &keys, stall).await?;
         let t0 = Instant::now();
         let mut shown = 0;
         loop {
@@ -122,8 +129,14 @@ async fn main() -> anyhow::Result<()> {
                 break;
             }
         }
+        let frames = rec.frames();
+        println!(
+            "{} track frames received, {} steps missing",
+            frames.len(),
+            missing_steps(&frames)
+        );
         if let (Some(dir), Some(out)) = (&a.write_sim, &a.out) {
-            write_sim(dir, out, &rec.frames())?;
+            write_sim(dir, out, &frames)?;
         }
     }
     session.close().await.map_err(|e| anyhow::anyhow!("{e}"))?;

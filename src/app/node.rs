@@ -97,6 +97,10 @@ pub struct ReplayArgs {
     /// Lock-step: at least this many ms between two sweeps (the results do not change).
     #[arg(long, default_value_t = 0.0)]
     pub min_interval_ms: f64,
+    /// Fault injection: this node's clock runs fast by this many ms per minute from frame 0
+    /// (negative: slow); batches are stamped with the drifted time, published on time.
+    #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
+    pub clock_drift_ms_per_min: f64,
 }
 
 /// What a replay node publishes: frames with their detections, and the cameras' calibrations
@@ -244,6 +248,11 @@ impl ReplayArgs {
             min_interval: Duration::from_secs_f64(
                 self.min_interval_ms.clamp(0.0, 60_000.0) / 1000.0,
             ),
+            clock_drift_ms_per_min: if self.clock_drift_ms_per_min.is_finite() {
+                self.clock_drift_ms_per_min.clamp(-60_000.0, 60_000.0)
+            } else {
+                0.0
+            },
             ..Default::default()
         }
     }
@@ -308,5 +317,22 @@ mod tests {
         assert!(load(&[]).is_err());
         assert!(load(&["--sim-preset", "nope"]).is_err());
         let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    /// `--clock-drift-ms-per-min` reaches the replay's options (negative values too); without
+    /// it the clock does not drift.
+    #[test]
+    fn the_clock_drift_flag_takes_effect() {
+        let opts = |args: &[&str]| {
+            let base = ["node", "--sim-preset", "highway"];
+            let cli = Cli::try_parse_from(base.iter().chain(args.iter()).copied()).unwrap();
+            cli.r.options("cam")
+        };
+        assert_eq!(opts(&[]).clock_drift_ms_per_min, 0.0);
+        let o = opts(&["--clock-drift-ms-per-min", "200"]);
+        assert_eq!(o.clock_drift_ms_per_min, 200.0);
+        assert!(o.liveliness && o.burst.is_none());
+        let o = opts(&["--clock-drift-ms-per-min", "-50"]);
+        assert_eq!(o.clock_drift_ms_per_min, -50.0);
     }
 }

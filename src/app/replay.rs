@@ -42,6 +42,52 @@ pub struct ReplayOptions {
     /// Lock-step: at least this long between two sweeps (slows a replay down, e.g. to keep it
     /// running while something else happens; the results do not change).
     pub min_interval: Duration,
+    /// LiDAR only: hold a liveliness token (a detector may declare none; the tracker then
+    /// learns of a restart from the sequence numbers alone).
+    pub liveliness: bool,
+    /// The node's clock runs fast by this many ms per minute from frame 0 (negative: slow): a
+    /// batch taken at time t is stamped t + drift·(t − epoch)/60 s. It is still published at
+    /// t (fault injection: a sensor whose clock drifts).
+    pub clock_drift_ms_per_min: f64,
+    /// Camera only: a burst of its rate (fault injection), see [`Burst`].
+    pub burst: Option<Burst>,
+}
+
+/// A camera's burst: frames `from .. from + frames` are sent `factor` times each, evenly over
+/// the frame period (a camera suddenly running at `factor` times its rate); the batch at time
+/// t carries the detections of the frame nearest to t.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Burst {
+    pub from: usize,
+    pub frames: usize,
+    pub factor: u32,
+}
+
+/// The batches a camera sends for frame `f` of `n`: `(offset from the frame's time in ns,
+/// frame whose detections it carries)`; one, `(0, f)`, outside a burst.
+fn camera_batches(f: usize, n: usize, period: u64, burst: Option<Burst>) -> Vec<(u64, usize)> {
+    match burst {
+        Some(b) if b.factor > 1 && f >= b.from && f - b.from < b.frames => (0..b.factor)
+            .map(|j| {
+                let nearest = if 2 * j >= b.factor { f + 1 } else { f };
+                (
+                    period * u64::from(j) / u64::from(b.factor),
+                    nearest.min(n.saturating_sub(1)),
+                )
+            })
+            .collect(),
+        _ => vec![(0, f)],
+    }
+}
+
+/// The time a clock drifting by `ms_per_min` from `epoch` shows at true time `t` (ns).
+fn drifted(t: u64, epoch: u64, ms_per_min: f64) -> u64 {
+    if ms_per_min == 0.0 || !ms_per_min.is_finite() {
+        return t;
+    }
+    let elapsed = t.saturating_sub(epoch) as f64;
+    let d = elapsed * ms_per_min / 60_000.0;
+    (t as f64 + d).clamp(0.0, u64::MAX as f64) as u64
 }
 
 impl Default for ReplayOptions {
@@ -58,6 +104,9 @@ impl Default for ReplayOptions {
             wait_cameras: 0,
             timeout: Duration::from_secs(20),
             min_interval: Duration::ZERO,
+            liveliness: true,
+            clock_drift_ms_per_min: 0.0,
+            burst: None,
         }
     }
 }
@@ -135,7 +184,7 @@ pub async fn wait_for_tracker(
 }
 
 /// Polls the tracker's status until `ready` holds for one answering tracker, or `timeout`.
-async fn wait_for_status(
+pub(crate) async fn wait_for_status(
     session: &zenoh::Session,
     keys: &Keys,
     timeout: Duration,
@@ -158,7 +207,7 @@ async fn wait_for_status(
 }
 
 /// Subscribes to the tracks and forwards the LiDAR sequence numbers of the track frames.
-async fn track_seqs(
+pub(crate) async fn track_seqs(
     session: &zenoh::Session,
     keys: &Keys,
 ) -> Result<(
@@ -178,7 +227,7 @@ async fn track_seqs(
     Ok((sub, rx))
 }
 
-async fn wait_track(
+pub(crate) async fn wait_track(
     rx: &mut mpsc::UnboundedReceiver<Option<u64>>,
     seq: u64,
     timeout: Duration,
@@ -239,7 +288,11 @@ pub async fn replay_lidar(
     class_names: &[String],
     o: &ReplayOptions,
 ) -> Result<ReplayStats> {
-    let mut publ = LidarPublisher::new(session, keys, &o.sensor).await?;
+    let mut publ = if o.liveliness {
+        LidarPublisher::new(session, keys, &o.sensor).await?
+    } else {
+        LidarPublisher::without_token(session, keys, &o.sensor).await?
+    };
     let (_sub, mut tracks) = track_seqs(session, keys).await?;
     wait_for_tracker(session, keys, o.timeout).await?;
     if o.wait_cameras > 0 {
@@ -277,7 +330,8 @@ pub async fn replay_lidar(
             .ego_pose
             .map_or(Pose::IDENTITY, |m| Pose::from_matrix(&m));
         let t_pub = tokio::time::Instant::now();
-        let s = publ.publish(capture, pose, boxes).await?;
+        let stamp = drifted(capture, epoch, o.clock_drift_ms_per_min);
+        let s = publ.publish(stamp, pose, boxes).await?;
         stats.frames += 1;
         if o.lockstep {
             wait_track(&mut tracks, s, o.timeout).await?;
@@ -333,24 +387,31 @@ pub async fn replay_camera(
         let capture =
             (epoch as i128 + (f as u64 * period) as i128 + ((o.offset_ms + jitter) * 1e6) as i128)
                 .max(0) as u64;
-        if o.lockstep {
-            if f > 0 {
-                wait_track(&mut tracks, f as u64 - 1, o.timeout).await?;
+        if o.lockstep && f > 0 {
+            wait_track(&mut tracks, f as u64 - 1, o.timeout).await?;
+        }
+        for (k, (dt, src)) in camera_batches(f, frames.len(), period, o.burst)
+            .into_iter()
+            .enumerate()
+        {
+            let at = capture + dt;
+            if !o.lockstep {
+                sleep_until_wall(at).await;
             }
-        } else {
-            sleep_until_wall(capture).await;
+            if delay > 0.0 && k == 0 {
+                tokio::time::sleep(Duration::from_secs_f64(delay / 1000.0)).await;
+            }
+            let dets = frames.get(src).unwrap_or(frame);
+            let boxes: Vec<Box2DMsg> = dets
+                .dets2d
+                .get(cam_index)
+                .map(|v| v.iter().filter_map(|d| box2d_msg(d, class_names)).collect())
+                .unwrap_or_default();
+            stats.boxes += boxes.len() as u64;
+            publ.publish(drifted(at, epoch, o.clock_drift_ms_per_min), boxes)
+                .await?;
+            stats.frames += 1;
         }
-        if delay > 0.0 {
-            tokio::time::sleep(Duration::from_secs_f64(delay / 1000.0)).await;
-        }
-        let boxes: Vec<Box2DMsg> = frame
-            .dets2d
-            .get(cam_index)
-            .map(|v| v.iter().filter_map(|d| box2d_msg(d, class_names)).collect())
-            .unwrap_or_default();
-        stats.boxes += boxes.len() as u64;
-        publ.publish(capture, boxes).await?;
-        stats.frames += 1;
     }
     // Stay reachable (calibration) until the last sweep's tracks are out.
     if let Some(last) = frames.len().checked_sub(1) {
@@ -388,5 +449,68 @@ mod tests {
             ..ReplayOptions::default()
         };
         assert_eq!(first_frame(&lockstep, 0, period, 0.0, "test"), 0);
+    }
+
+    /// `clock_drift_ms_per_min`: +200 ms per minute stamps a batch taken 60 s after frame 0
+    /// 200 ms late, one taken 30 s after 100 ms late, frame 0 exactly; negative drifts stamp
+    /// early; none changes nothing.
+    #[test]
+    fn a_drifting_clock_stamps_batches_ahead_by_the_elapsed_share() {
+        let e = LOCKSTEP_EPOCH_NS;
+        let s = 1_000_000_000;
+        assert_eq!(drifted(e, e, 200.0), e);
+        assert_eq!(drifted(e + 60 * s, e, 200.0), e + 60 * s + 200_000_000);
+        assert_eq!(drifted(e + 30 * s, e, 200.0), e + 30 * s + 100_000_000);
+        assert_eq!(drifted(e + 60 * s, e, -200.0), e + 60 * s - 200_000_000);
+        assert_eq!(drifted(e + 60 * s, e, 0.0), e + 60 * s);
+        assert_eq!(drifted(e + 60 * s, e, f64::NAN), e + 60 * s);
+    }
+
+    /// A burst sends `factor` batches per frame, evenly over the period, each with the
+    /// detections of the frame nearest to its time; outside the burst one batch per frame.
+    #[test]
+    fn a_burst_sends_factor_batches_per_frame_with_the_nearest_frames_detections() {
+        let p = 100_000_000;
+        let b = Some(Burst {
+            from: 10,
+            frames: 2,
+            factor: 10,
+        });
+        assert_eq!(camera_batches(9, 100, p, b), vec![(0, 9)]);
+        assert_eq!(camera_batches(12, 100, p, b), vec![(0, 12)]);
+        let in_burst = camera_batches(11, 100, p, b);
+        assert_eq!(in_burst.len(), 10);
+        assert_eq!(in_burst[0], (0, 11));
+        assert_eq!(in_burst[4], (40_000_000, 11));
+        assert_eq!(in_burst[5], (50_000_000, 12));
+        assert_eq!(in_burst[9], (90_000_000, 12));
+        // The last frame has no next one; no burst with factor 1.
+        assert_eq!(
+            camera_batches(
+                99,
+                100,
+                p,
+                Some(Burst {
+                    from: 99,
+                    frames: 1,
+                    factor: 2
+                })
+            )[1],
+            (50_000_000, 99)
+        );
+        assert_eq!(
+            camera_batches(
+                10,
+                100,
+                p,
+                Some(Burst {
+                    from: 10,
+                    frames: 1,
+                    factor: 1
+                })
+            ),
+            vec![(0, 10)]
+        );
+        assert_eq!(camera_batches(10, 100, p, None), vec![(0, 10)]);
     }
 }

@@ -146,11 +146,28 @@ pub struct Recorder {
 
 impl Recorder {
     pub async fn start(session: &zenoh::Session, keys: &Keys) -> Result<Self> {
+        Self::start_stalling(session, keys, Duration::ZERO).await
+    }
+
+    /// A recorder whose subscriber callback blocks for `stall` when the first frame arrives
+    /// (fault injection: a consumer that stops reading; Zenoh's reception for this session
+    /// stops meanwhile, and the publisher's queue towards it fills up).
+    pub async fn start_stalling(
+        session: &zenoh::Session,
+        keys: &Keys,
+        stall: Duration,
+    ) -> Result<Self> {
         let frames = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
         let f2 = frames.clone();
+        let stalled = std::sync::atomic::AtomicBool::new(stall.is_zero());
         let sub = session
             .declare_subscriber(keys.tracks())
             .callback(move |s: zenoh::sample::Sample| {
+                if !stalled.swap(true, std::sync::atomic::Ordering::Relaxed) {
+                    tracing::warn!("stalling the subscriber for {stall:?}");
+                    std::thread::sleep(stall);
+                    tracing::warn!("reading again");
+                }
                 if let Ok(f) =
                     wire::decode::<TrackFrame>(&s.payload().to_bytes(), &Limits::default())
                 {
@@ -175,5 +192,64 @@ impl Recorder {
 
     pub fn is_empty(&self) -> bool {
         self.len() == 0
+    }
+}
+
+/// Steps missing from received track frames: per site and tracker run (a run's `step`
+/// counts from 0), the steps between its first and last received frame that never arrived.
+pub fn missing_steps(frames: &[TrackFrame]) -> u64 {
+    let mut runs: std::collections::BTreeMap<&str, (u64, u64, u64)> = Default::default();
+    let mut missing = 0;
+    for f in frames {
+        let e = runs.entry(f.site.as_str()).or_insert((f.step, f.step, 0));
+        if f.step < e.1 {
+            // A new run of that site's tracker (restarted): count the old run's gaps.
+            missing += (e.1 - e.0 + 1).saturating_sub(e.2);
+            *e = (f.step, f.step, 0);
+        }
+        e.1 = e.1.max(f.step);
+        e.2 += 1;
+    }
+    missing
+        + runs
+            .values()
+            .map(|(a, b, n)| (b - a + 1).saturating_sub(*n))
+            .sum::<u64>()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn frame(site: &str, step: u64) -> TrackFrame {
+        TrackFrame {
+            version: 1,
+            site: site.into(),
+            step,
+            capture_ns: 0,
+            lidar_seq: None,
+            cameras: Vec::new(),
+            frame_id: "world".into(),
+            ego_pose: wire::Pose::IDENTITY,
+            tracks: Vec::new(),
+            late: Vec::new(),
+        }
+    }
+
+    #[test]
+    fn missing_steps_are_the_gaps_of_each_site_and_run() {
+        let f = |v: &[(&str, u64)]| v.iter().map(|(s, k)| frame(s, *k)).collect::<Vec<_>>();
+        assert_eq!(missing_steps(&[]), 0);
+        assert_eq!(missing_steps(&f(&[("a", 0), ("a", 1), ("a", 2)])), 0);
+        assert_eq!(missing_steps(&f(&[("a", 3), ("a", 4), ("a", 7)])), 2);
+        assert_eq!(
+            missing_steps(&f(&[("a", 0), ("b", 5), ("a", 2), ("b", 6)])),
+            1
+        );
+        // A restarted tracker counts from 0 again.
+        assert_eq!(
+            missing_steps(&f(&[("a", 0), ("a", 2), ("a", 0), ("a", 1), ("a", 3)])),
+            2
+        );
     }
 }

@@ -24,19 +24,20 @@ use crate::tracking::geometry::Camera;
 use zenoh::bytes::Encoding;
 
 /// What both publishers share: the batch publisher, the next sequence number and the sensor's
-/// liveliness token (`@alive/<role>/<sensor>`), held as long as the publisher lives.
+/// liveliness token (`@alive/<role>/<sensor>`), held as long as the publisher lives (none for
+/// a LiDAR made with [`LidarPublisher::without_token`]).
 struct SensorPublisher {
     sensor: String,
     seq: u64,
     publisher: zenoh::pubsub::Publisher<'static>,
-    _token: zenoh::liveliness::LivelinessToken,
+    token: Option<zenoh::liveliness::LivelinessToken>,
 }
 
 impl SensorPublisher {
     async fn new(
         session: &zenoh::Session,
         key: String,
-        token_key: String,
+        token_key: Option<String>,
         sensor: &str,
     ) -> Result<Self> {
         let publisher = session
@@ -44,16 +45,21 @@ impl SensorPublisher {
             .encoding(Encoding::APPLICATION_CBOR)
             .await
             .map_err(Error::zenoh)?;
-        let token = session
-            .liveliness()
-            .declare_token(token_key)
-            .await
-            .map_err(Error::zenoh)?;
+        let token = match token_key {
+            Some(k) => Some(
+                session
+                    .liveliness()
+                    .declare_token(k)
+                    .await
+                    .map_err(Error::zenoh)?,
+            ),
+            None => None,
+        };
         Ok(Self {
             sensor: sensor.to_string(),
             seq: 0,
             publisher,
-            _token: token,
+            token,
         })
     }
 
@@ -78,14 +84,25 @@ pub struct LidarPublisher {
 
 impl LidarPublisher {
     pub async fn new(session: &zenoh::Session, keys: &Keys, sensor: &str) -> Result<Self> {
-        let inner = SensorPublisher::new(
-            session,
-            keys.lidar_boxes(sensor),
-            keys.alive("lidar", sensor),
-            sensor,
-        )
-        .await?;
+        let token = Some(keys.alive("lidar", sensor));
+        let inner = SensorPublisher::new(session, keys.lidar_boxes(sensor), token, sensor).await?;
         Ok(Self { inner })
+    }
+
+    /// A LiDAR publisher that holds no liveliness token (a detector that declares none): the
+    /// tracker then learns of a restart only from its sequence numbers (docs/wire.md §6).
+    pub async fn without_token(
+        session: &zenoh::Session,
+        keys: &Keys,
+        sensor: &str,
+    ) -> Result<Self> {
+        let inner = SensorPublisher::new(session, keys.lidar_boxes(sensor), None, sensor).await?;
+        Ok(Self { inner })
+    }
+
+    /// Whether it holds a liveliness token.
+    pub fn has_token(&self) -> bool {
+        self.inner.token.is_some()
     }
 
     /// Publishes one sweep's boxes (ego frame, REP-103) with the ego pose at capture time.
@@ -141,7 +158,7 @@ impl CameraPublisher {
         let inner = SensorPublisher::new(
             session,
             keys.camera_boxes(sensor),
-            keys.alive("camera", sensor),
+            Some(keys.alive("camera", sensor)),
             sensor,
         )
         .await;
