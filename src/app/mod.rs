@@ -1,10 +1,12 @@
 //! Applications on top of the library: offline tracking and evaluation of a dataset, replays of
-//! recorded or simulated sensors onto the network, the node binaries' shared start-up, and the
-//! one-command demo of the whole networked system.
+//! recorded or simulated sensors onto the network, the node binaries' shared start-up, the
+//! one-command demo of the whole networked system, the parameter search, the decoders' fuzzer
+//! and the soak run.
 
 pub mod demo;
 pub mod fuzz;
 pub mod node;
 pub mod offline;
 pub mod replay;
+pub mod soak;
 pub mod tune;

@@ -433,6 +433,13 @@ pub struct Frames<'a> {
     next_id: u64,
 }
 
+impl Frames<'_> {
+    /// Objects made so far: the scene's and every re-entry ([`SimObject::wrap`]) since.
+    pub fn objects_made(&self) -> u64 {
+        self.next_id - 1
+    }
+}
+
 impl Iterator for Frames<'_> {
     type Item = SimFrame;
 
