@@ -7,7 +7,6 @@ mod common;
 use common::net::*;
 use eagermot::app::soak::{SoakOptions, drift, sample_line, soak};
 use eagermot::net::{Keys, ZenohArgs};
-use std::time::Duration;
 
 /// The tracker's node configuration with a history of `frames` track frames.
 fn tracker_config(frames: usize, dir: &std::path::Path) -> String {
