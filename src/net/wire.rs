@@ -492,13 +492,37 @@ pub fn decode<M: Message>(bytes: &[u8], limits: &Limits) -> Result<M, DecodeErro
     if bytes.len() > limits.max_bytes {
         return Err(DecodeError::TooLarge(bytes.len(), limits.max_bytes));
     }
+    // The thread's scratch space, or a fresh one where it is not available (in use further up
+    // this thread's stack, or the thread is ending).
+    let fresh = || decode_with(bytes, limits, &mut vec![0u8; SCRATCH_BYTES]);
+    SCRATCH
+        .try_with(|cell| match cell.try_borrow_mut() {
+            Ok(mut scratch) => decode_with(bytes, limits, &mut scratch),
+            Err(_) => fresh(),
+        })
+        .unwrap_or_else(|_| fresh())
+}
+
+const SCRATCH_BYTES: usize = 64 * 1024;
+
+thread_local! {
+    /// The decoder's scratch space for text and byte strings (a text longer than this is read
+    /// in pieces): one per thread, kept, instead of 64 KiB allocated and zeroed per message.
+    static SCRATCH: std::cell::RefCell<Vec<u8>> = std::cell::RefCell::new(vec![0u8; SCRATCH_BYTES]);
+}
+
+/// [`decode`] with the given scratch space.
+fn decode_with<M: Message>(
+    bytes: &[u8],
+    limits: &Limits,
+    scratch: &mut [u8],
+) -> Result<M, DecodeError> {
     let mut rest = bytes;
-    let mut scratch = vec![0u8; 64 * 1024];
-    let m: M = ciborium::de::from_reader_with_buffer(&mut rest, &mut scratch).map_err(|e| {
+    let m: M = ciborium::de::from_reader_with_buffer(&mut rest, scratch).map_err(|e| {
         // A message of another schema version may have other fields: say so rather than
         // "malformed" (the version is read only when the typed decode fails, so the common
         // case parses once).
-        match version_of(bytes, &mut scratch) {
+        match version_of(bytes, scratch) {
             Some(v) if v != SCHEMA_VERSION => DecodeError::Version(v),
             _ => DecodeError::Malformed(e.to_string()),
         }
@@ -551,6 +575,37 @@ mod tests {
         let bytes = encode(&b);
         assert_eq!(
             decode::<Boxes3DBatch>(&bytes, &Limits::default()).unwrap(),
+            b
+        );
+    }
+
+    /// The thread's scratch space serves every decode, a text longer than it too (read in
+    /// pieces), and a failed decode leaves it usable.
+    #[test]
+    fn texts_longer_than_the_scratch_space_and_decodes_after_a_failure() {
+        let b = Boxes2DBatch {
+            version: SCHEMA_VERSION,
+            sensor: "cam".into(),
+            seq: 1,
+            capture_ns: 1,
+            boxes: vec![Box2DMsg {
+                class: "car".into(),
+                score: 0.5,
+                bbox: [1.0, 2.0, 3.0, 4.0],
+                mask: Some("x".repeat(3 * SCRATCH_BYTES)),
+            }],
+        };
+        let bytes = encode(&b);
+        let l = Limits::default();
+        assert!(decode::<Boxes2DBatch>(&bytes[..bytes.len() / 2], &l).is_err());
+        assert_eq!(decode::<Boxes2DBatch>(&bytes, &l).unwrap(), b);
+        let small = encode(&batch());
+        for _ in 0..3 {
+            assert_eq!(decode::<Boxes3DBatch>(&small, &l).unwrap(), batch());
+        }
+        // Without the thread's space (as when it is in use), the same answer.
+        assert_eq!(
+            decode_with::<Boxes2DBatch>(&bytes, &l, &mut vec![0; SCRATCH_BYTES]).unwrap(),
             b
         );
     }
