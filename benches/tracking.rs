@@ -145,19 +145,10 @@ fn nuscenes(repeat: usize) {
     use eagermot::dataset::nuscenes::frames::{NuTrackScene, Unused};
     use eagermot::dataset::nuscenes::read_nuscenes;
     use eagermot::dataset::nuscenes::submission::Submission;
-    use eagermot::dataset::sim::nuscenes::{NuSimOptions, SceneSpec, write_nuscenes};
+    use eagermot::dataset::sim::nuscenes::{NuSimOptions, write_one_scene};
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("target/bench-nuscenes");
-    let opts = NuSimOptions {
-        version: "v1.0-trainval",
-        split: "val",
-        samples: 40,
-        rig_file: None,
-    };
-    let spec = SceneSpec {
-        preset: "crowd".into(),
-        seed: 1,
-    };
-    write_nuscenes(&root, &[spec], &opts).unwrap_or_else(|e| panic!("{e}"));
+    let opts = NuSimOptions::val(40);
+    write_one_scene(&root, "crowd", 1, &opts).unwrap_or_else(|e| panic!("{e}"));
     let t0 = Instant::now();
     let ns = read_nuscenes(&root, opts.version).unwrap_or_else(|e| panic!("{e}"));
     let det3d = Submission::read(&root.join("det3d.json")).unwrap_or_else(|e| panic!("{e}"));

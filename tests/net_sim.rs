@@ -235,22 +235,13 @@ fn a_nuscenes_scene_through_six_camera_nodes_equals_offline() {
     use eagermot::dataset::nuscenes::frames::{NuTrackScene, Unused};
     use eagermot::dataset::nuscenes::read_nuscenes;
     use eagermot::dataset::nuscenes::submission::{Meta, Submission};
-    use eagermot::dataset::sim::nuscenes::{NuSimOptions, SceneSpec, write_nuscenes};
+    use eagermot::dataset::sim::nuscenes::{NuSimOptions, write_one_scene};
     use eagermot::eval::nuscenes::{eval_scenes, evaluate};
     use eagermot::net::convert::received_tracks;
     let out = common::temp_dir("net-nuscenes");
     let root = out.join("data");
-    let opts = NuSimOptions {
-        version: "v1.0-trainval",
-        split: "val",
-        samples: 30,
-        rig_file: None,
-    };
-    let spec = SceneSpec {
-        preset: "urban-intersection".into(),
-        seed: 101,
-    };
-    write_nuscenes(&root, &[spec], &opts).unwrap();
+    let opts = NuSimOptions::val(30);
+    write_one_scene(&root, "urban-intersection", 101, &opts).unwrap();
     let ns = read_nuscenes(&root, opts.version).unwrap();
     let scene = &ns.scenes()[0];
     let (det3d_path, det2d_path) = (root.join("det3d.json"), root.join("det2d.json"));

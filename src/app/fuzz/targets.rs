@@ -251,19 +251,10 @@ fn text_of(b: &[u8]) -> Option<&str> {
 
 /// The nuScenes files, seeded with what the simulator writes in the dataset's layout.
 fn nuscenes_targets(work: &Path) -> Result<Vec<Target>> {
-    use crate::dataset::sim::nuscenes::{NuSimOptions, SceneSpec, write_nuscenes};
+    use crate::dataset::sim::nuscenes::{NuSimOptions, write_one_scene};
     let root = work.join("nuscenes");
-    let opts = NuSimOptions {
-        version: "v1.0-trainval",
-        split: "val",
-        samples: 3,
-        rig_file: None,
-    };
-    let spec = SceneSpec {
-        preset: "urban-intersection".into(),
-        seed: 3,
-    };
-    write_nuscenes(&root, &[spec], &opts)?;
+    let opts = NuSimOptions::val(3);
+    write_one_scene(&root, "urban-intersection", 3, &opts)?;
     let json = |name, seeds, run| Target {
         name,
         shape: Shape::Json,

@@ -68,6 +68,19 @@ pub struct NuSimOptions<'a> {
     pub rig_file: Option<&'a Path>,
 }
 
+impl NuSimOptions<'static> {
+    /// `samples` key frames per scene, the devkit's `val` split of `v1.0-trainval`, each
+    /// preset's own rig.
+    pub fn val(samples: usize) -> Self {
+        Self {
+            version: "v1.0-trainval",
+            split: "val",
+            samples,
+            rig_file: None,
+        }
+    }
+}
+
 /// What was written.
 #[derive(Debug, Clone, PartialEq)]
 pub struct NuSimSummary {
@@ -106,6 +119,21 @@ impl std::fmt::Display for NuSimSummary {
         }
         Ok(())
     }
+}
+
+/// A dataroot of one scene: `preset` simulated from `seed`, written with `opts` (the fuzzer's
+/// nuScenes seeds, the tracking bench and the network test use one).
+pub fn write_one_scene(
+    out: &Path,
+    preset: &str,
+    seed: u64,
+    opts: &NuSimOptions,
+) -> Result<NuSimSummary> {
+    let spec = SceneSpec {
+        preset: preset.into(),
+        seed,
+    };
+    write_nuscenes(out, &[spec], opts)
 }
 
 /// Simulates every scene and writes them under `out` (docs/nuscenes.md §5.2).
