@@ -7,6 +7,7 @@ pub mod demo;
 pub mod fuzz;
 pub mod node;
 pub mod offline;
+pub mod procfs;
 pub mod replay;
 pub mod soak;
 pub mod tune;

@@ -279,6 +279,28 @@ async fn sleep_until_wall(target_ns: u64) {
     }
 }
 
+/// A frame's sweep as a LiDAR publishes it: the ego pose and the boxes of known classes.
+pub(crate) fn sweep_msgs(frame: &FrameInput, class_names: &[String]) -> (Pose, Vec<Box3DMsg>) {
+    let boxes = frame
+        .dets3d
+        .iter()
+        .filter_map(|d| box3d_msg(d, class_names))
+        .collect();
+    let pose = frame
+        .ego_pose
+        .map_or(Pose::IDENTITY, |m| Pose::from_matrix(&m));
+    (pose, boxes)
+}
+
+/// A frame's image of camera `cam` as the camera publishes it: the boxes of known classes.
+pub(crate) fn image_msgs(frame: &FrameInput, cam: usize, class_names: &[String]) -> Vec<Box2DMsg> {
+    frame
+        .dets2d
+        .get(cam)
+        .map(|v| v.iter().filter_map(|d| box2d_msg(d, class_names)).collect())
+        .unwrap_or_default()
+}
+
 /// Replays the 3D detections and ego poses of a sequence of frames (a KITTI sequence's or a
 /// simulated scene's) as a LiDAR node; frame `f` is sweep `f`.
 pub async fn replay_lidar(
@@ -320,15 +342,8 @@ pub async fn replay_lidar(
             let d = (rng.symmetric() + 1.0) / 2.0 * o.publish_delay_ms;
             tokio::time::sleep(Duration::from_secs_f64(d / 1000.0)).await;
         }
-        let boxes: Vec<Box3DMsg> = frame
-            .dets3d
-            .iter()
-            .filter_map(|d| box3d_msg(d, class_names))
-            .collect();
+        let (pose, boxes) = sweep_msgs(frame, class_names);
         stats.boxes += boxes.len() as u64;
-        let pose = frame
-            .ego_pose
-            .map_or(Pose::IDENTITY, |m| Pose::from_matrix(&m));
         let t_pub = tokio::time::Instant::now();
         let stamp = drifted(capture, epoch, o.clock_drift_ms_per_min);
         let s = publ.publish(stamp, pose, boxes).await?;
@@ -401,12 +416,7 @@ pub async fn replay_camera(
             if delay > 0.0 && k == 0 {
                 tokio::time::sleep(Duration::from_secs_f64(delay / 1000.0)).await;
             }
-            let dets = frames.get(src).unwrap_or(frame);
-            let boxes: Vec<Box2DMsg> = dets
-                .dets2d
-                .get(cam_index)
-                .map(|v| v.iter().filter_map(|d| box2d_msg(d, class_names)).collect())
-                .unwrap_or_default();
+            let boxes = image_msgs(frames.get(src).unwrap_or(frame), cam_index, class_names);
             stats.boxes += boxes.len() as u64;
             publ.publish(drifted(at, epoch, o.clock_drift_ms_per_min), boxes)
                 .await?;

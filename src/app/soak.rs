@@ -8,16 +8,15 @@
 //! Frames are simulated one at a time as they are published: a run of 10⁶ steps holds one
 //! frame in memory, not 10⁶.
 
-use crate::app::replay::wait_track;
+use crate::app::procfs::status_kib;
 use crate::app::replay::{LOCKSTEP_EPOCH_NS, track_seqs, wait_for_status, wait_for_tracker};
+use crate::app::replay::{image_msgs, sweep_msgs, wait_track};
 use crate::dataset::sim::{Sim, SimConfig};
 use crate::error::{Error, Result};
 use crate::net::ZenohArgs;
-use crate::net::convert::{box2d_msg, box3d_msg};
 use crate::net::keys::Keys;
 use crate::net::monitor::{query_status, query_tracks};
 use crate::net::publish::{CameraPublisher, LidarPublisher};
-use crate::net::wire::{Box2DMsg, Box3DMsg, Pose};
 use crate::tracking::config::TrackerConfig;
 use crate::tracking::rig::Rig;
 use std::time::{Duration, Instant};
@@ -69,7 +68,7 @@ pub struct SoakSample {
 struct Sensors {
     lidar: LidarPublisher,
     cameras: Vec<CameraPublisher>,
-    _sessions: Vec<zenoh::Session>,
+    sessions: Vec<zenoh::Session>,
 }
 
 /// Opens one session per sensor and declares its publisher (cameras answer their
@@ -103,7 +102,7 @@ async fn open_sensors(
     Ok(Sensors {
         lidar,
         cameras,
-        _sessions: sessions,
+        sessions,
     })
 }
 
@@ -122,7 +121,7 @@ pub async fn soak(
     let cfg = TrackerConfig::kitti();
     let names = cfg.class_names();
     let mut sensors = open_sensors(args, keys, &sim, o.timeout).await?;
-    let (_sub, mut tracks) = track_seqs(&sensors._sessions[0], keys).await?;
+    let (_sub, mut tracks) = track_seqs(&sensors.sessions[0], keys).await?;
     let every = (o.steps / o.samples.max(1)).max(1);
     let t0 = Instant::now();
     let mut samples = Vec::new();
@@ -132,26 +131,14 @@ pub async fn soak(
         let input = frame.to_input(&cfg);
         let capture = LOCKSTEP_EPOCH_NS + step * period_ns;
         for (c, cam) in sensors.cameras.iter_mut().enumerate() {
-            let boxes: Vec<Box2DMsg> = input
-                .dets2d
-                .get(c)
-                .map(|v| v.iter().filter_map(|d| box2d_msg(d, &names)).collect())
-                .unwrap_or_default();
-            cam.publish(capture, boxes).await?;
+            cam.publish(capture, image_msgs(&input, c, &names)).await?;
         }
-        let boxes: Vec<Box3DMsg> = input
-            .dets3d
-            .iter()
-            .filter_map(|d| box3d_msg(d, &names))
-            .collect();
-        let pose = input
-            .ego_pose
-            .map_or(Pose::IDENTITY, |m| Pose::from_matrix(&m));
+        let (pose, boxes) = sweep_msgs(&input, &names);
         let seq = sensors.lidar.publish(capture, pose, boxes).await?;
         wait_track(&mut tracks, seq, o.timeout).await?;
         if (step + 1) % every == 0 || step + 1 == o.steps {
             let s = sample(
-                &sensors._sessions[0],
+                &sensors.sessions[0],
                 keys,
                 tracker_pid,
                 step + 1,
@@ -199,19 +186,12 @@ async fn sample(
     Ok(SoakSample {
         step,
         elapsed: t0.elapsed(),
-        rss_kib: pid.and_then(rss_kib),
+        rss_kib: pid.and_then(|p| status_kib(&p.to_string(), "VmRSS")),
         tracks_active: st.tracks_active,
         history_frames,
         objects,
         p99_ms: st.latency.p99_ms,
     })
-}
-
-/// A process's resident memory, KiB (`VmRSS` of /proc/PID/status), where readable.
-pub fn rss_kib(pid: u32) -> Option<u64> {
-    let s = std::fs::read_to_string(format!("/proc/{pid}/status")).ok()?;
-    let line = s.lines().find(|l| l.starts_with("VmRSS:"))?;
-    line.split_whitespace().nth(1)?.parse().ok()
 }
 
 /// How much the sampled quantities moved after the warm-up (the first `warmup` fraction of
@@ -307,12 +287,5 @@ mod tests {
                 .iter()
                 .any(|g| g.wrap.is_none() && g.heading_deg[0] != g.heading_deg[1])
         );
-    }
-
-    #[test]
-    fn the_own_memory_is_readable() {
-        let me = std::process::id();
-        assert!(rss_kib(me).is_some_and(|k| k > 0));
-        assert_eq!(rss_kib(u32::MAX), None);
     }
 }

@@ -30,7 +30,7 @@ struct SensorPublisher {
     sensor: String,
     seq: u64,
     publisher: zenoh::pubsub::Publisher<'static>,
-    token: Option<zenoh::liveliness::LivelinessToken>,
+    _token: Option<zenoh::liveliness::LivelinessToken>,
 }
 
 impl SensorPublisher {
@@ -59,7 +59,7 @@ impl SensorPublisher {
             sensor: sensor.to_string(),
             seq: 0,
             publisher,
-            token,
+            _token: token,
         })
     }
 
@@ -98,11 +98,6 @@ impl LidarPublisher {
     ) -> Result<Self> {
         let inner = SensorPublisher::new(session, keys.lidar_boxes(sensor), None, sensor).await?;
         Ok(Self { inner })
-    }
-
-    /// Whether it holds a liveliness token.
-    pub fn has_token(&self) -> bool {
-        self.inner.token.is_some()
     }
 
     /// Publishes one sweep's boxes (ego frame, REP-103) with the ego pose at capture time.

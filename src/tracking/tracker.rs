@@ -541,6 +541,9 @@ impl Tracker {
                 }
             }
         }
+        if inst2d_by_class.iter().flatten().all(Vec::is_empty) {
+            return;
+        }
         // The cameras for world-frame boxes: tracks are projected without moving each into
         // the ego frame.
         let world_cams: Vec<Camera> = self

@@ -147,10 +147,7 @@ fn keep_finding(out: &Path, target: &str, kind: &str, n: u64, input: &[u8]) {
 
 /// The process's peak resident memory, bytes (`VmHWM` of /proc/self/status), where known.
 pub fn peak_rss() -> Option<u64> {
-    let s = std::fs::read_to_string("/proc/self/status").ok()?;
-    let line = s.lines().find(|l| l.starts_with("VmHWM:"))?;
-    let kb: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
-    Some(kb * 1024)
+    crate::app::procfs::status_kib("self", "VmHWM").map(|kb| kb * 1024)
 }
 
 /// The reports as a Markdown table.
