@@ -117,6 +117,33 @@ pub const LIDAR: &str = env!("CARGO_BIN_EXE_eagermot-lidar");
 pub const CAMERA: &str = env!("CARGO_BIN_EXE_eagermot-camera");
 pub const MONITOR: &str = env!("CARGO_BIN_EXE_eagermot-monitor");
 pub const EAGERMOT: &str = env!("CARGO_BIN_EXE_eagermot");
+pub const ROUTER: &str = env!("CARGO_BIN_EXE_eagermot-router");
+
+/// A shipped Zenoh configuration file (config/zenoh/NAME).
+pub fn zenoh_config(name: &str) -> String {
+    let p = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("config/zenoh")
+        .join(name);
+    p.to_str().expect("UTF-8 path").to_string()
+}
+
+/// An `eagermot-router` process with the shipped router configuration, listening on `port`
+/// (loopback) and connecting to the routers on `connect`; returns once it listens.
+pub fn router(port: u16, connect: &[u16], log: &Path) -> Proc {
+    let mut args = strings(&["--config", &zenoh_config("router.json5")]);
+    args.extend(zenoh_flags("-", Some(port), connect));
+    args.extend(strings(&["--run-for-s", "150"]));
+    let p = Proc::spawn(ROUTER, &args, log);
+    wait_listening(port);
+    p
+}
+
+/// The Zenoh flags of a client of the router on `port`: the shipped client configuration.
+pub fn client_of(site: &str, port: u16) -> Vec<String> {
+    let mut v = strings(&["--config", &zenoh_config("client.json5")]);
+    v.extend(zenoh_flags(site, None, &[port]));
+    v
+}
 
 /// A tokio runtime for the test's own Zenoh session (Zenoh needs the multi-threaded one).
 pub fn runtime() -> tokio::runtime::Runtime {
