@@ -5,7 +5,8 @@ use clap::Parser;
 use eagermot::app::node::init_logging;
 use eagermot::net::ZenohArgs;
 use eagermot::net::monitor::{
-    Recorder, format_status, format_tracks, missing_steps, query_status, query_tracks,
+    Recorder, format_recorder_status, format_status, format_tracks, missing_steps, query_recorded,
+    query_recorder_status, query_status, query_tracks,
 };
 use std::time::{Duration, Instant};
 
@@ -27,6 +28,13 @@ struct Args {
     /// Ask the status instead of the tracks.
     #[arg(long)]
     status: bool,
+    /// With `--once`: ask the recorders (their recorded history, docs/wire.md §7) instead of
+    /// the trackers; with `--status`, the status of the recorders named `--recorder-name`.
+    #[arg(long, requires = "once")]
+    recorder: bool,
+    /// The recorder whose status `--recorder --status` asks (`*`: every one).
+    #[arg(long, default_value = "*")]
+    recorder_name: String,
     /// Selector parameters of the tracks query, e.g. `class=car;confirmed=true;near=10,0,20`.
     #[arg(long, default_value = "")]
     query: String,
@@ -82,7 +90,23 @@ async fn main() -> anyhow::Result<()> {
     let session = a.zenoh.open().await?;
     let keys = a.zenoh.keys();
     let timeout = Duration::from_secs_f64(a.timeout_s.clamp(0.05, 3600.0));
-    if a.once {
+    if a.once && a.recorder {
+        if a.status {
+            let st = query_recorder_status(&session, &keys, &a.recorder_name, timeout).await?;
+            if a.json {
+                println!("{}", serde_json::to_string_pretty(&st)?);
+            } else {
+                print!("{}", format_recorder_status(&st));
+            }
+        } else {
+            let frames = query_recorded(&session, &keys, &a.query, timeout).await?;
+            if a.json {
+                println!("{}", serde_json::to_string_pretty(&frames)?);
+            } else {
+                print!("{}", format_tracks(&frames));
+            }
+        }
+    } else if a.once {
         if a.status {
             let st = query_status(&session, &keys, timeout).await?;
             if a.json {

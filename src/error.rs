@@ -86,6 +86,9 @@ pub enum Error {
     Assignment(#[from] crate::tracking::assignment::AssignmentError),
     #[error("json: {0}")]
     Json(#[from] serde_json::Error),
+    /// The recorder's database (a SQLite error, a file of another schema version).
+    #[error("recorder database: {0}")]
+    Store(#[from] crate::net::recorder::StoreError),
 }
 
 impl Error {

@@ -50,6 +50,22 @@ impl Keys {
         format!("{}/status", self.base())
     }
 
+    /// `<prefix>/<site>/recorder/tracks`: the recorder's track frames (docs/wire.md §7).
+    pub fn recorded_tracks(&self) -> String {
+        format!("{}/recorder/tracks", self.base())
+    }
+
+    /// `<prefix>/<site>/recorder/tracks/<id>`: one track's recorded history.
+    pub fn recorded_track(&self, id: &str) -> String {
+        format!("{}/recorder/tracks/{id}", self.base())
+    }
+
+    /// `<prefix>/@recorder/<name>/status` (`name` may be `*`): a recorder's status. `@recorder`
+    /// is a verbatim chunk, so a fleet's `<prefix>/*/status` never reaches a recorder.
+    pub fn recorder_status(&self, name: &str) -> String {
+        format!("{}/@recorder/{name}/status", self.prefix)
+    }
+
     /// `<prefix>/<site>/@alive/<role>/<sensor>`.
     pub fn alive(&self, role: &str, sensor: &str) -> String {
         format!("{}/@alive/{role}/{sensor}", self.base())
@@ -84,6 +100,9 @@ mod tests {
         assert_eq!(k.tracks(), "eagermot/road7/tracks");
         assert_eq!(k.track("42"), "eagermot/road7/tracks/42");
         assert_eq!(k.status(), "eagermot/road7/status");
+        assert_eq!(k.recorded_tracks(), "eagermot/road7/recorder/tracks");
+        assert_eq!(k.recorded_track("42"), "eagermot/road7/recorder/tracks/42");
+        assert_eq!(k.recorder_status("r1"), "eagermot/@recorder/r1/status");
         assert_eq!(
             k.alive("camera", "front"),
             "eagermot/road7/@alive/camera/front"

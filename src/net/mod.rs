@@ -1,6 +1,6 @@
 //! The network layer, on top of the tracking core: wire messages and their strict CBOR codec,
-//! key expressions, time synchronisation of sensor batches, the tracker service, publishers for
-//! users' own detectors, monitors and queries, and the flags every node shares.
+//! key expressions, time synchronisation of sensor batches, the tracker service, the recorder,
+//! publishers for users' own detectors, monitors and queries, and the flags every node shares.
 
 pub mod args;
 pub mod convert;
@@ -9,6 +9,7 @@ pub mod monitor;
 pub mod publish;
 pub mod query;
 pub mod ratelog;
+pub mod recorder;
 pub mod service;
 pub mod sync;
 pub mod wire;

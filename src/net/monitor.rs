@@ -1,8 +1,9 @@
-//! Monitors: query or watch the tracks and the status of one site or all (`site = "*"`).
+//! Monitors: query or watch the tracks and the status of one site or all (`site = "*"`), and
+//! ask the recorders for the recorded history.
 
 use super::keys::Keys;
 use crate::error::{Error, Result};
-use crate::net::wire::{self, Limits, Status, TrackFrame};
+use crate::net::wire::{self, Limits, RecorderStatus, Status, TrackFrame};
 use std::fmt::Write as _;
 use std::time::Duration;
 
@@ -14,10 +15,32 @@ pub async fn query_tracks(
     params: &str,
     timeout: Duration,
 ) -> Result<Vec<TrackFrame>> {
+    get_frames(session, &keys.tracks(), params, timeout).await
+}
+
+/// Asks the recorders: `<prefix>/<site>/recorder/tracks?<params>`, the same parameters and
+/// replies as [`query_tracks`], from the recorded history (docs/wire.md §7).
+pub async fn query_recorded(
+    session: &zenoh::Session,
+    keys: &Keys,
+    params: &str,
+    timeout: Duration,
+) -> Result<Vec<TrackFrame>> {
+    get_frames(session, &keys.recorded_tracks(), params, timeout).await
+}
+
+/// The track frames answering `key?params`, by site and capture time; an error reply is an
+/// error.
+async fn get_frames(
+    session: &zenoh::Session,
+    key: &str,
+    params: &str,
+    timeout: Duration,
+) -> Result<Vec<TrackFrame>> {
     let sel = if params.is_empty() {
-        keys.tracks()
+        key.to_string()
     } else {
-        format!("{}?{params}", keys.tracks())
+        format!("{key}?{params}")
     };
     // Every frame of a window is answered on the same key: keep them all.
     let replies = session
@@ -46,6 +69,57 @@ pub async fn query_tracks(
     }
     out.sort_by(|a, b| (a.site.as_str(), a.capture_ns).cmp(&(b.site.as_str(), b.capture_ns)));
     Ok(out)
+}
+
+/// Asks `<prefix>/@recorder/<name>/status` (`name` may be `*`: every recorder).
+pub async fn query_recorder_status(
+    session: &zenoh::Session,
+    keys: &Keys,
+    name: &str,
+    timeout: Duration,
+) -> Result<Vec<RecorderStatus>> {
+    let replies = session
+        .get(keys.recorder_status(name))
+        .timeout(timeout)
+        .await
+        .map_err(Error::zenoh)?;
+    let mut out = Vec::new();
+    while let Ok(r) = replies.recv_async().await {
+        if let Ok(s) = r.result() {
+            match wire::decode::<RecorderStatus>(&s.payload().to_bytes(), &Limits::default()) {
+                Ok(st) => out.push(st),
+                Err(e) => tracing::warn!("bad recorder status from {}: {e}", s.key_expr()),
+            }
+        }
+    }
+    out.sort_by(|a, b| a.name.cmp(&b.name));
+    Ok(out)
+}
+
+/// A readable summary of recorder statuses.
+pub fn format_recorder_status(st: &[RecorderStatus]) -> String {
+    let mut s = String::new();
+    for x in st {
+        let frames: u64 = x.frames.values().sum();
+        let _ = writeln!(
+            s,
+            "recorder {} (sites {}): up {:.1} s, {frames} frames stored ({} sites), capture {} … {} ns, {:.1} MiB on disk; {} received, {} committed, {} deleted",
+            x.name,
+            x.sites,
+            x.uptime_s,
+            x.frames.len(),
+            x.oldest_capture_ns,
+            x.newest_capture_ns,
+            x.file_bytes as f64 / (1 << 20) as f64,
+            x.received,
+            x.committed,
+            x.deleted
+        );
+        if !x.rejected.is_empty() {
+            let _ = writeln!(s, "  rejected: {:?}", x.rejected);
+        }
+    }
+    s
 }
 
 /// Asks `<prefix>/<site>/status`.

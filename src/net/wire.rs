@@ -322,6 +322,33 @@ pub struct Status {
     pub latency: LatencyStatus,
 }
 
+/// The recorder's status: answered on `<prefix>/@recorder/<name>/status` (docs/wire.md §7).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RecorderStatus {
+    pub version: u32,
+    /// The recorder's name (the `<name>` of its status key).
+    pub name: String,
+    /// The sites it subscribes to: a site name or `*`.
+    pub sites: String,
+    pub uptime_s: f64,
+    /// Frames in the database now, by site.
+    pub frames: BTreeMap<String, u64>,
+    /// Capture times of the oldest and the newest frame in the database (0 when empty).
+    pub oldest_capture_ns: u64,
+    pub newest_capture_ns: u64,
+    /// Bytes on disk: the database file and its write-ahead log.
+    pub file_bytes: u64,
+    /// Since this run started: frames received (accepted), committed to the database, and
+    /// deleted by the retention.
+    pub received: u64,
+    pub committed: u64,
+    pub deleted: u64,
+    /// Every message refused or lost since this run started, by kind (`malformed`,
+    /// `invalid_value`, `queue_full`, `write_failed`, …).
+    pub rejected: BTreeMap<String, u64>,
+}
+
 /// Every message type, for the codec's generic checks.
 pub trait Message: Serialize + DeserializeOwned {
     const NAME: &'static str;
@@ -471,6 +498,17 @@ impl Message for Status {
     }
     fn validate(&self, l: &Limits) -> Result<(), DecodeError> {
         count(self.cameras.len(), l)
+    }
+}
+
+impl Message for RecorderStatus {
+    const NAME: &'static str = "recorder_status";
+    fn version(&self) -> u32 {
+        self.version
+    }
+    fn validate(&self, l: &Limits) -> Result<(), DecodeError> {
+        finite(&[self.uptime_s], "uptime_s")?;
+        count(self.frames.len(), l)
     }
 }
 
