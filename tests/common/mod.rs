@@ -35,7 +35,7 @@ pub fn temp_dir(name: &str) -> PathBuf {
 }
 
 pub fn close(a: f64, b: f64) -> bool {
-    (a - b).abs() <= 1e-4 || (a.is_nan() && b.is_nan())
+    a == b || (a - b).abs() <= 1e-4 || (a.is_nan() && b.is_nan())
 }
 
 /// Every metric of both protocols equal to 0.01 (percent), counts exactly.
