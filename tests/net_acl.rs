@@ -1,9 +1,10 @@
 //! Access control (config/zenoh/acl-router.json5): a router with the shipped ACL on loopback,
 //! every role a client with its own user name and password. The allowed traffic flows (a
 //! camera's and a LiDAR's boxes reach their site's tracker, the tracker's frames and status
-//! answers reach a monitor), and nothing else does: a camera cannot publish 3D boxes, track
-//! frames or another site's boxes; a monitor cannot publish anything; a forged track frame
-//! never reaches the monitor; a camera cannot read the site's status.
+//! answers reach a monitor, the recorder answers a monitor's history and status queries), and
+//! nothing else does: a camera cannot publish 3D boxes, track frames or another site's boxes;
+//! a monitor cannot publish anything; a forged track frame never reaches the monitor; a camera
+//! cannot read the site's status, nor ask or answer as the recorder.
 
 mod common;
 
@@ -132,6 +133,11 @@ fn each_role_does_only_what_the_acl_allows() {
         // The north tracker answers status queries, the camera for its calibration.
         let _q1 = answer(&trk, "eagermot/north/status").await;
         let _q2 = answer(&cam, "eagermot/north/camera/cam0/calib").await;
+        // The recorder answers for the recorded history and its status; a camera that tries
+        // to answer for the recorded history is not heard.
+        let _q3 = answer(&recorder, "eagermot/north/recorder/tracks").await;
+        let _q4 = answer(&recorder, "eagermot/@recorder/recorder/status").await;
+        let _q5 = answer(&cam, "eagermot/south/recorder/tracks").await;
         tokio::time::sleep(Duration::from_millis(500)).await;
 
         // Denied first: a camera's 3D boxes, a forged track frame, another site's boxes; a
@@ -222,6 +228,24 @@ fn each_role_does_only_what_the_acl_allows() {
             0,
             "a monitor cannot ask a camera"
         );
+        let recorded = "eagermot/north/recorder/tracks";
+        assert_eq!(
+            ask(&monitor, recorded).await,
+            1,
+            "a monitor asks the recorder"
+        );
+        let rec_status = "eagermot/@recorder/recorder/status";
+        assert_eq!(ask(&monitor, rec_status).await, 1, "and its status");
+        assert_eq!(
+            ask(&monitor, "eagermot/south/recorder/tracks").await,
+            0,
+            "a camera cannot answer as the recorder"
+        );
+        assert_eq!(
+            ask(&cam, recorded).await,
+            0,
+            "a camera cannot ask the recorder"
+        );
 
         for s in [
             cam, lidar, trk, south_cam, south_trk, monitor, recorder, router,
@@ -276,6 +300,15 @@ fn the_nodes_run_under_the_acl() {
         ),
         &out.join("tracker.log"),
     );
+    let db = out.join("recorder.sqlite");
+    let _recorder = Proc::spawn(
+        env!("CARGO_BIN_EXE_eagermot-recorder"),
+        &node(
+            "recorder",
+            &["--run-for-s", "120", "--db", db.to_str().unwrap()],
+        ),
+        &out.join("recorder.log"),
+    );
     let mut lidar = node("north-lidar", &[]);
     lidar.extend(lockstep_replay(&data, "0014", "30"));
     let (rc, _) = Proc::spawn(LIDAR, &lidar, &out.join("lidar.log")).wait(Duration::from_secs(90));
@@ -292,6 +325,33 @@ fn the_nodes_run_under_the_acl() {
         (106, 106),
         "{:?}",
         st[0]
+    );
+    // The recorder, logged in as its role, recorded every frame and answers a monitor.
+    let recorded = rt.block_on(async {
+        let s = ztimeout!(client_args("monitor", port).open()).expect("session");
+        let keys = eagermot::net::Keys::new("eagermot", "north");
+        let mut frames = Vec::new();
+        for _ in 0..100 {
+            let q = eagermot::net::monitor::query_recorded(
+                &s,
+                &keys,
+                "since=0",
+                Duration::from_secs(3),
+            );
+            frames = ztimeout!(q).expect("the recorder's answer");
+            if frames.len() >= 106 {
+                break;
+            }
+            tokio::time::sleep(Duration::from_millis(100)).await;
+        }
+        ztimeout!(s.close()).ok();
+        frames
+    });
+    assert_eq!(
+        recorded.len(),
+        106,
+        "the recorder under the ACL, see {}",
+        out.display()
     );
     rt.block_on(async { ztimeout!(router.close()).ok() });
 }
