@@ -1,7 +1,7 @@
 //! Applications on top of the library: offline tracking and evaluation of a dataset, replays of
 //! recorded or simulated sensors onto the network, the node binaries' shared start-up, the
 //! one-command demo of the whole networked system, the parameter search, the decoders' fuzzer
-//! and the soak run.
+//! the soak run and the fleet scale run.
 
 pub mod demo;
 pub mod fuzz;
@@ -9,5 +9,7 @@ pub mod node;
 pub mod offline;
 pub mod procfs;
 pub mod replay;
+pub mod scale;
+pub mod sensors;
 pub mod soak;
 pub mod tune;

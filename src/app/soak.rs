@@ -9,14 +9,13 @@
 //! frame in memory, not 10⁶.
 
 use crate::app::procfs::status_kib;
-use crate::app::replay::{LOCKSTEP_EPOCH_NS, track_seqs, wait_for_status, wait_for_tracker};
-use crate::app::replay::{image_msgs, sweep_msgs, wait_track};
+use crate::app::replay::{LOCKSTEP_EPOCH_NS, image_msgs, sweep_msgs, track_seqs, wait_track};
+use crate::app::sensors::{Sensors, Sessions};
 use crate::dataset::sim::{Sim, SimConfig};
 use crate::error::{Error, Result};
 use crate::net::ZenohArgs;
 use crate::net::keys::Keys;
 use crate::net::monitor::{query_status, query_tracks};
-use crate::net::publish::{CameraPublisher, LidarPublisher};
 use crate::tracking::config::TrackerConfig;
 use crate::tracking::rig::Rig;
 use std::time::{Duration, Instant};
@@ -64,48 +63,6 @@ pub struct SoakSample {
     pub p99_ms: f64,
 }
 
-/// The sensors of one site: a LiDAR and the rig's cameras, each with its own session.
-struct Sensors {
-    lidar: LidarPublisher,
-    cameras: Vec<CameraPublisher>,
-    sessions: Vec<zenoh::Session>,
-}
-
-/// Opens one session per sensor and declares its publisher (cameras answer their
-/// calibration); waits until the tracker is up and has every camera.
-async fn open_sensors(
-    args: &ZenohArgs,
-    keys: &Keys,
-    sim: &Sim,
-    timeout: Duration,
-) -> Result<Sensors> {
-    let mut sessions = Vec::new();
-    let s = args.open().await?;
-    wait_for_tracker(&s, keys, timeout).await?;
-    let lidar = LidarPublisher::new(&s, keys, &sim.rig.lidar.name).await?;
-    sessions.push(s);
-    let mut cameras = Vec::new();
-    for cam in sim.cameras() {
-        let s = args.open().await?;
-        cameras.push(CameraPublisher::new(&s, keys, &cam.name, cam.clone()).await?);
-        sessions.push(s);
-    }
-    let n = cameras.len();
-    wait_for_status(
-        &sessions[0],
-        keys,
-        timeout,
-        &format!("{n} live cameras"),
-        |st| st.cameras.iter().filter(|c| c.alive).count() >= n,
-    )
-    .await?;
-    Ok(Sensors {
-        lidar,
-        cameras,
-        sessions,
-    })
-}
-
 /// Runs the soak against the tracker of `keys`' site (`tracker_pid`: its process, for the
 /// memory samples); `on_sample` sees each sample as it is taken. Returns the samples.
 pub async fn soak(
@@ -120,7 +77,16 @@ pub async fn soak(
     let sim = Sim::new(config, Rig::surround(), o.seed);
     let cfg = TrackerConfig::kitti();
     let names = cfg.class_names();
-    let mut sensors = open_sensors(args, keys, &sim, o.timeout).await?;
+    let lidar = &sim.rig.lidar.name;
+    let mut sensors = Sensors::open(
+        args,
+        keys,
+        lidar,
+        sim.cameras(),
+        Sessions::PerSensor,
+        o.timeout,
+    )
+    .await?;
     let (_sub, mut tracks) = track_seqs(&sensors.sessions[0], keys).await?;
     let every = (o.steps / o.samples.max(1)).max(1);
     let t0 = Instant::now();
