@@ -349,9 +349,13 @@ impl Store {
         };
         let (free, pages) = (page("freelist_count")?, page("page_count")?);
         if free > 64 && free * 4 > pages {
-            // The pragma frees one page per step: step it to the end.
+            // The pragma frees one page per step: step it to the end. The file shrinks when
+            // the log is checkpointed (now, unless a reader holds it: then at a later one).
             self.conn
                 .pragma_query(None, "incremental_vacuum", |_| Ok(()))
+                .at(&self.path)?;
+            self.conn
+                .pragma_query(None, "wal_checkpoint", |_| Ok(()))
                 .at(&self.path)?;
         }
         Ok(())
@@ -434,9 +438,11 @@ impl Store {
         limit: u64,
     ) -> Result<std::result::Result<Vec<Vec<u8>>, u64>> {
         let (since, until) = w.bounds();
-        let from = "FROM track_frames t JOIN frames f ON f.id = t.frame \
-                    JOIN sites s ON s.id = f.site \
-                    WHERE t.track = ?1 AND s.name = ?2 AND f.capture_ns BETWEEN ?3 AND ?4";
+        // CROSS JOIN: SQLite keeps the track's rows as the outer loop (its primary key),
+        // instead of scanning the site's frames in the window for the track.
+        let from = "FROM track_frames t CROSS JOIN frames f ON f.id = t.frame \
+                    WHERE t.track = ?1 AND f.site = (SELECT id FROM sites WHERE name = ?2) \
+                    AND f.capture_ns BETWEEN ?3 AND ?4";
         let args = params![id as i64, site, since, until];
         let n: i64 = (self.conn.prepare_cached(&format!("SELECT COUNT(*) {from}")))
             .at(&self.path)?
@@ -484,10 +490,16 @@ impl Store {
 
     /// Bytes on disk: the database file and its write-ahead log.
     pub fn file_bytes(&self) -> u64 {
+        let (db, wal) = self.file_sizes();
+        db + wal
+    }
+
+    /// Bytes of the database file, and of its write-ahead log.
+    pub fn file_sizes(&self) -> (u64, u64) {
         let size = |p: PathBuf| std::fs::metadata(p).map_or(0, |m| m.len());
         let mut wal = self.path.clone().into_os_string();
         wal.push("-wal");
-        size(self.path.clone()) + size(PathBuf::from(wal))
+        (size(self.path.clone()), size(PathBuf::from(wal)))
     }
 
     /// `PRAGMA integrity_check`: `"ok"`, or SQLite's list of problems.
