@@ -28,7 +28,7 @@ struct Args {
     /// Ask the status instead of the tracks.
     #[arg(long)]
     status: bool,
-    /// With `--once`: ask the recorders (their recorded history, docs/wire.md §7) instead of
+    /// With `--once`: ask the recorders (their recorded history, docs/wire.md §8) instead of
     /// the trackers; with `--status`, the status of the recorders named `--recorder-name`.
     #[arg(long, requires = "once")]
     recorder: bool,

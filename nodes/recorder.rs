@@ -1,5 +1,5 @@
 //! `eagermot-recorder`: records the track frames of one site or every site (`--site '*'`) in
-//! a SQLite database and answers the history queries from it (docs/wire.md §7);
+//! a SQLite database and answers the history queries from it (docs/wire.md §8);
 //! `eagermot-recorder export` writes a recorded window as KITTI result files,
 //! `eagermot-recorder check` checks a database file.
 

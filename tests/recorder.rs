@@ -1,4 +1,4 @@
-//! The recorder (`eagermot-recorder`, docs/wire.md §7): real tracker, LiDAR, camera and
+//! The recorder (`eagermot-recorder`, docs/wire.md §8): real tracker, LiDAR, camera and
 //! recorder processes on loopback, the test's own Zenoh session subscribing beside it.
 //!
 //! - killed with SIGKILL mid-run and restarted on the same file: every frame captured more

@@ -50,7 +50,7 @@ impl Keys {
         format!("{}/status", self.base())
     }
 
-    /// `<prefix>/<site>/recorder/tracks`: the recorder's track frames (docs/wire.md §7).
+    /// `<prefix>/<site>/recorder/tracks`: the recorder's track frames (docs/wire.md §8).
     pub fn recorded_tracks(&self) -> String {
         format!("{}/recorder/tracks", self.base())
     }

@@ -19,7 +19,7 @@ pub async fn query_tracks(
 }
 
 /// Asks the recorders: `<prefix>/<site>/recorder/tracks?<params>`, the same parameters and
-/// replies as [`query_tracks`], from the recorded history (docs/wire.md §7).
+/// replies as [`query_tracks`], from the recorded history (docs/wire.md §8).
 pub async fn query_recorded(
     session: &zenoh::Session,
     keys: &Keys,

@@ -322,7 +322,7 @@ pub struct Status {
     pub latency: LatencyStatus,
 }
 
-/// The recorder's status: answered on `<prefix>/@recorder/<name>/status` (docs/wire.md §7).
+/// The recorder's status: answered on `<prefix>/@recorder/<name>/status` (docs/wire.md §8).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RecorderStatus {

@@ -1,4 +1,4 @@
-//! The recorder node's configuration (`config/recorder.toml`, docs/wire.md §7).
+//! The recorder node's configuration (`config/recorder.toml`, docs/wire.md §8).
 
 use super::store::Retention;
 use crate::error::{ConfigError, Error, Result};

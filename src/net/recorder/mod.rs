@@ -2,7 +2,7 @@
 //! site (`<prefix>/<site>/tracks`, `site` a name or `*`), stores them in a SQLite database
 //! that survives the process being killed, keeps it within a retention, and answers the
 //! history queries on its own keys (`<prefix>/<site>/recorder/tracks`, `…/tracks/<id>`,
-//! `<prefix>/@recorder/<name>/status`; docs/wire.md §7) from the database.
+//! `<prefix>/@recorder/<name>/status`; docs/wire.md §8) from the database.
 //!
 //! By concern: `config` (the node's settings), `store` (the database: schema, inserts,
 //! retention, reads), `writer` (the thread that batches frames into transactions), `queries`
