@@ -124,6 +124,7 @@ impl RecorderConfig {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::net::recorder::Counters;
 
     #[test]
     fn settings_parse_and_are_checked() {
@@ -151,6 +152,19 @@ mod tests {
         assert!(bad("retention_s = -1").to_string().contains("retention_s"));
         assert!(bad("name = \"a/b\"").to_string().contains("name"));
         assert!(toml::from_str::<RecorderConfig>("colour = 1").is_err());
+        for (v, want_ms) in [(2.0, 2000), (0.0, 10), (1e9, 3_600_000), (f64::NAN, 10)] {
+            let c = RecorderConfig {
+                log_interval_s: v,
+                ..RecorderConfig::default()
+            };
+            let got = Counters::new(c.log_interval())
+                .rejected
+                .lock()
+                .unwrap()
+                .1
+                .interval();
+            assert_eq!(got, Duration::from_millis(want_ms), "log_interval_s = {v}");
+        }
         let shipped = Path::new(env!("CARGO_MANIFEST_DIR")).join("config/recorder.toml");
         assert_eq!(
             RecorderConfig::from_file(&shipped).unwrap(),
