@@ -7,9 +7,11 @@
 //! tracks (`eagermot::app::scale`). Each site publishes `EAGERMOT_SCALE_FRAMES` frames
 //! (default 300, 30 s; the first 50 not measured). `EAGERMOT_SCALE_SESSIONS` is `per-sensor`
 //! (default: one Zenoh session per sensor, as separate node processes), `per-site` (one
-//! session for a site's sensors) or `both`. Prints one table row per run.
+//! session for a site's sensors) or `both`; `EAGERMOT_SCALE_TOPOLOGY=direct` runs without the
+//! router (each tracker a listening peer, the monitor connected to every tracker: a vehicle's
+//! LAN). Prints one table row per run.
 
-use eagermot::app::scale::{Programs, ScaleOptions, TABLE_HEADER, scale, table_row};
+use eagermot::app::scale::{Programs, ScaleOptions, TABLE_HEADER, Topology, scale, table_row};
 use eagermot::app::sensors::Sessions;
 use std::path::PathBuf;
 
@@ -35,6 +37,11 @@ fn main() {
         "both" => vec![Sessions::PerSensor, Sessions::PerSite],
         s => panic!("EAGERMOT_SCALE_SESSIONS: per-sensor, per-site or both, not {s:?}"),
     };
+    let topology = match env_or("EAGERMOT_SCALE_TOPOLOGY", "router").as_str() {
+        "router" => Topology::Router,
+        "direct" => Topology::Direct,
+        s => panic!("EAGERMOT_SCALE_TOPOLOGY: router or direct, not {s:?}"),
+    };
     let logs = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("scale-logs");
     std::fs::create_dir_all(&logs).unwrap_or_else(|e| panic!("{}: {e}", logs.display()));
     let programs = Programs {
@@ -57,6 +64,7 @@ fn main() {
                 frames,
                 warmup: 50.min(frames / 2),
                 sessions: *s,
+                topology,
                 ..ScaleOptions::default()
             };
             match rt.block_on(scale(&programs, &o)) {

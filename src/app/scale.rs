@@ -43,6 +43,8 @@ pub struct ScaleOptions {
     pub scenes: usize,
     /// How the sensors of a site share sessions.
     pub sessions: Sessions,
+    /// How the sites reach each other and the monitor.
+    pub topology: Topology,
     /// Bound of every wait (start-up, a site's tracker, the last frames).
     pub timeout: Duration,
 }
@@ -56,9 +58,20 @@ impl Default for ScaleOptions {
             preset: "highway".into(),
             scenes: 10,
             sessions: Sessions::PerSensor,
+            topology: Topology::Router,
             timeout: Duration::from_secs(60),
         }
     }
+}
+
+/// How the nodes connect.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Topology {
+    /// Every node a client of one router (config/zenoh/router.json5, client.json5).
+    Router,
+    /// No router: each tracker listens as a peer (config/zenoh/peer-loopback.json5), its
+    /// sensors connect to it, the monitor connects to every tracker (a vehicle's LAN).
+    Direct,
 }
 
 /// The programs and configuration files the run starts.
@@ -77,6 +90,7 @@ pub struct Programs {
 pub struct ScaleReport {
     pub sites: usize,
     pub sessions: Sessions,
+    pub topology: Topology,
     /// Steps published after the warm-up, over all sites.
     pub published: u64,
     /// Of those, the track frames the monitor received.
@@ -84,6 +98,9 @@ pub struct ScaleReport {
     pub p50_ms: f64,
     pub p99_ms: f64,
     pub max_ms: f64,
+    /// The trackers' own latency (input complete → track frame published, their status), p50,
+    /// median over the sites, ms.
+    pub tracker_p50_ms: f64,
     /// CPU of one tracker process, mean over the sites, % of one core.
     pub tracker_cpu_pct: f64,
     pub router_cpu_pct: f64,
@@ -142,16 +159,40 @@ fn simulate(preset: &str, seed: u64, frames: u64) -> Result<Scene> {
     })
 }
 
-/// The router and the trackers, killed when dropped.
+/// The router (if any) and the trackers, killed when dropped.
 struct Fleet {
-    router: Child,
+    router: Option<Child>,
     trackers: Vec<Child>,
-    endpoint: String,
+    /// The endpoint each site's nodes connect to.
+    endpoints: Vec<String>,
+    topology: Topology,
+}
+
+impl Fleet {
+    /// The Zenoh flags of site `i`'s sensors (`None`: the monitor's, reaching every site).
+    fn client(&self, p: &Programs, site: Option<usize>) -> ZenohArgs {
+        let file = match self.topology {
+            Topology::Router => "client.json5",
+            Topology::Direct => "peer-loopback.json5",
+        };
+        let connect = match (site, self.topology) {
+            (Some(i), _) => vec![self.endpoints[i].clone()],
+            (None, Topology::Router) => self.endpoints.iter().take(1).cloned().collect(),
+            (None, Topology::Direct) => self.endpoints.clone(),
+        };
+        ZenohArgs {
+            config: Some(p.config.join("zenoh").join(file)),
+            connect,
+            no_multicast_scouting: true,
+            site: site.map_or("*".into(), site_name),
+            ..ZenohArgs::default()
+        }
+    }
 }
 
 impl Drop for Fleet {
     fn drop(&mut self) {
-        for c in self.trackers.iter_mut().chain([&mut self.router]) {
+        for c in self.trackers.iter_mut().chain(self.router.as_mut()) {
             let _ = c.kill();
             let _ = c.wait();
         }
@@ -179,39 +220,61 @@ fn spawn(p: &Programs, program: &Path, zenoh: &str, log: &str, args: &[String]) 
         .map_err(|e| Error::io(program, e))
 }
 
-/// Starts the router on a free loopback port, then one tracker per site, clients of it; every
-/// process stops by itself after `run_for_s`.
-fn start_fleet(p: &Programs, sites: usize, run_for_s: u64) -> Result<Fleet> {
+fn free_endpoint() -> Result<(u16, String)> {
     let port = std::net::TcpListener::bind("127.0.0.1:0")
         .and_then(|l| l.local_addr())
         .map_err(Error::Socket)?
         .port();
-    let endpoint = format!("tcp/127.0.0.1:{port}");
+    Ok((port, format!("tcp/127.0.0.1:{port}")))
+}
+
+fn flags(v: &[&str]) -> Vec<String> {
+    v.iter().map(|s| s.to_string()).collect()
+}
+
+/// Starts the router (with [`Topology::Router`]) on a free loopback port, then one tracker per
+/// site, a client of the router or a peer listening on its own port; every process stops by
+/// itself after `run_for_s`.
+fn start_fleet(p: &Programs, sites: usize, topology: Topology, run_for_s: u64) -> Result<Fleet> {
     let run_for = run_for_s.to_string();
-    let flags = |v: &[&str]| -> Vec<String> { v.iter().map(|s| s.to_string()).collect() };
-    let router = spawn(
-        p,
-        &p.router,
-        "router.json5",
-        "router.log",
-        &flags(&["--listen", &endpoint, "--run-for-s", &run_for]),
-    )?;
     let mut fleet = Fleet {
-        router,
+        router: None,
         trackers: Vec::new(),
-        endpoint: endpoint.clone(),
+        endpoints: Vec::new(),
+        topology,
     };
-    wait_listening(port, Duration::from_secs(20))?;
+    let (port, endpoint) = free_endpoint()?;
+    if topology == Topology::Router {
+        let args = flags(&["--listen", &endpoint, "--run-for-s", &run_for]);
+        fleet.router = Some(spawn(p, &p.router, "router.json5", "router.log", &args)?);
+        wait_listening(port, Duration::from_secs(20))?;
+    }
     let tracker_toml = p.config.join("tracker.toml");
     for i in 0..sites {
         let site = site_name(i);
-        let mut args = flags(&["--connect", &endpoint, "--site", &site]);
-        args.extend(flags(&["--run-for-s", &run_for, "--tracker-config"]));
+        let mut args = flags(&["--site", &site, "--run-for-s", &run_for, "--tracker-config"]);
         args.push(tracker_toml.to_string_lossy().into_owned());
         let log = format!("tracker-{site}.log");
+        let (file, port, endpoint) = match topology {
+            Topology::Router => ("client.json5", None, endpoint.clone()),
+            Topology::Direct => {
+                let (port, endpoint) = free_endpoint()?;
+                ("peer-loopback.json5", Some(port), endpoint)
+            }
+        };
+        let role = if port.is_some() {
+            "--listen"
+        } else {
+            "--connect"
+        };
+        args.extend(flags(&[role, &endpoint]));
         fleet
             .trackers
-            .push(spawn(p, &p.tracker, "client.json5", &log, &args)?);
+            .push(spawn(p, &p.tracker, file, &log, &args)?);
+        if let Some(port) = port {
+            wait_listening(port, Duration::from_secs(20))?;
+        }
+        fleet.endpoints.push(endpoint);
     }
     Ok(fleet)
 }
@@ -225,6 +288,34 @@ fn wait_listening(port: u16, timeout: Duration) -> Result<()> {
         std::thread::sleep(Duration::from_millis(20));
     }
     Ok(())
+}
+
+/// Waits until `n` trackers' liveliness tokens are visible (every tracker process has opened
+/// its session: the sensors then connect to a router that is not busy accepting them).
+async fn wait_for_trackers(session: &zenoh::Session, n: usize, timeout: Duration) -> Result<()> {
+    let t0 = Instant::now();
+    let key = Keys::new("eagermot", "*").alive("tracker", "*");
+    loop {
+        let replies = session
+            .liveliness()
+            .get(&key)
+            .timeout(Duration::from_secs(2))
+            .await
+            .map_err(Error::zenoh)?;
+        let mut up = 0;
+        while let Ok(r) = replies.recv_async().await {
+            up += usize::from(r.result().is_ok());
+        }
+        if up >= n {
+            return Ok(());
+        }
+        if t0.elapsed() > timeout {
+            return Err(Error::Timeout(format!(
+                "{up} of {n} trackers up after {timeout:?}"
+            )));
+        }
+        tokio::time::sleep(Duration::from_millis(200)).await;
+    }
 }
 
 /// What the fleet monitor received: (site, capture time, wall time of arrival).
@@ -294,7 +385,7 @@ fn usage(fleet: &Fleet) -> Usage {
     let ticks = |c: &Child| cpu_ticks(&c.id().to_string()).unwrap_or(0);
     Usage {
         at: Some(Instant::now()),
-        router: ticks(&fleet.router),
+        router: fleet.router.as_ref().map_or(0, ticks),
         trackers: fleet.trackers.iter().map(ticks).collect(),
         local: cpu_ticks("self").unwrap_or(0),
     }
@@ -310,20 +401,14 @@ pub async fn scale(p: &Programs, o: &ScaleOptions) -> Result<ScaleReport> {
         .map(|i| simulate(&o.preset, i as u64 + 1, o.frames))
         .collect::<Result<Vec<_>>>()?;
     let run_for = o.timeout.as_secs() * 3 + o.frames / 10 + o.sites as u64;
-    let fleet = start_fleet(p, o.sites, run_for)?;
-    let client = |site: &str| ZenohArgs {
-        config: Some(p.config.join("zenoh").join("client.json5")),
-        connect: vec![fleet.endpoint.clone()],
-        no_multicast_scouting: true,
-        site: site.into(),
-        ..ZenohArgs::default()
-    };
-    let monitor = client("*").open().await?;
+    let fleet = start_fleet(p, o.sites, o.topology, run_for)?;
+    let monitor = fleet.client(p, None).open().await?;
     let (_sub, arrivals) = subscribe_all(&monitor).await?;
+    wait_for_trackers(&monitor, o.sites, o.timeout).await?;
     let mut sensors = Vec::with_capacity(o.sites);
     let scenes = Arc::new(scenes);
     for i in 0..o.sites {
-        let (args, sc) = (client(&site_name(i)), &scenes[i % scenes.len()]);
+        let (args, sc) = (fleet.client(p, Some(i)), &scenes[i % scenes.len()]);
         let keys = args.keys();
         sensors.push(
             Sensors::open(&args, &keys, &sc.lidar, &sc.cameras, o.sessions, o.timeout).await?,
@@ -437,16 +522,18 @@ fn report(
     ScaleReport {
         sites: o.sites,
         sessions: o.sessions,
+        topology: o.topology,
         published: count,
         received: lat.len() as u64,
         p50_ms: percentile(&lat, 0.50),
         p99_ms: percentile(&lat, 0.99),
         max_ms: lat.last().copied().unwrap_or(f64::NAN),
+        tracker_p50_ms: median_tracker_p50(statuses),
         tracker_cpu_pct: trackers / k,
         router_cpu_pct: pct(before.router, after.router),
         local_cpu_pct: pct(before.local, after.local),
         tracker_rss_mib: fleet.trackers.iter().map(rss_mib).sum::<f64>() / k,
-        router_rss_mib: rss_mib(&fleet.router),
+        router_rss_mib: fleet.router.as_ref().map_or(0.0, rss_mib),
         camera_misses: statuses.iter().map(camera_misses).sum(),
     }
 }
@@ -459,6 +546,12 @@ fn camera_misses(st: &Status) -> u64 {
         .sum()
 }
 
+fn median_tracker_p50(statuses: &[Status]) -> f64 {
+    let mut v: Vec<f64> = statuses.iter().map(|s| s.latency.p50_ms).collect();
+    v.sort_by(f64::total_cmp);
+    percentile(&v, 0.5)
+}
+
 /// The `q` quantile of sorted values (nearest rank); NaN when there are none.
 fn percentile(sorted: &[f64], q: f64) -> f64 {
     if sorted.is_empty() {
@@ -469,19 +562,21 @@ fn percentile(sorted: &[f64], q: f64) -> f64 {
 }
 
 /// The scale table's header.
-pub const TABLE_HEADER: &str = "| sites | sessions | published | received | p50 ms | p99 ms | max ms | tracker CPU %/site | router CPU % | sensors+monitor CPU % | tracker RSS MiB | router RSS MiB | camera batches missed |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|";
+pub const TABLE_HEADER: &str = "| sites | sessions | topology | published | received | p50 ms | p99 ms | max ms | tracker's own p50 ms | tracker CPU %/site | router CPU % | sensors+monitor CPU % | tracker RSS MiB | router RSS MiB | camera batches missed |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|";
 
 /// One row of the scale table.
 pub fn table_row(r: &ScaleReport) -> String {
     format!(
-        "| {} | {:?} | {} | {} | {:.2} | {:.2} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {} |",
+        "| {} | {:?} | {:?} | {} | {} | {:.2} | {:.2} | {:.1} | {:.2} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {} |",
         r.sites,
         r.sessions,
+        r.topology,
         r.published,
         r.received,
         r.p50_ms,
         r.p99_ms,
         r.max_ms,
+        r.tracker_p50_ms,
         r.tracker_cpu_pct,
         r.router_cpu_pct,
         r.local_cpu_pct,
