@@ -5,10 +5,11 @@
 
 use anyhow::Context as _;
 use clap::Parser;
+use eagermot::app::export::export_kitti;
 use eagermot::app::node::init_logging;
 use eagermot::net::ZenohArgs;
 use eagermot::net::query::TrackQuery;
-use eagermot::net::recorder::{RecorderConfig, RecorderNode, Store, export_kitti};
+use eagermot::net::recorder::{RecorderConfig, RecorderNode, Store};
 use std::path::PathBuf;
 
 #[derive(Parser)]

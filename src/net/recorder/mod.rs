@@ -6,17 +6,15 @@
 //!
 //! By concern: `config` (the node's settings), `store` (the database: schema, inserts,
 //! retention, reads), `writer` (the thread that batches frames into transactions), `queries`
-//! (the queryables), `export` (a window as KITTI result files), and here the subscription and
-//! the loop that ties them together.
+//! (the queryables), and here the subscription and the loop that ties them together. A window
+//! exported as KITTI result files is an application (`app::export`): it needs the dataset layer.
 
 mod config;
-mod export;
 mod queries;
 mod store;
 mod writer;
 
 pub use config::RecorderConfig;
-pub use export::{Export, export_kitti};
 pub use store::{
     APPLICATION_ID, NewFrame, Retention, SCHEMA_VERSION, Stats, Store, StoreError, Window,
 };

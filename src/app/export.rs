@@ -2,13 +2,13 @@
 //! offline runs and the network tests write theirs: the frames' tracks (and late reports)
 //! brought into the ego frame of their sweep, projected with the sequence's calibration.
 
-use super::store::{Store, Window};
 use crate::dataset::SceneResults;
 use crate::dataset::kitti::Sequence;
 use crate::dataset::kitti::calib::{Calib, read_image_sizes};
 use crate::error::{Error, Result};
 use crate::net::convert::received_tracks;
 use crate::net::query::TrackQuery;
+use crate::net::recorder::{Store, Window};
 use crate::net::wire::{self, Limits, TrackFrame};
 use std::path::{Path, PathBuf};
 
