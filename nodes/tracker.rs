@@ -44,6 +44,12 @@ async fn main() -> anyhow::Result<()> {
     if a.first_track_id.is_some() {
         cfg.service.first_track_id = a.first_track_id;
     }
+    if a.zenoh.lowlatency()? {
+        tracing::warn!(
+            "Zenoh's low-latency transport is on: a subscriber that stops reading will stall \
+             this tracker (docs/wire.md §3.4)"
+        );
+    }
     let session = a.zenoh.open().await?;
     let svc = TrackerService::start(session.clone(), a.zenoh.keys(), cfg).await?;
     match a.run_for_s {

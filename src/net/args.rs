@@ -110,6 +110,14 @@ impl ZenohArgs {
             .map_err(|e| Error::zenoh(format!("opening the session: {e}")))
     }
 
+    /// Whether these flags turn on Zenoh's low-latency transport, under which a subscriber that
+    /// stops reading blocks the publisher instead of losing frames (docs/wire.md §3.4).
+    pub fn lowlatency(&self) -> Result<bool> {
+        let c = self.zenoh_config()?;
+        Ok(c.get_json("transport/unicast/lowlatency")
+            .is_ok_and(|v| v == "true"))
+    }
+
     pub fn keys(&self) -> super::keys::Keys {
         super::keys::Keys::new(self.prefix.clone(), self.site.clone())
     }
@@ -144,5 +152,16 @@ mod tests {
         // Neither: left to Zenoh, whose default is peer.
         assert_eq!(mode_of(&[]), "null");
         let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
+    fn the_low_latency_transport_is_seen() {
+        let low = |args: &[&str]| {
+            let it = std::iter::once("node").chain(args.iter().copied());
+            Cli::try_parse_from(it).unwrap().zenoh.lowlatency().unwrap()
+        };
+        assert!(!low(&[]));
+        assert!(low(&["--cfg", "transport/unicast/lowlatency:true"]));
+        assert!(!low(&["--cfg", "transport/unicast/lowlatency:false"]));
     }
 }
