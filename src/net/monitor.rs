@@ -78,21 +78,34 @@ pub async fn query_recorder_status(
     name: &str,
     timeout: Duration,
 ) -> Result<Vec<RecorderStatus>> {
+    let key = keys.recorder_status(name);
+    let mut out: Vec<RecorderStatus> =
+        get_statuses(session, &key, timeout, "recorder status").await?;
+    out.sort_by(|a, b| a.name.cmp(&b.name));
+    Ok(out)
+}
+
+/// The replies on `key` that decode as `T`; a reply that does not is logged and left out.
+async fn get_statuses<T: wire::Message>(
+    session: &zenoh::Session,
+    key: &str,
+    timeout: Duration,
+    what: &str,
+) -> Result<Vec<T>> {
     let replies = session
-        .get(keys.recorder_status(name))
+        .get(key)
         .timeout(timeout)
         .await
         .map_err(Error::zenoh)?;
     let mut out = Vec::new();
     while let Ok(r) = replies.recv_async().await {
         if let Ok(s) = r.result() {
-            match wire::decode::<RecorderStatus>(&s.payload().to_bytes(), &Limits::default()) {
+            match wire::decode::<T>(&s.payload().to_bytes(), &Limits::default()) {
                 Ok(st) => out.push(st),
-                Err(e) => tracing::warn!("bad recorder status from {}: {e}", s.key_expr()),
+                Err(e) => tracing::warn!("bad {what} from {}: {e}", s.key_expr()),
             }
         }
     }
-    out.sort_by(|a, b| a.name.cmp(&b.name));
     Ok(out)
 }
 
@@ -128,20 +141,7 @@ pub async fn query_status(
     keys: &Keys,
     timeout: Duration,
 ) -> Result<Vec<Status>> {
-    let replies = session
-        .get(keys.status())
-        .timeout(timeout)
-        .await
-        .map_err(Error::zenoh)?;
-    let mut out = Vec::new();
-    while let Ok(r) = replies.recv_async().await {
-        if let Ok(s) = r.result() {
-            match wire::decode::<Status>(&s.payload().to_bytes(), &Limits::default()) {
-                Ok(st) => out.push(st),
-                Err(e) => tracing::warn!("bad status from {}: {e}", s.key_expr()),
-            }
-        }
-    }
+    let mut out: Vec<Status> = get_statuses(session, &keys.status(), timeout, "status").await?;
     out.sort_by(|a, b| a.site.cmp(&b.site));
     Ok(out)
 }

@@ -4,6 +4,16 @@
 use std::collections::HashMap;
 use std::time::{Duration, Instant};
 
+/// A configured `log_interval_s` as the limiter's interval: clamped to 0.01…3600 s, not a
+/// number read as 0.01 s.
+pub fn interval(seconds: f64) -> Duration {
+    Duration::from_secs_f64(if seconds.is_nan() {
+        0.01
+    } else {
+        seconds.clamp(0.01, 3600.0)
+    })
+}
+
 #[derive(Debug)]
 pub struct RateLimitedLog {
     interval: Duration,

@@ -96,12 +96,7 @@ impl RecorderConfig {
 
     /// `log_interval_s` as a duration, clamped to 0.01…3600 s (not a number: 0.01 s).
     pub fn log_interval(&self) -> Duration {
-        let s = self.log_interval_s;
-        Duration::from_secs_f64(if s.is_nan() {
-            0.01
-        } else {
-            s.clamp(0.01, 3600.0)
-        })
+        crate::net::ratelog::interval(self.log_interval_s)
     }
 
     /// What the retention keeps (a 0 setting is no limit).
