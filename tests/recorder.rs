@@ -318,182 +318,252 @@ fn queries_and_export_of_a_recorded_sequence() {
     assert_eq!(camera.wait(Duration::from_secs(30)).0, 0);
     let frames = frames_of(&got);
     assert_eq!(frames.len(), 106);
-    let keys = Keys::new("eagermot", site);
-    let other = Keys::new("eagermot", "other");
-    let ask = |k: &Keys, p: &str| rt.block_on(async { ztimeout!(query_recorded(&sess, k, p, T)) });
-    rt.block_on(async {
-        // A second site, published by the test itself.
-        for i in 0..3 {
-            let f = TrackFrame {
-                site: "other".into(),
-                step: i,
-                ..frames[i as usize].clone()
-            };
-            ztimeout!(sess.put(other.tracks(), wire::encode(&f))).unwrap();
-        }
-        committed(&sess, "recorder", 109).await;
-    });
-
-    // Windows, the latest frame, classes, confirmed, score, area: the reference filtering.
-    let mid = &frames[50].tracks[0];
-    let (t1, t2) = (frames[20].capture_ns, frames[60].capture_ns);
-    let near = format!("near={},{},8", mid.center[0], mid.center[1]);
-    for params in [
-        "since=0".to_string(),
-        format!("since={t1};until={t2}"),
-        format!("until={t1}"),
-        "since=0;class=pedestrian".into(),
-        "since=0;class=car;confirmed=true;min_score=2.5".into(),
-        format!("since=0;{near}"),
-    ] {
-        let want = reference(&frames, &params);
-        assert_eq!(ask(&keys, &params).unwrap(), want, "{params}");
-        let tracker = rt.block_on(async { ztimeout!(query_tracks(&sess, &keys, &params, T)) });
-        assert_eq!(tracker.unwrap(), want, "the tracker's answer to {params}");
-    }
-    let near_tracks: usize = reference(&frames, &format!("since=0;{near}"))
-        .iter()
-        .map(|f| f.tracks.len())
-        .sum();
-    assert!(near_tracks > 0 && near_tracks < frames.iter().map(|f| f.tracks.len()).sum::<usize>());
-    assert_eq!(
-        ask(&keys, "").unwrap(),
-        vec![frames[105].clone()],
-        "the latest frame"
-    );
-    // Sites: one, the other, every one.
-    assert_eq!(ask(&other, "since=0").unwrap().len(), 3);
-    let all = ask(&Keys::new("eagermot", "*"), "since=0").unwrap();
-    assert_eq!(all.len(), 109);
-    assert_eq!(
-        ask(&Keys::new("eagermot", "nosuch"), "since=0").unwrap(),
-        vec![]
-    );
-    // A bad parameter: an error reply, as from the tracker.
-    let e = ask(&keys, "since=0;colour=red").unwrap_err().to_string();
-    assert!(e.contains("unknown parameter \"colour\""), "{e}");
-
-    // The monitor asks the recorder: its history, and its status.
-    let monitor = |extra: &[&str]| {
-        let mut m = zenoh_flags(site, None, &[rport]);
-        m.extend(strings(&["--once", "--json", "--recorder"]));
-        m.extend(strings(extra));
-        let (rc, json) =
-            Proc::spawn(MONITOR, &m, &out.join("monitor.log")).wait(Duration::from_secs(30));
-        assert_eq!(rc, 0, "monitor {extra:?}: see {}", out.display());
-        json
-    };
-    // (A short window: the test reads the monitor's output only when it has exited.)
-    let few = format!("since={t1};until={}", frames[22].capture_ns);
-    let answered: Vec<TrackFrame> = serde_json::from_str(&monitor(&["--query", &few])).unwrap();
-    assert_eq!(
-        answered,
-        frames[20..23],
-        "eagermot-monitor --once --recorder"
-    );
-    let st: Vec<RecorderStatus> = serde_json::from_str(&monitor(&["--status"])).unwrap();
-    assert_eq!(st.len(), 1);
-    assert_eq!(
-        (st[0].name.as_str(), st[0].frames.get(site)),
-        ("recorder", Some(&106))
-    );
-
-    // One track's history: the reference, and the tracker's own answer.
-    let id = mid.id;
-    let want: Vec<(u64, TrackMsg)> = frames
-        .iter()
-        .filter_map(|f| {
-            f.tracks
-                .iter()
-                .find(|t| t.id == id)
-                .map(|t| (f.capture_ns, t.clone()))
-        })
-        .collect();
-    assert!(want.len() > 5);
-    rt.block_on(async {
-        let rec = histories(&sess, &keys.recorded_track(&id.to_string())).await;
-        let trk = histories(&sess, &keys.track(&id.to_string())).await;
-        assert_eq!(rec.len(), 1);
-        assert_eq!(rec[0].entries, want);
-        assert_eq!(rec, trk, "the tracker's history of track {id}");
-        let windowed = histories(
-            &sess,
-            &format!(
-                "{}?since={t1};until={t2}",
-                keys.recorded_track(&id.to_string())
-            ),
-        )
-        .await;
-        let in_window = want.iter().filter(|e| e.0 >= t1 && e.0 <= t2).count();
-        assert_eq!(
-            windowed.iter().map(|h| h.entries.len()).sum::<usize>(),
-            in_window
-        );
-        let latest = histories(&sess, &keys.recorded_track("*")).await;
-        assert_eq!(
-            latest.len(),
-            frames[105].tracks.len(),
-            "a history per track of the latest frame"
-        );
-    });
-
-    // Export: the subscriber's frames' result file, and the offline numbers.
-    let exported = out.join("exported");
-    let mut ex = strings(&["export", "--db", db.to_str().unwrap(), "--site", site]);
-    ex.extend(strings(&[
-        "--data",
-        data.to_str().unwrap(),
-        "--seq",
-        seq,
-        "--out",
-        exported.to_str().unwrap(),
-    ]));
-    let (rc, text) =
-        Proc::spawn(RECORDER, &ex, &out.join("export.log")).wait(Duration::from_secs(30));
-    assert_eq!(rc, 0, "export: see {}", out.display());
-    assert!(text.contains("106 frames"), "{text}");
-    let cfg = TrackerConfig::kitti();
-    let src = Sources::kitti(&data);
-    let s = load_sequence(&src, seq, &cfg).unwrap();
-    let direct = out.join("direct");
-    received_results(&s, &frames).write(&direct).unwrap();
-    let file = format!("{seq}.txt");
-    let (a, b) = (
-        std::fs::read(exported.join(&file)).unwrap(),
-        std::fs::read(direct.join(&file)).unwrap(),
-    );
-    assert!(!a.is_empty());
-    assert!(
-        a == b,
-        "the exported file differs from the subscriber's frames' file"
-    );
-    let net = evaluate_kitti(&data, &exported, &[seq.to_string()], &Class::ALL).unwrap();
-    let (off, _) = track_and_evaluate(&src, &[seq.to_string()], &cfg, &[]).unwrap();
-    common::assert_same(&net, &off);
-    // A window: the frames of the first 3 s only.
-    let until = frames[29].capture_ns.to_string();
-    let mut ex = strings(&[
-        "export",
-        "--db",
-        db.to_str().unwrap(),
-        "--site",
+    let r = Recorded {
+        rt,
+        sess,
+        frames,
         site,
-        "--until",
-        &until,
-    ]);
-    ex.extend(strings(&[
-        "--data",
-        data.to_str().unwrap(),
-        "--seq",
         seq,
-        "--out",
-        out.join("window").to_str().unwrap(),
-    ]));
-    let (rc, text) =
-        Proc::spawn(RECORDER, &ex, &out.join("export2.log")).wait(Duration::from_secs(30));
-    assert_eq!(rc, 0);
-    assert!(text.contains("30 frames"), "{text}");
-    rt.block_on(async { ztimeout!(sess.close()).ok() });
+        data,
+        db,
+        out,
+        rport,
+    };
+    r.publish_other_site();
+    r.check_frame_queries();
+    r.check_monitor();
+    r.check_track_history();
+    r.check_export();
+    r.rt.block_on(async { ztimeout!(r.sess.close()).ok() });
+}
+
+/// A KITTI sequence recorded beside a subscriber: the subscriber's frames, the test's session,
+/// the recorder's file and port.
+struct Recorded {
+    rt: tokio::runtime::Runtime,
+    sess: zenoh::Session,
+    frames: Vec<TrackFrame>,
+    site: &'static str,
+    seq: &'static str,
+    data: std::path::PathBuf,
+    db: std::path::PathBuf,
+    out: std::path::PathBuf,
+    rport: u16,
+}
+
+impl Recorded {
+    fn keys(&self) -> Keys {
+        Keys::new("eagermot", self.site)
+    }
+
+    /// The recorder's answer to `k`'s tracks with `p`.
+    fn ask(&self, k: &Keys, p: &str) -> eagermot::error::Result<Vec<TrackFrame>> {
+        self.rt
+            .block_on(async { ztimeout!(query_recorded(&self.sess, k, p, T)) })
+    }
+
+    /// A second site's three frames, published by the test itself; waits until the recorder
+    /// has committed all 109.
+    fn publish_other_site(&self) {
+        let (frames, sess) = (&self.frames, &self.sess);
+        let other = Keys::new("eagermot", "other");
+        self.rt.block_on(async {
+            for i in 0..3 {
+                let f = TrackFrame {
+                    site: "other".into(),
+                    step: i,
+                    ..frames[i as usize].clone()
+                };
+                ztimeout!(sess.put(other.tracks(), wire::encode(&f))).unwrap();
+            }
+            committed(sess, "recorder", 109).await;
+        });
+    }
+
+    /// Windows, the latest frame, classes, confirmed, score, area, sites: the reference
+    /// filtering of the subscriber's frames, and the tracker's own answers.
+    fn check_frame_queries(&self) {
+        let (rt, sess, frames, keys) = (&self.rt, &self.sess, &self.frames, self.keys());
+        let other = Keys::new("eagermot", "other");
+        let ask = |k: &Keys, p: &str| self.ask(k, p);
+        let mid = &frames[50].tracks[0];
+        let (t1, t2) = (frames[20].capture_ns, frames[60].capture_ns);
+        let near = format!("near={},{},8", mid.center[0], mid.center[1]);
+        for params in [
+            "since=0".to_string(),
+            format!("since={t1};until={t2}"),
+            format!("until={t1}"),
+            "since=0;class=pedestrian".into(),
+            "since=0;class=car;confirmed=true;min_score=2.5".into(),
+            format!("since=0;{near}"),
+        ] {
+            let want = reference(frames, &params);
+            assert_eq!(ask(&keys, &params).unwrap(), want, "{params}");
+            let tracker = rt.block_on(async { ztimeout!(query_tracks(sess, &keys, &params, T)) });
+            assert_eq!(tracker.unwrap(), want, "the tracker's answer to {params}");
+        }
+        let near_tracks: usize = reference(frames, &format!("since=0;{near}"))
+            .iter()
+            .map(|f| f.tracks.len())
+            .sum();
+        assert!(
+            near_tracks > 0 && near_tracks < frames.iter().map(|f| f.tracks.len()).sum::<usize>()
+        );
+        assert_eq!(
+            ask(&keys, "").unwrap(),
+            vec![frames[105].clone()],
+            "the latest frame"
+        );
+        // Sites: one, the other, every one.
+        assert_eq!(ask(&other, "since=0").unwrap().len(), 3);
+        let all = ask(&Keys::new("eagermot", "*"), "since=0").unwrap();
+        assert_eq!(all.len(), 109);
+        assert_eq!(
+            ask(&Keys::new("eagermot", "nosuch"), "since=0").unwrap(),
+            vec![]
+        );
+        // A bad parameter: an error reply, as from the tracker.
+        let e = ask(&keys, "since=0;colour=red").unwrap_err().to_string();
+        assert!(e.contains("unknown parameter \"colour\""), "{e}");
+    }
+
+    /// `eagermot-monitor --once --recorder`: its history, and its status.
+    fn check_monitor(&self) {
+        let (frames, site, out, rport) = (&self.frames, self.site, &self.out, self.rport);
+        let t1 = frames[20].capture_ns;
+        let monitor = |extra: &[&str]| {
+            let mut m = zenoh_flags(site, None, &[rport]);
+            m.extend(strings(&["--once", "--json", "--recorder"]));
+            m.extend(strings(extra));
+            let (rc, json) =
+                Proc::spawn(MONITOR, &m, &out.join("monitor.log")).wait(Duration::from_secs(30));
+            assert_eq!(rc, 0, "monitor {extra:?}: see {}", out.display());
+            json
+        };
+        // (A short window: the test reads the monitor's output only when it has exited.)
+        let few = format!("since={t1};until={}", frames[22].capture_ns);
+        let answered: Vec<TrackFrame> = serde_json::from_str(&monitor(&["--query", &few])).unwrap();
+        assert_eq!(
+            answered,
+            frames[20..23],
+            "eagermot-monitor --once --recorder"
+        );
+        let st: Vec<RecorderStatus> = serde_json::from_str(&monitor(&["--status"])).unwrap();
+        assert_eq!(st.len(), 1);
+        assert_eq!(
+            (st[0].name.as_str(), st[0].frames.get(site)),
+            ("recorder", Some(&106))
+        );
+    }
+
+    /// One track's history: the reference, and the tracker's own answer; windowed; every
+    /// track of the latest frame.
+    fn check_track_history(&self) {
+        let (rt, sess, frames, keys) = (&self.rt, &self.sess, &self.frames, self.keys());
+        let (mid, t1, t2) = (
+            &frames[50].tracks[0],
+            frames[20].capture_ns,
+            frames[60].capture_ns,
+        );
+        let id = mid.id;
+        let want: Vec<(u64, TrackMsg)> = frames
+            .iter()
+            .filter_map(|f| {
+                f.tracks
+                    .iter()
+                    .find(|t| t.id == id)
+                    .map(|t| (f.capture_ns, t.clone()))
+            })
+            .collect();
+        assert!(want.len() > 5);
+        rt.block_on(async {
+            let rec = histories(sess, &keys.recorded_track(&id.to_string())).await;
+            let trk = histories(sess, &keys.track(&id.to_string())).await;
+            assert_eq!(rec.len(), 1);
+            assert_eq!(rec[0].entries, want);
+            assert_eq!(rec, trk, "the tracker's history of track {id}");
+            let windowed = histories(
+                sess,
+                &format!(
+                    "{}?since={t1};until={t2}",
+                    keys.recorded_track(&id.to_string())
+                ),
+            )
+            .await;
+            let in_window = want.iter().filter(|e| e.0 >= t1 && e.0 <= t2).count();
+            assert_eq!(
+                windowed.iter().map(|h| h.entries.len()).sum::<usize>(),
+                in_window
+            );
+            let latest = histories(sess, &keys.recorded_track("*")).await;
+            assert_eq!(
+                latest.len(),
+                frames[105].tracks.len(),
+                "a history per track of the latest frame"
+            );
+        });
+    }
+
+    /// Export: the subscriber's frames' result file, and the offline numbers; a window.
+    fn check_export(&self) {
+        let (frames, site, seq) = (&self.frames, self.site, self.seq);
+        let (data, db, out) = (&self.data, &self.db, &self.out);
+        let exported = out.join("exported");
+        let mut ex = strings(&["export", "--db", db.to_str().unwrap(), "--site", site]);
+        ex.extend(strings(&[
+            "--data",
+            data.to_str().unwrap(),
+            "--seq",
+            seq,
+            "--out",
+            exported.to_str().unwrap(),
+        ]));
+        let (rc, text) =
+            Proc::spawn(RECORDER, &ex, &out.join("export.log")).wait(Duration::from_secs(30));
+        assert_eq!(rc, 0, "export: see {}", out.display());
+        assert!(text.contains("106 frames"), "{text}");
+        let cfg = TrackerConfig::kitti();
+        let src = Sources::kitti(data);
+        let s = load_sequence(&src, seq, &cfg).unwrap();
+        let direct = out.join("direct");
+        received_results(&s, frames).write(&direct).unwrap();
+        let file = format!("{seq}.txt");
+        let (a, b) = (
+            std::fs::read(exported.join(&file)).unwrap(),
+            std::fs::read(direct.join(&file)).unwrap(),
+        );
+        assert!(!a.is_empty());
+        assert!(
+            a == b,
+            "the exported file differs from the subscriber's frames' file"
+        );
+        let net = evaluate_kitti(data, &exported, &[seq.to_string()], &Class::ALL).unwrap();
+        let (off, _) = track_and_evaluate(&src, &[seq.to_string()], &cfg, &[]).unwrap();
+        common::assert_same(&net, &off);
+        // A window: the frames of the first 3 s only.
+        let until = frames[29].capture_ns.to_string();
+        let mut ex = strings(&[
+            "export",
+            "--db",
+            db.to_str().unwrap(),
+            "--site",
+            site,
+            "--until",
+            &until,
+        ]);
+        ex.extend(strings(&[
+            "--data",
+            data.to_str().unwrap(),
+            "--seq",
+            seq,
+            "--out",
+            out.join("window").to_str().unwrap(),
+        ]));
+        let (rc, text) =
+            Proc::spawn(RECORDER, &ex, &out.join("export2.log")).wait(Duration::from_secs(30));
+        assert_eq!(rc, 0);
+        assert!(text.contains("30 frames"), "{text}");
+    }
 }
 
 /// A synthetic frame of site `ret` with one track.
