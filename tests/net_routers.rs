@@ -7,7 +7,8 @@
 //!   tracker's, and its status and history queries reach every site;
 //! - a router restarting (a site's, or the cloud's) costs the frames of its outage and no more:
 //!   the sessions reconnect by themselves, nothing stalls, and the tracker's history, asked
-//!   through the routers afterwards, holds the frames the monitor missed.
+//!   through the routers afterwards, holds the frames the monitor missed;
+//! - a tracker restarting behind its router publishes again within a second, under new ids.
 //!
 //! `cargo nextest run --test net_routers --no-capture` prints the measured outage costs.
 
@@ -133,16 +134,15 @@ impl Site {
     /// The tracker (ids from 1, a camera deadline of 1 s so that load does not make a camera
     /// batch miss its sweep).
     fn tracker(&self) -> Proc {
+        self.tracker_with(&["--first-track-id", "1"], "tracker")
+    }
+
+    /// The tracker with `extra` flags, logging to `<site>-<log>.log`.
+    fn tracker_with(&self, extra: &[&str], log: &str) -> Proc {
         let mut a = client_of(&self.name, self.router);
-        a.extend(strings(&[
-            "--first-track-id",
-            "1",
-            "--deadline-ms",
-            "1000",
-            "--run-for-s",
-            "120",
-        ]));
-        let log = self.out.join(format!("{}-tracker.log", self.name));
+        a.extend(strings(&["--deadline-ms", "1000", "--run-for-s", "120"]));
+        a.extend(strings(extra));
+        let log = self.out.join(format!("{}-{log}.log", self.name));
         Proc::spawn(TRACKER, &a, &log)
     }
 
@@ -357,4 +357,63 @@ fn a_site_router_restarting_costs_the_frames_of_its_outage() {
 #[test]
 fn the_cloud_router_restarting_costs_the_frames_of_its_outage() {
     router_restarted(Restarted::Cloud);
+}
+
+/// A site's tracker killed after 25 frames of a real-time replay of 0017 and started again
+/// 1.5 s later, behind the site's router (issue 14 item 4): the sensors stay connected to the
+/// router, so the new tracker publishes within a second of starting (its sensors publish every
+/// 100 ms); its run is the core tracker's from its first frame on, and its ids (from its start
+/// time, docs/wire.md §3.5) are all above the old run's.
+#[test]
+fn a_tracker_restarted_behind_its_router_resumes_within_a_second() {
+    let Some(data) = common::kitti_data() else {
+        return;
+    };
+    let out = common::temp_dir("routers-tracker-restart");
+    let (pc, pr) = (free_port(), free_port());
+    let _cloud = router(pc, &[], &out.join("cloud.log"));
+    let _site_router = router(pr, &[pc], &out.join("router.log"));
+    let ops = Ops::connect(pc);
+    let site = Site::new(&data, "trk", "0017", pr, &out);
+    let mut tracker = site.tracker_with(&[], "tracker1");
+    ops.wait_sites(&["trk"]);
+    let epoch = (wall_ns() / 1_000_000_000 + 4) * 1_000_000_000;
+    let (cam, lidar) = site.replays(&strings(&["--epoch-ns", &epoch.to_string()]));
+    assert!(ops.wait_frames("trk", 25, Duration::from_secs(30)));
+    tracker.kill();
+    let run1 = ops.frames_of("trk");
+    std::thread::sleep(Duration::from_millis(1500));
+    let t_restart = wall_ns();
+    let _tracker2 = site.tracker_with(&[], "tracker2");
+    site.finish(cam, lidar);
+    std::thread::sleep(Duration::from_millis(500));
+    let hist = ops.history("trk");
+    assert_eq!(
+        hist[0].step, 0,
+        "the new tracker's history holds its whole run"
+    );
+    let cfg = TrackerConfig::kitti();
+    assert_run_matches(&site.seq, &cfg, &run1, epoch, "first run");
+    assert_run_matches(&site.seq, &cfg, &hist, epoch, "second run");
+    assert_clean_from(
+        &declared(&hist, epoch),
+        &hist,
+        hist[0].capture_ns,
+        "second run",
+    );
+    let resumed = (hist[0].capture_ns as f64 - t_restart as f64) / 1e9;
+    let ids = |r: &[TrackFrame]| -> Vec<u64> {
+        r.iter()
+            .flat_map(|f| f.tracks.iter().map(|t| t.id))
+            .collect()
+    };
+    let (max1, min2) = (ids(&run1).into_iter().max(), ids(&hist).into_iter().min());
+    eprintln!(
+        "trk: the new tracker's first frame {resumed:.2} s after its start; ids ..{max1:?} then {min2:?}.."
+    );
+    assert!(resumed < 1.0, "resumed {resumed:.2} s after the restart");
+    assert!(
+        max1.is_some() && min2 > max1,
+        "new ids above the old: {max1:?} {min2:?}"
+    );
 }
