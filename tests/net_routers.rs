@@ -5,9 +5,10 @@
 //!
 //! - a monitor two routers away receives every track frame of every site, exactly the core
 //!   tracker's, and its status and history queries reach every site;
-//! - a router restarting (a site's, or the cloud's) costs the frames of its outage and no more:
-//!   the sessions reconnect by themselves, nothing stalls, and the tracker's history, asked
-//!   through the routers afterwards, holds the frames the monitor missed;
+//! - a router restarting (a site's, or the cloud's) costs the frames of its outage and at most
+//!   a second more (the clients' retry): the sessions reconnect by themselves, nothing stalls,
+//!   and the tracker's history, asked through the routers afterwards, holds the frames the
+//!   monitor missed;
 //! - a tracker restarting behind its router publishes again within a second, under new ids.
 //!
 //! `cargo nextest run --test net_routers --no-capture` prints the measured outage costs.
