@@ -440,12 +440,14 @@ impl Recorded {
             assert_eq!(rc, 0, "monitor {extra:?}: see {}", out.display());
             json
         };
-        // (A short window: the test reads the monitor's output only when it has exited.)
-        let few = format!("since={t1};until={}", frames[22].capture_ns);
-        let answered: Vec<TrackFrame> = serde_json::from_str(&monitor(&["--query", &few])).unwrap();
+        // 41 frames: more JSON than a pipe holds (the monitor must not block on its output).
+        let window = format!("since={t1};until={}", frames[60].capture_ns);
+        let json = monitor(&["--query", &window]);
+        assert!(json.len() > 64 * 1024, "{} bytes", json.len());
+        let answered: Vec<TrackFrame> = serde_json::from_str(&json).unwrap();
         assert_eq!(
             answered,
-            frames[20..23],
+            frames[20..61],
             "eagermot-monitor --once --recorder"
         );
         let st: Vec<RecorderStatus> = serde_json::from_str(&monitor(&["--status"])).unwrap();

@@ -56,18 +56,23 @@ impl Proc {
     }
 
     /// Waits for the process to exit by itself within `timeout`; returns its exit code and
-    /// stdout. Kills it and panics on a time-out.
+    /// stdout (read while it runs, so that a child writing more than a pipe holds does not
+    /// block). Kills it and panics on a time-out.
     pub fn wait(mut self, timeout: Duration) -> (i32, String) {
+        let reader = self.child.stdout.take().map(|mut o| {
+            std::thread::spawn(move || {
+                use std::io::Read;
+                let mut s = String::new();
+                let _ = o.read_to_string(&mut s);
+                s
+            })
+        });
         let t0 = Instant::now();
         loop {
             match self.child.try_wait() {
                 Ok(Some(status)) => {
-                    let mut s = String::new();
-                    if let Some(mut o) = self.child.stdout.take() {
-                        use std::io::Read;
-                        let _ = o.read_to_string(&mut s);
-                    }
-                    return (status.code().unwrap_or(-1), s);
+                    let out = reader.and_then(|r| r.join().ok()).unwrap_or_default();
+                    return (status.code().unwrap_or(-1), out);
                 }
                 Ok(None) if t0.elapsed() < timeout => std::thread::sleep(Duration::from_millis(20)),
                 _ => {
