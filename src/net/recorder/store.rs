@@ -147,6 +147,13 @@ impl Window {
     }
 }
 
+/// This host's clock, ns since the Unix epoch (as a capture time is stored).
+fn now_ns() -> i64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| i64::try_from(d.as_nanos()).unwrap_or(i64::MAX))
+}
+
 /// What the retention keeps: frames whose capture time is within `max_age_ns` of the newest
 /// stored one, and at most `max_frames` frames (the newest). `None`: no such limit.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
@@ -303,6 +310,9 @@ impl Store {
                 .query_row("SELECT MAX(capture_ns) FROM frames", [], |r| r.get(0))
                 .at(&path)?;
             if let Some(newest) = newest {
+                // Not beyond this host's clock: one frame stamped far ahead does not make
+                // every other frame old.
+                let newest = newest.min(now_ns());
                 let cutoff = newest.saturating_sub(i64::try_from(age).unwrap_or(i64::MAX));
                 tx.execute(
                     "DELETE FROM track_frames WHERE frame IN \
@@ -683,6 +693,30 @@ mod tests {
             .unwrap();
         assert_eq!(tracks, 3, "track rows go with their frames");
         assert_eq!(s.retain(&Retention::default()).unwrap(), 0);
+    }
+
+    #[test]
+    fn a_frame_stamped_far_ahead_does_not_age_the_others() {
+        let db = temp_db("retention-future");
+        let mut s = Store::open(&db).unwrap();
+        let now = now_ns() as u64;
+        let day = 86_400_000_000_000;
+        let rows = [
+            row("a", now - 2 * day, &[1]),
+            row("a", now - 1_000_000_000, &[2]),
+            row("a", now + 10 * day, &[3]),
+        ];
+        s.insert(&rows).unwrap();
+        let hour = Retention {
+            max_age_ns: Some(3_600_000_000_000),
+            max_frames: None,
+        };
+        assert_eq!(
+            s.retain(&hour).unwrap(),
+            1,
+            "only the two-day-old frame goes"
+        );
+        assert_eq!(captures(&s, "a"), vec![now - 1_000_000_000, now + 10 * day]);
     }
 
     /// With a retention, the file stops growing: pages freed by the deletes are reused or
