@@ -115,6 +115,10 @@ fn measure<M: Message + PartialEq + std::fmt::Debug>(what: &str, m: &M, n: usize
 }
 
 fn main() {
+    // A test runner listing the targets (`cargo nextest run --all-targets`): no tests here.
+    if std::env::args().any(|a| a == "--list") {
+        return;
+    }
     let n: usize = std::env::var("EAGERMOT_BENCH_CODEC_N")
         .ok()
         .and_then(|s| s.parse().ok())

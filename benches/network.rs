@@ -103,6 +103,10 @@ fn run(
 }
 
 fn main() {
+    // A test runner listing the targets (`cargo nextest run --all-targets`): no tests here.
+    if std::env::args().any(|a| a == "--list") {
+        return;
+    }
     let data = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/data/kitti");
     if !data.is_dir() {
         eprintln!("no KITTI data at {}", data.display());

@@ -20,6 +20,10 @@ fn env_or(name: &str, default: &str) -> String {
 }
 
 fn main() {
+    // A test runner listing the targets (`cargo nextest run --all-targets`): no tests here.
+    if std::env::args().any(|a| a == "--list") {
+        return;
+    }
     let sites: Vec<usize> = env_or("EAGERMOT_SCALE_SITES", "1,10,50,100")
         .split(',')
         .map(|s| {

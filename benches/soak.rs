@@ -14,6 +14,10 @@ use std::process::{Command, Stdio};
 use std::time::Duration;
 
 fn main() {
+    // A test runner listing the targets (`cargo nextest run --all-targets`): no tests here.
+    if std::env::args().any(|a| a == "--list") {
+        return;
+    }
     let steps: u64 = std::env::var("EAGERMOT_SOAK_STEPS")
         .ok()
         .and_then(|s| s.parse().ok())

@@ -115,6 +115,10 @@ fn crowd(repeat: usize) {
 }
 
 fn main() {
+    // A test runner listing the targets (`cargo nextest run --all-targets`): no tests here.
+    if std::env::args().any(|a| a == "--list") {
+        return;
+    }
     let repeat: usize = std::env::var("EAGERMOT_BENCH_REPEAT")
         .ok()
         .and_then(|v| v.parse().ok())
