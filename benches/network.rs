@@ -15,7 +15,7 @@ use eagermot::app::offline::kitti::track_and_evaluate;
 use eagermot::dataset::kitti::{Sources, load_sequence};
 use eagermot::eval::{Class, evaluate_kitti};
 use eagermot::net::Keys;
-use eagermot::net::monitor::{Recorder, query_status};
+use eagermot::net::monitor::{FrameCollector, query_status};
 use eagermot::tracking::config::TrackerConfig;
 use net::*;
 use std::path::PathBuf;
@@ -42,7 +42,7 @@ fn run(
     let rt = runtime();
     let (sess, rec) = rt.block_on(async {
         let s = session(&site, port).await;
-        let r = Recorder::start(&s, &Keys::new("eagermot", site.clone()))
+        let r = FrameCollector::start(&s, &Keys::new("eagermot", site.clone()))
             .await
             .expect("recorder");
         (s, r)

@@ -5,8 +5,8 @@ use clap::Parser;
 use eagermot::app::node::init_logging;
 use eagermot::net::ZenohArgs;
 use eagermot::net::monitor::{
-    Recorder, format_recorder_status, format_status, format_tracks, missing_steps, query_recorded,
-    query_recorder_status, query_status, query_tracks,
+    FrameCollector, format_recorder_status, format_status, format_tracks, missing_steps,
+    query_recorded, query_recorder_status, query_status, query_tracks,
 };
 use std::time::{Duration, Instant};
 
@@ -124,7 +124,7 @@ async fn main() -> anyhow::Result<()> {
         }
     } else {
         let stall = Duration::from_secs_f64(a.stall_s.clamp(0.0, 3600.0));
-        let rec = Recorder::start_stalling(&session, &keys, stall).await?;
+        let rec = FrameCollector::start_stalling(&session, &keys, stall).await?;
         let t0 = Instant::now();
         let mut shown = 0;
         loop {

@@ -21,7 +21,7 @@ mod faults;
 use common::net::*;
 use eagermot::dataset::kitti::{Sequence, Sources, load_sequence};
 use eagermot::net::Keys;
-use eagermot::net::monitor::{Recorder, query_status, query_tracks};
+use eagermot::net::monitor::{FrameCollector, query_status, query_tracks};
 use eagermot::net::wire::{Status, TrackFrame};
 use eagermot::tracking::config::TrackerConfig;
 use faults::*;
@@ -42,7 +42,7 @@ struct Site {
     tracker: Option<Proc>,
     tracker_flags: Vec<String>,
     sess: zenoh::Session,
-    rec: Recorder,
+    rec: FrameCollector,
     epoch: u64,
     /// Zenoh flags every node of the site gets besides its endpoints.
     zenoh_extra: Vec<String>,
@@ -84,7 +84,7 @@ impl Site {
             let mut args = eagermot::net::ZenohArgs::loopback(name, vec![], vec![endpoint(port)]);
             args.cfg = zenoh_extra.chunks(2).map(|c| c[1].clone()).collect();
             let s = ztimeout!(args.open()).unwrap();
-            let r = ztimeout!(Recorder::start(&s, &Keys::new("eagermot", name))).unwrap();
+            let r = ztimeout!(FrameCollector::start(&s, &Keys::new("eagermot", name))).unwrap();
             (s, r)
         });
         Some(Site {

@@ -11,7 +11,7 @@ use eagermot::app::offline::kitti::track_and_evaluate;
 use eagermot::dataset::kitti::{Sources, load_sequence, split};
 use eagermot::eval::{Class, evaluate_kitti};
 use eagermot::net::Keys;
-use eagermot::net::monitor::Recorder;
+use eagermot::net::monitor::FrameCollector;
 use eagermot::tracking::config::TrackerConfig;
 use std::time::Duration;
 
@@ -26,8 +26,11 @@ fn replay_lockstep(
     let (tracker, port) = lockstep_tracker(&site, &logs.join(format!("{seq}-tracker.log")));
     let rec = rt.block_on(async {
         let s = session(&site, port).await;
-        let r =
-            ztimeout!(Recorder::start(&s, &Keys::new("eagermot", site.clone()))).expect("recorder");
+        let r = ztimeout!(FrameCollector::start(
+            &s,
+            &Keys::new("eagermot", site.clone())
+        ))
+        .expect("recorder");
         (s, r)
     });
     let mut common = zenoh_flags(&site, None, &[port]);

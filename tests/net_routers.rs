@@ -20,7 +20,7 @@ mod faults;
 use common::net::*;
 use eagermot::app::replay::LOCKSTEP_EPOCH_NS;
 use eagermot::dataset::kitti::{Sequence, Sources, load_sequence};
-use eagermot::net::monitor::{Recorder, query_status, query_tracks};
+use eagermot::net::monitor::{FrameCollector, query_status, query_tracks};
 use eagermot::net::wire::{Status, TrackFrame};
 use eagermot::net::{Keys, ZenohArgs};
 use eagermot::tracking::config::TrackerConfig;
@@ -32,7 +32,7 @@ use std::time::Duration;
 struct Ops {
     rt: tokio::runtime::Runtime,
     sess: zenoh::Session,
-    rec: Recorder,
+    rec: FrameCollector,
 }
 
 impl Ops {
@@ -42,7 +42,8 @@ impl Ops {
             let mut args = ZenohArgs::loopback("*", vec![], vec![endpoint(cloud)]);
             args.config = Some(zenoh_config("client.json5").into());
             let s = ztimeout!(args.open()).expect("operations centre session");
-            let r = ztimeout!(Recorder::start(&s, &Keys::new("eagermot", "*"))).expect("recorder");
+            let r = ztimeout!(FrameCollector::start(&s, &Keys::new("eagermot", "*")))
+                .expect("recorder");
             (s, r)
         });
         Ops { rt, sess, rec }

@@ -17,7 +17,7 @@ use eagermot::dataset::sim::{Dataset, DatasetWriter, Sim, SimConfig, read_datase
 use eagermot::eval::Class;
 use eagermot::eval::Report;
 use eagermot::net::Keys;
-use eagermot::net::monitor::Recorder;
+use eagermot::net::monitor::FrameCollector;
 use eagermot::tracking::config::TrackerConfig;
 use eagermot::tracking::rig::Rig;
 use std::path::{Path, PathBuf};
@@ -64,7 +64,8 @@ fn run_nodes(
     let (tracker, port) = tracker_with(site, tracker_flags, &logs.join("tracker.log"));
     let (session, rec) = rt.block_on(async {
         let s = session(site, port).await;
-        let r = ztimeout!(Recorder::start(&s, &Keys::new("eagermot", site))).expect("recorder");
+        let r =
+            ztimeout!(FrameCollector::start(&s, &Keys::new("eagermot", site))).expect("recorder");
         (s, r)
     });
     let mut common = zenoh_flags(site, None, &[port]);

@@ -9,7 +9,7 @@ use eagermot::app::offline::kitti::track_and_evaluate;
 use eagermot::dataset::kitti::{Sources, load_sequence};
 use eagermot::eval::{Class, Report, evaluate_kitti};
 use eagermot::net::Keys;
-use eagermot::net::monitor::{Recorder, query_status};
+use eagermot::net::monitor::{FrameCollector, query_status};
 use eagermot::net::wire::{
     self, Box2DMsg, Box3DMsg, Boxes2DBatch, Boxes3DBatch, Pose, Status, TrackFrame,
 };
@@ -107,7 +107,7 @@ fn real_time_with_offset_jitter_and_two_sites() {
     let b = start_tracker("rt_b", &out, &["--deadline-ms", "10000"]);
     let (sess, rec) = rt.block_on(async {
         let s = session("rt_a", a.port).await;
-        let r = ztimeout!(Recorder::start(&s, &Keys::new("eagermot", "rt_a"))).unwrap();
+        let r = ztimeout!(FrameCollector::start(&s, &Keys::new("eagermot", "rt_a"))).unwrap();
         (s, r)
     });
     // Frame 0 well after the nodes are up, even on a loaded machine: a camera that reaches its
@@ -250,7 +250,7 @@ fn bad_network_input_is_counted_and_changes_nothing() {
     let keys = Keys::new("eagermot", "bad");
     let (sess, rec) = rt.block_on(async {
         let x = session("bad", s.port).await;
-        let r = ztimeout!(Recorder::start(&x, &keys)).unwrap();
+        let r = ztimeout!(FrameCollector::start(&x, &keys)).unwrap();
         (x, r)
     });
     let cam = Proc::spawn(
@@ -468,7 +468,7 @@ fn camera_killed_and_restarted() {
     let keys = Keys::new("eagermot", "kill");
     let (sess, rec) = rt.block_on(async {
         let x = session("kill", s.port).await;
-        let r = ztimeout!(Recorder::start(&x, &keys)).unwrap();
+        let r = ztimeout!(FrameCollector::start(&x, &keys)).unwrap();
         (x, r)
     });
     let epoch = (now_ns() / 1_000_000_000 + 8) * 1_000_000_000;

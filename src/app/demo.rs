@@ -12,7 +12,7 @@ use crate::dataset::kitti::{Sources, load_sequence};
 use crate::error::{Error, Result};
 use crate::eval::{Class, Report, evaluate_sequences};
 use crate::net::args::ZenohArgs;
-use crate::net::monitor::{Recorder, format_status, query_status};
+use crate::net::monitor::{FrameCollector, format_status, query_status};
 use crate::net::service::{ServiceConfig, TrackerService};
 use crate::net::wire::Status;
 use indicatif::{ProgressBar, ProgressStyle};
@@ -221,7 +221,7 @@ pub async fn run_demo(o: &DemoOptions, work: &Path) -> Result<DemoReport> {
     let tracker_session = tracker_args.open().await?;
     let tracker = TrackerService::start(tracker_session.clone(), keys.clone(), scfg).await?;
     let monitor = peer().open().await?;
-    let recorder = Recorder::start(&monitor, &keys).await?;
+    let recorder = FrameCollector::start(&monitor, &keys).await?;
     let mut camera_sessions = Vec::with_capacity(cameras.len());
     for _ in &cameras {
         camera_sessions.push(peer().open().await?);

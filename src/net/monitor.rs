@@ -213,12 +213,12 @@ pub fn format_status(st: &[Status]) -> String {
 }
 
 /// Collects the track frames published on `<prefix>/<site>/tracks` while it lives.
-pub struct Recorder {
+pub struct FrameCollector {
     frames: std::sync::Arc<std::sync::Mutex<Vec<TrackFrame>>>,
     _sub: zenoh::pubsub::Subscriber<()>,
 }
 
-impl Recorder {
+impl FrameCollector {
     pub async fn start(session: &zenoh::Session, keys: &Keys) -> Result<Self> {
         Self::start_stalling(session, keys, Duration::ZERO).await
     }
