@@ -9,20 +9,14 @@ use eagermot::app::offline::kitti::track_and_evaluate;
 use eagermot::dataset::kitti::{Sources, load_sequence};
 use eagermot::eval::{Class, Report, evaluate_kitti};
 use eagermot::net::Keys;
+use eagermot::net::clock::wall_ns as now_ns;
 use eagermot::net::monitor::{FrameCollector, query_status};
 use eagermot::net::wire::{
     self, Box2DMsg, Box3DMsg, Boxes2DBatch, Boxes3DBatch, Pose, Status, TrackFrame,
 };
 use eagermot::tracking::config::TrackerConfig;
 use std::path::Path;
-use std::time::{Duration, SystemTime, UNIX_EPOCH};
-
-fn now_ns() -> u64 {
-    SystemTime::now()
-        .duration_since(UNIX_EPOCH)
-        .unwrap()
-        .as_nanos() as u64
-}
+use std::time::Duration;
 
 fn samota(r: &Report, c: Class) -> f64 {
     100.0

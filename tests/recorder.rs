@@ -19,6 +19,7 @@ use common::net::*;
 use eagermot::app::offline::kitti::{received_results, track_and_evaluate};
 use eagermot::dataset::kitti::{Sources, load_sequence};
 use eagermot::eval::{Class, evaluate_kitti};
+use eagermot::net::clock::wall_ns;
 use eagermot::net::monitor::{query_recorded, query_recorder_status, query_tracks};
 use eagermot::net::query::TrackQuery;
 use eagermot::net::wire::{
@@ -28,17 +29,10 @@ use eagermot::net::{Keys, ZenohArgs};
 use eagermot::tracking::config::TrackerConfig;
 use std::path::Path;
 use std::sync::{Arc, Mutex};
-use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+use std::time::{Duration, Instant};
 
 const RECORDER: &str = env!("CARGO_BIN_EXE_eagermot-recorder");
 const T: Duration = Duration::from_secs(3);
-
-fn wall_ns() -> u64 {
-    SystemTime::now()
-        .duration_since(UNIX_EPOCH)
-        .unwrap()
-        .as_nanos() as u64
-}
 
 /// A recorder process of `site` listening on `listen`, connected to `connect`.
 fn spawn_recorder(

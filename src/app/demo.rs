@@ -296,10 +296,7 @@ pub async fn run_demo(o: &DemoOptions, work: &Path) -> Result<DemoReport> {
 /// The replay options shared by the demo's LiDAR and cameras: lock-step, or real time from an
 /// epoch 3 s ahead (so that every replay is up before its first frame).
 fn replay_options(o: &DemoOptions) -> ReplayOptions {
-    let now = std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .unwrap_or_default()
-        .as_nanos() as u64;
+    let now = crate::net::clock::wall_ns();
     ReplayOptions {
         lockstep: o.lockstep,
         rate_hz: o.rate_hz,

@@ -4,6 +4,7 @@
 //! a networked run is exactly reproducible.
 
 use crate::error::{Error, Result};
+use crate::net::clock::wall_ns;
 use crate::net::convert::{box2d_msg, box3d_msg};
 use crate::net::keys::Keys;
 use crate::net::monitor::query_status;
@@ -11,7 +12,7 @@ use crate::net::publish::{CameraPublisher, LidarPublisher};
 use crate::net::wire::{self, Box2DMsg, Box3DMsg, Limits, Pose, TrackFrame};
 use crate::tracking::geometry::Camera;
 use crate::tracking::tracker::FrameInput;
-use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+use std::time::{Duration, Instant};
 use tokio::sync::mpsc;
 
 /// How a replay is paced.
@@ -129,12 +130,6 @@ fn epoch(o: &ReplayOptions) -> u64 {
 pub struct ReplayStats {
     pub frames: u64,
     pub boxes: u64,
-}
-
-fn wall_ns() -> u64 {
-    SystemTime::now()
-        .duration_since(UNIX_EPOCH)
-        .map_or(0, |d| d.as_nanos().min(u128::from(u64::MAX)) as u64)
 }
 
 /// A small deterministic generator (xorshift64*), for jitter.

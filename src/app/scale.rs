@@ -15,6 +15,7 @@ use crate::app::sensors::{Sensors, Sessions};
 use crate::dataset::sim::{Sim, SimConfig};
 use crate::error::{Error, Result};
 use crate::net::ZenohArgs;
+use crate::net::clock::wall_ns;
 use crate::net::keys::Keys;
 use crate::net::monitor::query_status;
 use crate::net::wire::{self, Box2DMsg, Box3DMsg, Limits, Pose, Status, TrackFrame};
@@ -25,7 +26,7 @@ use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::sync::{Arc, Mutex};
-use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+use std::time::{Duration, Instant};
 
 const PERIOD_NS: u64 = 100_000_000;
 
@@ -125,12 +126,6 @@ struct Scene {
     lidar: String,
     cameras: Vec<Camera>,
     steps: Vec<Step>,
-}
-
-fn wall_ns() -> u64 {
-    SystemTime::now()
-        .duration_since(UNIX_EPOCH)
-        .map_or(0, |d| d.as_nanos().min(u128::from(u64::MAX)) as u64)
 }
 
 /// Simulates `frames` frames of `preset` (seed `seed`) on the surround rig.

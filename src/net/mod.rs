@@ -3,6 +3,7 @@
 //! publishers for users' own detectors, monitors and queries, and the flags every node shares.
 
 pub mod args;
+pub mod clock;
 pub mod convert;
 pub mod keys;
 pub mod monitor;

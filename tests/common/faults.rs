@@ -5,6 +5,7 @@
 #![allow(dead_code)]
 
 use eagermot::dataset::kitti::sequence::Sequence;
+pub use eagermot::net::clock::wall_ns;
 use eagermot::net::convert::{
     box2d_msg, box3d_msg, calib_from_camera, camera_from_calib, detection2d, detection3d, track_msg,
 };
@@ -16,17 +17,10 @@ use std::net::{Shutdown, TcpListener, TcpStream};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
-use std::time::{Duration, SystemTime, UNIX_EPOCH};
+use std::time::Duration;
 
 /// The replays' frame period at 10 Hz.
 pub const PERIOD_NS: u64 = 100_000_000;
-
-pub fn wall_ns() -> u64 {
-    SystemTime::now()
-        .duration_since(UNIX_EPOCH)
-        .unwrap()
-        .as_nanos() as u64
-}
 
 /// A TCP forwarder `127.0.0.1:port` → `127.0.0.1:target`, in threads of the test. `cut`
 /// closes every forwarded connection and refuses new ones (accepted and closed at once) until

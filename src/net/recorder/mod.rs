@@ -20,6 +20,7 @@ pub use store::{
 };
 
 use crate::error::{Error, Result};
+use crate::net::clock::wall_ns;
 use crate::net::keys::Keys;
 use crate::net::ratelog::RateLimitedLog;
 use crate::net::wire::{self, Limits, TrackFrame};
@@ -28,18 +29,11 @@ use std::path::Path;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::mpsc::{SyncSender, TrySendError};
 use std::sync::{Arc, Mutex};
-use std::time::{Instant, SystemTime, UNIX_EPOCH};
+use std::time::Instant;
 use writer::ToWriter;
 
 /// Frames waiting for the writer at most; more are dropped and counted (`queue_full`).
 const QUEUE: usize = 4096;
-
-/// The host's wall clock, ns since the epoch.
-fn wall_ns() -> u64 {
-    SystemTime::now()
-        .duration_since(UNIX_EPOCH)
-        .map_or(0, |d| d.as_nanos().min(u128::from(u64::MAX)) as u64)
-}
 
 /// What the subscription, the writer and the status share: counts since the start, and the
 /// refused messages by kind (logged at a bounded rate).

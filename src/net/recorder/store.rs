@@ -147,11 +147,9 @@ impl Window {
     }
 }
 
-/// This host's clock, ns since the Unix epoch (as a capture time is stored).
+/// This host's clock, ns since the Unix epoch, as a capture time is stored.
 fn now_ns() -> i64 {
-    std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map_or(0, |d| i64::try_from(d.as_nanos()).unwrap_or(i64::MAX))
+    i64::try_from(crate::net::clock::wall_ns()).unwrap_or(i64::MAX)
 }
 
 /// What the retention keeps: frames whose capture time is within `max_age_ns` of the newest

@@ -3,6 +3,7 @@
 
 use super::config::ServiceConfig;
 use super::limits::{CALIB_RETRY, MAX_LATENCIES, MAX_SENSOR_NAMES};
+pub use crate::net::clock::wall_ns;
 use crate::net::convert::track_msg;
 use crate::net::keys::Keys;
 use crate::net::query::History;
@@ -18,14 +19,7 @@ use nalgebra::Matrix4;
 use std::collections::{BTreeMap, HashMap, HashSet, VecDeque};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
-use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
-
-/// The host's wall clock, ns since the epoch.
-pub fn wall_ns() -> u64 {
-    SystemTime::now()
-        .duration_since(UNIX_EPOCH)
-        .map_or(0, |d| d.as_nanos().min(u128::from(u64::MAX)) as u64)
-}
+use std::time::{Duration, Instant};
 
 /// A decoded sweep.
 #[derive(Debug, Clone)]
