@@ -83,6 +83,20 @@ fn write_sim(
     Ok(())
 }
 
+/// Prints a query's answer: as JSON, or as the readable table `table` makes of it.
+fn print_answer<T: serde::Serialize>(
+    json: bool,
+    answer: &[T],
+    table: impl Fn(&[T]) -> String,
+) -> anyhow::Result<()> {
+    if json {
+        println!("{}", serde_json::to_string_pretty(answer)?);
+    } else {
+        print!("{}", table(answer));
+    }
+    Ok(())
+}
+
 #[tokio::main(flavor = "multi_thread", worker_threads = 2)]
 async fn main() -> anyhow::Result<()> {
     init_logging();
@@ -90,36 +104,23 @@ async fn main() -> anyhow::Result<()> {
     let session = a.zenoh.open().await?;
     let keys = a.zenoh.keys();
     let timeout = Duration::from_secs_f64(a.timeout_s.clamp(0.05, 3600.0));
-    if a.once && a.recorder {
-        if a.status {
-            let st = query_recorder_status(&session, &keys, &a.recorder_name, timeout).await?;
-            if a.json {
-                println!("{}", serde_json::to_string_pretty(&st)?);
-            } else {
-                print!("{}", format_recorder_status(&st));
+    if a.once {
+        match (a.recorder, a.status) {
+            (true, true) => {
+                let st = query_recorder_status(&session, &keys, &a.recorder_name, timeout).await?;
+                print_answer(a.json, &st, format_recorder_status)?;
             }
-        } else {
-            let frames = query_recorded(&session, &keys, &a.query, timeout).await?;
-            if a.json {
-                println!("{}", serde_json::to_string_pretty(&frames)?);
-            } else {
-                print!("{}", format_tracks(&frames));
+            (true, false) => {
+                let frames = query_recorded(&session, &keys, &a.query, timeout).await?;
+                print_answer(a.json, &frames, format_tracks)?;
             }
-        }
-    } else if a.once {
-        if a.status {
-            let st = query_status(&session, &keys, timeout).await?;
-            if a.json {
-                println!("{}", serde_json::to_string_pretty(&st)?);
-            } else {
-                print!("{}", format_status(&st));
+            (false, true) => {
+                let st = query_status(&session, &keys, timeout).await?;
+                print_answer(a.json, &st, format_status)?;
             }
-        } else {
-            let frames = query_tracks(&session, &keys, &a.query, timeout).await?;
-            if a.json {
-                println!("{}", serde_json::to_string_pretty(&frames)?);
-            } else {
-                print!("{}", format_tracks(&frames));
+            (false, false) => {
+                let frames = query_tracks(&session, &keys, &a.query, timeout).await?;
+                print_answer(a.json, &frames, format_tracks)?;
             }
         }
     } else {
