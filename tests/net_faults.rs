@@ -129,14 +129,7 @@ impl Site {
     fn node_args(&self, port: u16, extra: &[&str]) -> Vec<String> {
         let mut a = zenoh_flags(&self.name, None, &[port]);
         a.extend(self.zenoh_extra.iter().cloned());
-        a.extend(strings(&[
-            "--data",
-            self.data.to_str().unwrap(),
-            "--seq",
-            &self.seq_name,
-            "--timeout-s",
-            "30",
-        ]));
+        a.extend(replay_data(&self.data, &self.seq_name, "30"));
         if !self.lockstep {
             a.extend(strings(&["--epoch-ns", &self.epoch.to_string()]));
         }

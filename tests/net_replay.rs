@@ -34,15 +34,7 @@ fn replay_lockstep(
         (s, r)
     });
     let mut common = zenoh_flags(&site, None, &[port]);
-    common.extend(strings(&[
-        "--data",
-        data.to_str().unwrap(),
-        "--seq",
-        seq,
-        "--lockstep",
-        "--timeout-s",
-        "30",
-    ]));
+    common.extend(lockstep_replay(data, seq, "30"));
     let camera = Proc::spawn(CAMERA, &common, &logs.join(format!("{seq}-camera.log")));
     let mut largs = common.clone();
     largs.extend(strings(&["--wait-cameras", "1"]));

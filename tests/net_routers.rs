@@ -151,14 +151,7 @@ impl Site {
     /// The camera and LiDAR replays, with `timing` (`--lockstep`, or `--epoch-ns T`).
     fn replays(&self, timing: &[String]) -> (Proc, Proc) {
         let mut a = client_of(&self.name, self.router);
-        a.extend(strings(&[
-            "--data",
-            self.data.to_str().unwrap(),
-            "--seq",
-            &self.seq_name,
-            "--timeout-s",
-            "30",
-        ]));
+        a.extend(replay_data(&self.data, &self.seq_name, "30"));
         a.extend(timing.iter().cloned());
         let log = |n: &str| self.out.join(format!("{}-{n}.log", self.name));
         let cam = Proc::spawn(CAMERA, &a, &log("camera"));

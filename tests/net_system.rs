@@ -75,14 +75,7 @@ fn start_tracker(site: &str, logs: &Path, extra: &[&str]) -> Site {
 
 fn replay_args(s: &Site, data: &Path, seq: &str, extra: &[&str]) -> Vec<String> {
     let mut a = zenoh_flags(&s.site, None, &[s.port]);
-    a.extend(strings(&[
-        "--data",
-        data.to_str().unwrap(),
-        "--seq",
-        seq,
-        "--timeout-s",
-        "30",
-    ]));
+    a.extend(replay_data(data, seq, "30"));
     a.extend(strings(extra));
     a
 }

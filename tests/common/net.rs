@@ -165,18 +165,24 @@ pub async fn session(site: &str, port: u16) -> zenoh::Session {
     crate::ztimeout!(args.open()).expect("zenoh session")
 }
 
-/// A lock-step replay's data flags: `--data D --seq S --lockstep --timeout-s T` (the LiDAR
-/// or camera node waits at most T seconds for the tracker).
-pub fn lockstep_replay(data: &Path, seq: &str, timeout_s: &str) -> Vec<String> {
+/// A replay's data flags: `--data D --seq S --timeout-s T` (the LiDAR or camera node waits at
+/// most T seconds for the tracker).
+pub fn replay_data(data: &Path, seq: &str, timeout_s: &str) -> Vec<String> {
     strings(&[
         "--data",
         data.to_str().unwrap(),
         "--seq",
         seq,
-        "--lockstep",
         "--timeout-s",
         timeout_s,
     ])
+}
+
+/// A lock-step replay's data flags: [`replay_data`] and `--lockstep`.
+pub fn lockstep_replay(data: &Path, seq: &str, timeout_s: &str) -> Vec<String> {
+    let mut v = replay_data(data, seq, timeout_s);
+    v.push("--lockstep".into());
+    v
 }
 
 /// The status of `site`'s tracker, read through a session opened with `args` (empty when
