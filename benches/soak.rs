@@ -22,10 +22,8 @@ fn main() {
         .ok()
         .and_then(|s| s.parse().ok())
         .unwrap_or(1_000_000);
-    let port = std::net::TcpListener::bind("127.0.0.1:0")
-        .and_then(|l| l.local_addr())
-        .map(|a| a.port())
-        .unwrap_or_else(|e| panic!("a free port: {e}"));
+    let port =
+        eagermot::net::args::free_loopback_port().unwrap_or_else(|e| panic!("a free port: {e}"));
     let endpoint = format!("tcp/127.0.0.1:{port}");
     let root = env!("CARGO_MANIFEST_DIR");
     let mut tracker = Command::new(env!("CARGO_BIN_EXE_eagermot-tracker"))

@@ -190,11 +190,6 @@ pub fn write_bundled_data(dir: &Path) -> Result<()> {
     Ok(())
 }
 
-fn free_port() -> Result<u16> {
-    let l = std::net::TcpListener::bind("127.0.0.1:0").map_err(Error::Socket)?;
-    Ok(l.local_addr().map_err(Error::Socket)?.port())
-}
-
 /// Runs the demo; `work` is a scratch folder (the data copy and the results).
 pub async fn run_demo(o: &DemoOptions, work: &Path) -> Result<DemoReport> {
     let mut cfg = ServiceConfig::kitti();
@@ -206,7 +201,7 @@ pub async fn run_demo(o: &DemoOptions, work: &Path) -> Result<DemoReport> {
     let n = frames_in.len();
     let names = cfg.tracker.class_names();
 
-    let port = free_port()?;
+    let port = crate::net::args::free_loopback_port()?;
     let ep = format!("tcp/127.0.0.1:{port}");
     let site = "demo";
     let tracker_args = ZenohArgs::loopback(site, vec![ep.clone()], vec![]);

@@ -267,7 +267,8 @@ fn period_ns(rate_hz: f64) -> u64 {
     (1e9 / rate_hz.clamp(0.01, 10_000.0)).round() as u64
 }
 
-async fn sleep_until_wall(target_ns: u64) {
+/// Sleeps until the wall clock reads `target_ns` (not at all when it has passed).
+pub(crate) async fn sleep_until_wall(target_ns: u64) {
     let now = wall_ns();
     if target_ns > now {
         tokio::time::sleep(Duration::from_nanos(target_ns - now)).await;

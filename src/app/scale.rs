@@ -10,7 +10,7 @@
 //! memory are theirs.
 
 use crate::app::procfs::{TICKS_PER_S, cpu_ticks, status_kib};
-use crate::app::replay::{image_msgs, sweep_msgs};
+use crate::app::replay::{image_msgs, sleep_until_wall, sweep_msgs};
 use crate::app::sensors::{Sensors, Sessions};
 use crate::dataset::sim::{Sim, SimConfig};
 use crate::error::{Error, Result};
@@ -216,10 +216,7 @@ fn spawn(p: &Programs, program: &Path, zenoh: &str, log: &str, args: &[String]) 
 }
 
 fn free_endpoint() -> Result<(u16, String)> {
-    let port = std::net::TcpListener::bind("127.0.0.1:0")
-        .and_then(|l| l.local_addr())
-        .map_err(Error::Socket)?
-        .port();
+    let port = crate::net::args::free_loopback_port()?;
     Ok((port, format!("tcp/127.0.0.1:{port}")))
 }
 
@@ -351,10 +348,7 @@ async fn publish_site(
     for k in 0..frames {
         let step = &scene.steps[k as usize % scene.steps.len().max(1)];
         let capture = start_ns + k * PERIOD_NS;
-        let now = wall_ns();
-        if capture > now {
-            tokio::time::sleep(Duration::from_nanos(capture - now)).await;
-        }
+        sleep_until_wall(capture).await;
         for (cam, boxes) in sensors.cameras.iter_mut().zip(&step.images) {
             cam.publish(capture, boxes.clone()).await?;
         }
@@ -455,9 +449,9 @@ async fn run_sites(
         })
         .collect();
     let at = |f: u64| start + f * PERIOD_NS;
-    sleep_until(at(o.warmup)).await;
+    sleep_until_wall(at(o.warmup)).await;
     let before = usage(fleet);
-    sleep_until(at(o.frames)).await;
+    sleep_until_wall(at(o.frames)).await;
     let after = usage(fleet);
     let mut back = Vec::new();
     let mut published = Vec::new();
@@ -469,13 +463,6 @@ async fn run_sites(
         published.push(r?);
     }
     Ok((back, published, before, after))
-}
-
-async fn sleep_until(wall: u64) {
-    let now = wall_ns();
-    if wall > now {
-        tokio::time::sleep(Duration::from_nanos(wall - now)).await;
-    }
 }
 
 /// The table row from what was published, what arrived, the usage and the trackers' statuses.

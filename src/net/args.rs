@@ -49,6 +49,12 @@ impl Default for ZenohArgs {
     }
 }
 
+/// A TCP port on 127.0.0.1 free now (bound, then released), for a node to listen on.
+pub fn free_loopback_port() -> Result<u16> {
+    let l = std::net::TcpListener::bind("127.0.0.1:0").map_err(Error::Socket)?;
+    Ok(l.local_addr().map_err(Error::Socket)?.port())
+}
+
 impl ZenohArgs {
     /// Peers on loopback: listen on / connect to the given endpoints, no multicast scouting.
     pub fn loopback(site: &str, listen: Vec<String>, connect: Vec<String>) -> Self {
