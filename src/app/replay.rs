@@ -155,23 +155,35 @@ pub async fn wait_for_tracker(
     keys: &Keys,
     timeout: Duration,
 ) -> Result<()> {
+    wait_for_trackers(session, keys, 1, timeout).await
+}
+
+/// Waits until `n` trackers' liveliness tokens are visible on `keys`' site (`*`: every site).
+pub(crate) async fn wait_for_trackers(
+    session: &zenoh::Session,
+    keys: &Keys,
+    n: usize,
+    timeout: Duration,
+) -> Result<()> {
     let t0 = Instant::now();
+    let key = keys.alive("tracker", "*");
     loop {
         let replies = session
             .liveliness()
-            .get(keys.alive("tracker", "*"))
+            .get(&key)
             .timeout(Duration::from_millis(500))
             .await
             .map_err(Error::zenoh)?;
-        if let Ok(r) = replies.recv_async().await {
-            if r.result().is_ok() {
+        let mut up = 0;
+        while let Ok(r) = replies.recv_async().await {
+            up += usize::from(r.result().is_ok());
+            if up >= n {
                 return Ok(());
             }
         }
         if t0.elapsed() > timeout {
             return Err(Error::Timeout(format!(
-                "no tracker on {} after {timeout:?}",
-                keys.alive("tracker", "*")
+                "{up} of {n} trackers on {key} after {timeout:?}"
             )));
         }
         tokio::time::sleep(Duration::from_millis(100)).await;

@@ -10,7 +10,7 @@
 //! memory are theirs.
 
 use crate::app::procfs::{TICKS_PER_S, cpu_ticks, status_kib};
-use crate::app::replay::{image_msgs, sleep_until_wall, sweep_msgs};
+use crate::app::replay::{image_msgs, sleep_until_wall, sweep_msgs, wait_for_trackers};
 use crate::app::sensors::{Sensors, Sessions};
 use crate::dataset::sim::{Sim, SimConfig};
 use crate::error::{Error, Result};
@@ -282,34 +282,6 @@ fn wait_listening(port: u16, timeout: Duration) -> Result<()> {
     Ok(())
 }
 
-/// Waits until `n` trackers' liveliness tokens are visible (every tracker process has opened
-/// its session: the sensors then connect to a router that is not busy accepting them).
-async fn wait_for_trackers(session: &zenoh::Session, n: usize, timeout: Duration) -> Result<()> {
-    let t0 = Instant::now();
-    let key = Keys::new("eagermot", "*").alive("tracker", "*");
-    loop {
-        let replies = session
-            .liveliness()
-            .get(&key)
-            .timeout(Duration::from_secs(2))
-            .await
-            .map_err(Error::zenoh)?;
-        let mut up = 0;
-        while let Ok(r) = replies.recv_async().await {
-            up += usize::from(r.result().is_ok());
-        }
-        if up >= n {
-            return Ok(());
-        }
-        if t0.elapsed() > timeout {
-            return Err(Error::Timeout(format!(
-                "{up} of {n} trackers up after {timeout:?}"
-            )));
-        }
-        tokio::time::sleep(Duration::from_millis(200)).await;
-    }
-}
-
 /// What the fleet monitor received: (site, capture time, wall time of arrival).
 type Arrivals = Arc<Mutex<Vec<(String, u64, u64)>>>;
 
@@ -393,7 +365,9 @@ pub async fn scale(p: &Programs, o: &ScaleOptions) -> Result<ScaleReport> {
     let fleet = start_fleet(p, o.sites, o.topology, run_for)?;
     let monitor = fleet.client(p, None).open().await?;
     let (_sub, arrivals) = subscribe_all(&monitor).await?;
-    wait_for_trackers(&monitor, o.sites, o.timeout).await?;
+    // Every tracker has opened its session: the sensors then connect to a router that is not
+    // busy accepting them.
+    wait_for_trackers(&monitor, &Keys::new("eagermot", "*"), o.sites, o.timeout).await?;
     let mut sensors = Vec::with_capacity(o.sites);
     let scenes = Arc::new(scenes);
     for i in 0..o.sites {
