@@ -628,8 +628,9 @@ struct TuneArgs {
     /// first value, rounds until none improves).
     #[arg(long, default_value = "grid")]
     search: String,
-    /// The metric to maximise, averaged over --classes: `samota`, `mota` (3D protocol) or
-    /// `hota` (2D protocol).
+    /// The metric to maximise, averaged over --classes: `samota`, `samota_without_drift` (the
+    /// same without the protocol's score drift, docs/evaluation.md A.10.1), `mota` (3D protocol)
+    /// or `hota` (2D protocol).
     #[arg(long, default_value = "samota")]
     objective: String,
     #[arg(long, default_value = "car,pedestrian")]

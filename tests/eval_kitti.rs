@@ -188,20 +188,21 @@ fn val_degraded_tracker() {
     let r = run(&data, &dir);
     let mut c = Check::default();
     #[allow(clippy::type_complexity)]
-    let rows: [(Class, [&str; 5], [u64; 6]); 3] = [
+    // The last number: sAMOTA without the score drift (evaluation.md §C.3).
+    let rows: [(Class, [&str; 6], [u64; 6]); 3] = [
         (
             Class::Car,
-            ["0.8609", "0.3901", "0.7157", "0.8426", "0.8181"],
+            ["0.8609", "0.3901", "0.7157", "0.8426", "0.8181", "0.8654"],
             [29, 1162, 102, 1188, 8190, 999],
         ),
         (
             Class::Pedestrian,
-            ["0.8495", "0.3861", "0.4982", "0.8421", "0.5613"],
+            ["0.8495", "0.3861", "0.4982", "0.8421", "0.5613", "0.8721"],
             [14, 1347, 0, 1531, 8535, 279],
         ),
         (
             Class::Cyclist,
-            ["0.7422", "0.3733", "0.6080", "0.8383", "0.6717"],
+            ["0.7422", "0.3733", "0.6080", "0.8383", "0.6717", "0.8742"],
             [3, 181, 0, 215, 1187, 54],
         ),
     ];
@@ -213,6 +214,11 @@ fn val_degraded_tracker() {
         c.f(&format!("{n} A AMOTP"), a.amotp, f[2]);
         c.f(&format!("{n} A MOTA"), a.mota, f[3]);
         c.f(&format!("{n} A MOTP"), a.motp, f[4]);
+        c.f(
+            &format!("{n} A sAMOTA without drift"),
+            a.samota_without_drift,
+            f[5],
+        );
         c.u(&format!("{n} A IDS"), a.ids, u[0]);
         c.u(&format!("{n} A FRAG"), a.frag, u[1]);
         c.u(&format!("{n} A FP"), a.fp, u[2]);

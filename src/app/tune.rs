@@ -53,6 +53,9 @@ pub enum Search {
 pub enum Metric {
     /// sAMOTA of the 3D protocol.
     Samota,
+    /// sAMOTA of the 3D protocol without its score drift (docs/evaluation.md A.10.1): the
+    /// same tracks give the same number whatever the last bits of their average scores.
+    SamotaWithoutDrift,
     /// MOTA of the 3D protocol.
     Mota,
     /// HOTA of the 2D protocol (car and pedestrian only).
@@ -63,10 +66,11 @@ impl Metric {
     pub fn parse(s: &str) -> Result<Self> {
         match s {
             "samota" => Ok(Metric::Samota),
+            "samota_without_drift" => Ok(Metric::SamotaWithoutDrift),
             "mota" => Ok(Metric::Mota),
             "hota" => Ok(Metric::Hota),
             _ => Err(Error::Usage(format!(
-                "objective {s:?}: `samota`, `mota` or `hota`"
+                "objective {s:?}: `samota`, `samota_without_drift`, `mota` or `hota`"
             ))),
         }
     }
@@ -74,6 +78,7 @@ impl Metric {
     pub fn name(self) -> &'static str {
         match self {
             Metric::Samota => "sAMOTA",
+            Metric::SamotaWithoutDrift => "sAMOTA w/o drift",
             Metric::Mota => "MOTA",
             Metric::Hota => "HOTA",
         }
@@ -84,6 +89,7 @@ impl Metric {
         let c = r.class(class)?;
         match self {
             Metric::Samota => c.kitti3d.as_ref().map(|a| a.samota),
+            Metric::SamotaWithoutDrift => c.kitti3d.as_ref().map(|a| a.samota_without_drift),
             Metric::Mota => c.kitti3d.as_ref().map(|a| a.mota),
             Metric::Hota => c.kitti2d.as_ref().map(|b| b.hota),
         }

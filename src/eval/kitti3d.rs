@@ -125,6 +125,10 @@ pub struct SweepPoint {
 #[derive(Debug, Clone, Serialize)]
 pub struct Kitti3dResult {
     pub samota: f64,
+    /// sAMOTA with each track's average score computed once from its boxes' own scores, not
+    /// re-averaged pass after pass: the protocol without the score drift (A.10.1). Not a
+    /// published number; it tells how much of `samota` the drift took.
+    pub samota_without_drift: f64,
     pub amota: f64,
     pub amotp: f64,
     /// The single-threshold numbers below come from the final pass at `best_threshold`.
@@ -195,12 +199,14 @@ fn as_int(v: f64) -> i64 {
     v.trunc() as i64
 }
 
+#[derive(Clone)]
 struct Gt {
     ignored: bool,
     /// Index of the box's line in the sequence's ground truth.
     line: usize,
 }
 
+#[derive(Clone)]
 struct Trk {
     track: usize,
     /// Index of the box's line in the sequence's tracker lines.
@@ -213,6 +219,7 @@ struct Trk {
     valid: bool,
 }
 
+#[derive(Clone)]
 struct FrameA {
     gt: Vec<usize>,
     trk: Vec<usize>,
@@ -220,6 +227,7 @@ struct FrameA {
     cost: Vec<f64>,
 }
 
+#[derive(Clone)]
 struct SeqA {
     gts: Vec<Gt>,
     trks: Vec<Trk>,
@@ -489,12 +497,13 @@ fn run_pass(
     seqs: &mut [SeqA],
     tau: f64,
     max_cost: f64,
+    drift: Drift,
     mut errors: Option<&mut PassErrors>,
 ) -> Result<PassStats> {
     let mut st = PassStats::default();
     let mut scratch = Scratch::default();
     for (si, seq) in seqs.iter_mut().enumerate() {
-        let kept = drift_scores(seq, tau);
+        let kept = track_scores(seq, tau, drift);
         scratch.gt_match.clear();
         scratch.gt_match.resize(seq.gts.len(), NONE);
         for f in 0..seq.frames.len() {
@@ -506,9 +515,19 @@ fn run_pass(
     Ok(st)
 }
 
+/// Whether step 1 of a pass overwrites the boxes' scores with their track's average.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Drift {
+    /// As the reference: overwritten, so the average drifts pass after pass (A.10.1).
+    Reference,
+    /// Not overwritten: every pass averages the boxes' own scores, to the same value.
+    Without,
+}
+
 /// Step 1 of a pass (A.5): every track's score becomes the sequential average of its boxes'
-/// current scores (the drift); returns which tracks are kept at `tau` (a NaN average always is).
-fn drift_scores(seq: &mut SeqA, tau: f64) -> Vec<bool> {
+/// current scores (with `Drift::Reference`, the boxes are overwritten with it: the drift);
+/// returns which tracks are kept at `tau` (a NaN average always is).
+fn track_scores(seq: &mut SeqA, tau: f64, drift: Drift) -> Vec<bool> {
     let mut kept = vec![true; seq.tracks.len()];
     for (k, boxes) in seq.tracks.iter().enumerate() {
         let mut sum = 0.0f64;
@@ -516,8 +535,10 @@ fn drift_scores(seq: &mut SeqA, tau: f64) -> Vec<bool> {
             sum += seq.trks[b].score;
         }
         let v = sum / boxes.len() as f64;
-        for &b in boxes {
-            seq.trks[b].score = v;
+        if drift == Drift::Reference {
+            for &b in boxes {
+                seq.trks[b].score = v;
+            }
         }
         kept[k] = v.partial_cmp(&tau) != Some(std::cmp::Ordering::Less);
     }
@@ -755,6 +776,8 @@ fn evaluate(
             Err(note) => return Ok((None, Some(note))),
         }
     }
+    // Before any pass has overwritten a score.
+    let mut undrifted = seqs.clone();
     let mut notes = Vec::new();
     if inputs.iter().any(|s| s.tracker_missing) {
         notes.push(
@@ -772,13 +795,32 @@ fn evaluate(
     let note = (!notes.is_empty()).then(|| notes.join("; "));
     let max_cost = 1.0 - iou_threshold;
 
-    let full = run_pass(&mut seqs, FULL_PASS_THRESHOLD, max_cost, None)?;
+    let full = run_pass(
+        &mut seqs,
+        FULL_PASS_THRESHOLD,
+        max_cost,
+        Drift::Reference,
+        None,
+    )?;
     let points = sweep_thresholds(&full.scores, full.tp + full.fn_);
+    // The same passes without the drift (the full pass too, for the stale flags of A.10.3).
+    run_pass(
+        &mut undrifted,
+        FULL_PASS_THRESHOLD,
+        max_cost,
+        Drift::Without,
+        None,
+    )?;
+    let mut s_smota_without_drift = 0.0f64;
+    for &(tau, r) in &points {
+        s_smota_without_drift +=
+            run_pass(&mut undrifted, tau, max_cost, Drift::Without, None)?.smota(r);
+    }
     let mut sweep = Vec::with_capacity(points.len());
     let (mut best_mota, mut best_tau) = (0.0f64, FULL_PASS_THRESHOLD);
     let (mut s_smota, mut s_mota, mut s_motp) = (0.0f64, 0.0f64, 0.0f64);
     for &(tau, r) in &points {
-        let p = run_pass(&mut seqs, tau, max_cost, None)?;
+        let p = run_pass(&mut seqs, tau, max_cost, Drift::Reference, None)?;
         let pt = SweepPoint {
             threshold: tau,
             recall_label: r,
@@ -800,7 +842,7 @@ fn evaluate(
         }
         sweep.push(pt);
     }
-    let fin = run_pass(&mut seqs, best_tau, max_cost, errors)?;
+    let fin = run_pass(&mut seqs, best_tau, max_cost, Drift::Reference, errors)?;
     let denom = (NUM_SAMPLE_POINTS - 1) as f64;
     let ratio = |a: u64, b: u64| if b == 0 { 0.0 } else { a as f64 / b as f64 };
     let recall = ratio(fin.tp, fin.tp + fin.fn_);
@@ -814,6 +856,7 @@ fn evaluate(
     Ok((
         Some(Kitti3dResult {
             samota: s_smota / denom,
+            samota_without_drift: s_smota_without_drift / denom,
             amota: s_mota / denom,
             amotp: s_motp / denom,
             mota: fin.mota(),

@@ -118,6 +118,21 @@ impl Report {
                 pct(r.precision)
             );
         }
+        let without: Vec<String> = (self.classes.iter())
+            .filter_map(|c| {
+                let r = c.kitti3d.as_ref()?;
+                (r.n_gt > 0)
+                    .then(|| format!("{} {:.2}", c.class.name(), 100.0 * r.samota_without_drift))
+            })
+            .collect();
+        if !without.is_empty() {
+            let _ = writeln!(
+                s,
+                "sAMOTA without the protocol's score drift (docs/evaluation.md A.10.1, not a \
+                 published number): {}",
+                without.join(", ")
+            );
+        }
     }
 
     /// The Protocol B rows.

@@ -43,6 +43,26 @@ pub enum ScoreRule {
     HalveUnconfirmed,
 }
 
+/// Which score a track carries (docs/algorithm.md §6.1).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ScoreModel {
+    /// The latest 3D detection's score (the reference implementation).
+    Latest,
+    /// A confidence that rises with every 3D hit and decays by `confidence_decay` in each frame
+    /// without one (`src/tracking/confidence.rs`); needs a `score_calibration` other than
+    /// `none`.
+    Confidence,
+}
+
+fn default_score_model() -> ScoreModel {
+    ScoreModel::Latest
+}
+
+fn default_confidence_decay() -> f64 {
+    0.9
+}
+
 /// How the tracker reads detection scores (docs/algorithm.md §0.1).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -218,6 +238,16 @@ pub struct TrackerParams {
     /// `fit_logit`: the scale's spread, > 0 (default 1).
     #[serde(default = "default_spread")]
     pub fit_spread: f64,
+    /// Which score a track carries (default `latest`).
+    #[serde(default = "default_score_model")]
+    pub score_model: ScoreModel,
+    /// `confidence`: the factor on a track's confidence in a frame without a 3D hit, in (0, 1]
+    /// (default 0.9).
+    #[serde(default = "default_confidence_decay")]
+    pub confidence_decay: f64,
+    /// `confidence`: the weight of a 3D hit, > 0 (default 1).
+    #[serde(default = "default_spread")]
+    pub confidence_gain: f64,
 }
 
 fn default_spread() -> f64 {
@@ -328,6 +358,24 @@ impl TrackerConfig {
             return Err(ConfigError::invalid(
                 "tracker.fit_spread",
                 "must be a positive number",
+            ));
+        }
+        if !(t.confidence_decay > 0.0 && t.confidence_decay <= 1.0) {
+            return Err(ConfigError::invalid(
+                "tracker.confidence_decay",
+                format!("must be in (0, 1], is {}", t.confidence_decay),
+            ));
+        }
+        if !(t.confidence_gain.is_finite() && t.confidence_gain > 0.0) {
+            return Err(ConfigError::invalid(
+                "tracker.confidence_gain",
+                format!("must be a positive number, is {}", t.confidence_gain),
+            ));
+        }
+        if t.score_model == ScoreModel::Confidence && !t.score_calibration.fits() {
+            return Err(ConfigError::invalid(
+                "tracker.score_model",
+                "\"confidence\" reads scores as probabilities: it needs score_calibration \"fit\" or \"fit_logit\"",
             ));
         }
         check_kalman("kalman", &self.kalman)?;
@@ -485,5 +533,25 @@ mod tests {
             matches!(&e, ConfigError::Syntax(m) if m.contains("max_agee")),
             "{e}"
         );
+    }
+
+    #[test]
+    fn the_confidence_model_needs_a_calibration_and_a_decay_in_range() {
+        let field = |text: &str| match TrackerConfig::from_toml(text) {
+            Err(ConfigError::Invalid { field, .. }) => field,
+            other => panic!("{other:?}"),
+        };
+        // kitti-reference.toml reads scores on the detector's own scale.
+        let text = KITTI_REFERENCE_TOML
+            .replace("[tracker]\n", "[tracker]\nscore_model = \"confidence\"\n");
+        assert_eq!(field(&text), "tracker.score_model");
+        let confidence =
+            KITTI_TOML.replace("score_model = \"latest\"", "score_model = \"confidence\"");
+        let text = confidence.replace("confidence_decay = 0.9", "confidence_decay = 1.5");
+        assert_eq!(field(&text), "tracker.confidence_decay");
+        let text = confidence.replace("confidence_gain = 1.0", "confidence_gain = 0");
+        assert_eq!(field(&text), "tracker.confidence_gain");
+        let c = TrackerConfig::from_toml(&confidence).unwrap();
+        assert_eq!(c.tracker.score_model, ScoreModel::Confidence);
     }
 }

@@ -5,6 +5,7 @@
 pub mod assignment;
 pub mod association;
 pub mod calibration;
+pub mod confidence;
 pub mod config;
 pub mod detection;
 pub mod fusion;

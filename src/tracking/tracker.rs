@@ -3,7 +3,10 @@
 //! the tracker node.
 
 use crate::tracking::association::{Affinity, match_pairs};
-use crate::tracking::config::{ClassParams, FirstStageMetric, ScoreRule, TrackerConfig};
+use crate::tracking::confidence::{self, Confidence};
+use crate::tracking::config::{
+    ClassParams, FirstStageMetric, ScoreModel, ScoreRule, TrackerConfig,
+};
 use crate::tracking::detection::{ClassId, Detection2D, Detection3D};
 use crate::tracking::fusion::{Instance, fuse};
 use crate::tracking::geometry::{
@@ -33,8 +36,10 @@ pub struct Track {
     pub id: u64,
     pub class: ClassId,
     pub kf: KalmanFilter,
-    /// The latest 3D detection score.
+    /// The track's score: the latest 3D detection's, or its confidence's (`score_model`).
     pub score: f64,
+    /// `score_model = "confidence"`: the track's confidence (otherwise not updated).
+    pub confidence: Confidence,
     pub hits: u32,
     pub age: u32,
     pub time_since_update: u32,
@@ -339,6 +344,7 @@ impl Tracker {
         self.timed(
             |t| &mut t.birth_report,
             |s| {
+                s.decay_confidence();
                 s.death();
                 s.birth(&frame, &matched.instances);
                 s.report(&frame, out);
@@ -509,6 +515,13 @@ impl Tracker {
         let t = &mut self.tracks[track];
         t.kf.update(&self.models[t.class.index()], &frame.world3d[d]);
         t.score = frame.dets3d[d].score;
+        let tp = &self.cfg.tracker;
+        if let (ScoreModel::Confidence, Some(p)) =
+            (tp.score_model, confidence::probability(tp, t.score))
+        {
+            t.confidence.hit(p, tp.confidence_gain);
+            t.score = confidence::score(tp, &t.confidence);
+        }
         t.time_since_update = 0;
         t.hits += 1;
         t.last_update = UpdateKind::ThreeD;
@@ -638,6 +651,21 @@ impl Tracker {
         self.stats.updates_2d += 1;
     }
 
+    /// `score_model = "confidence"` (docs/algorithm.md §6.1): a track without a 3D hit in this
+    /// frame has its confidence multiplied by `confidence_decay`.
+    fn decay_confidence(&mut self) {
+        let tp = &self.cfg.tracker;
+        if tp.score_model != ScoreModel::Confidence {
+            return;
+        }
+        for t in &mut self.tracks {
+            if t.last_update != UpdateKind::ThreeD {
+                t.confidence.decay(tp.confidence_decay);
+                t.score = confidence::score(tp, &t.confidence);
+            }
+        }
+    }
+
     /// Death (docs/algorithm.md §6): a track is removed when `time_since_update ≥ Age_max`.
     fn death(&mut self) {
         let params = &self.params;
@@ -649,13 +677,16 @@ impl Tracker {
     /// first stage starts a track.
     fn birth(&mut self, frame: &Frame, matched: &[bool]) {
         let n_cams = self.cameras.len();
+        let tp = &self.cfg.tracker;
         for (inst, _) in frame.instances.iter().zip(matched).filter(|(_, m)| !**m) {
             let Some(d) = inst.det3d else { continue };
+            let score = frame.dets3d[d].score;
             let mut t = Track {
                 id: self.next_id,
                 class: inst.class,
                 kf: KalmanFilter::new(&self.models[inst.class.index()], &frame.world3d[d]),
-                score: frame.dets3d[d].score,
+                score,
+                confidence: Confidence::born(confidence::probability(tp, score).unwrap_or(0.5)),
                 hits: 1,
                 age: 1,
                 time_since_update: 0,
@@ -903,6 +934,47 @@ mod tests {
         // ... and dies when time_since_update reaches Age_max = 3.
         assert!(t.step(&frame(4, vec![], vec![])).is_empty());
         assert!(t.tracks().is_empty());
+    }
+
+    /// With `score_model = "confidence"` the reported score rises with each 3D hit (by
+    /// `confidence_gain`) and falls by `confidence_decay` in a frame with only a 2D match.
+    #[test]
+    fn confidence_rises_with_hits_and_decays_without() {
+        let run = |model: ScoreModel, gain: f64, decay: f64| {
+            let mut cfg = TrackerConfig::kitti_reference();
+            cfg.tracker.score_calibration = crate::tracking::config::ScoreCalibration::FitLogit;
+            (cfg.tracker.fit_center, cfg.tracker.fit_spread) = (3.0, 2.0);
+            cfg.tracker.score_model = model;
+            cfg.tracker.confidence_gain = gain;
+            cfg.tracker.confidence_decay = decay;
+            let car = cfg.class_id("car").unwrap();
+            let mut t = Tracker::new(cfg, vec![camera()]);
+            let d3 = car_at(20.0, car, 3.0);
+            let b2 = camera().project_box(&d3.bbox).unwrap();
+            let d2 = || vec![Detection2D::new(b2, car, 0.9)];
+            let mut scores = Vec::new();
+            for f in 0..3 {
+                scores.push(t.step(&frame(f, vec![d3], d2()))[0].score);
+            }
+            scores.push(t.step(&frame(3, vec![], d2()))[0].score);
+            scores
+        };
+        // The latest detection's score: 3 (the median, p = ½) throughout.
+        assert_eq!(run(ScoreModel::Latest, 1.0, 0.5), vec![3.0; 4]);
+        // p = ½, ¾, ⅞, then ⅞·½ = 7/16: the score is 3 + 2·logit(p).
+        let logit = |p: f64| (p / (1.0 - p)).ln();
+        let want = [0.5, 0.75, 0.875, 0.4375].map(|p| 3.0 + 2.0 * logit(p));
+        let got = run(ScoreModel::Confidence, 1.0, 0.5);
+        for (g, w) in got.iter().zip(want) {
+            assert!((g - w).abs() < 1e-9, "{got:?} vs {want:?}");
+        }
+        // Half the gain: 1 − ½·½^½ after the second hit.
+        let got = run(ScoreModel::Confidence, 0.5, 0.5);
+        let p2 = 1.0 - 0.5 * 0.5f64.sqrt();
+        assert!((got[1] - (3.0 + 2.0 * logit(p2))).abs() < 1e-9, "{got:?}");
+        // No decay: the score stays after the 2D-only frame.
+        let got = run(ScoreModel::Confidence, 1.0, 1.0);
+        assert!((got[3] - got[2]).abs() < 1e-9, "{got:?}");
     }
 
     #[test]
