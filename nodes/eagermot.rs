@@ -316,7 +316,11 @@ fn track_sim_cmd(a: TrackArgs) -> Result<()> {
     for (name, ds) in read_scenes(&a.data)? {
         let scene = SimScene::new(name.clone(), &ds)?;
         let (frames, s) = track_scene(&scene, &config, &min_score);
-        scene.write_results(&a.out, &scene.results(output_tracks(&frames, &names)))?;
+        let cams = eagermot::dataset::camera_names(&scene);
+        scene.write_results(
+            &a.out,
+            &scene.results(output_tracks(&frames, &names, &cams)),
+        )?;
         println!(
             "{name}: {} frames, {} cameras, {} tracks, {} reported track-frames: {} beyond the LiDAR range ({} m); \
              {} updated by a 2D box only, {} of them beyond the LiDAR range",

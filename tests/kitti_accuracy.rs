@@ -4,14 +4,15 @@
 //! Floors: AB3DMOT's published numbers with the same detections (car sAMOTA 93.34, MOTA
 //! 86.47) for the reference parameters; pedestrian sAMOTA ≥ 80 with the train-tuned ones; the
 //! default (config/kitti.toml, chosen on train) a little under what it reached on val when it
-//! was chosen (car 96.47 / 91.90, pedestrian 82.40 / 79.16, cyclist 79.62). And fusion is the
+//! was chosen (car 96.47 / 91.90, pedestrian 82.40 / 79.16, cyclist 79.62), and HOTA car ≥ 80,
+//! pedestrian ≥ 50 (issue 10's floors). And fusion is the
 //! point of the method: the 2D detections must improve car sAMOTA and MOTA over `--no-2d`.
 //! A degraded detector (20 % of the boxes dropped, 0.2 m centre noise) must cost the default
 //! less than it costs the AB3DMOT-like baseline (config/ab3dmot.toml), class by class.
 
 mod common;
 
-use eagermot::app::offline::kitti::track_and_evaluate;
+use eagermot::app::offline::kitti::{parse_min_score, track_and_evaluate};
 use eagermot::dataset::kitti::{Sources, split};
 use eagermot::eval::{Class, Report};
 use eagermot::tracking::config::TrackerConfig;
@@ -22,6 +23,15 @@ fn run(cfg: &TrackerConfig) -> Option<Report> {
 
 /// As [`run`], the 3D detections read from `det3d` when given.
 fn run_with(cfg: &TrackerConfig, det3d: Option<&std::path::Path>) -> Option<Report> {
+    run_scored(cfg, det3d, "")
+}
+
+/// As [`run_with`], writing only tracks scoring at least `min_score` (`car=0.5,...`).
+fn run_scored(
+    cfg: &TrackerConfig,
+    det3d: Option<&std::path::Path>,
+    min_score: &str,
+) -> Option<Report> {
     let data = common::kitti_data()?;
     let mut src = Sources::kitti(&data);
     if let Some(d) = det3d {
@@ -30,7 +40,8 @@ fn run_with(cfg: &TrackerConfig, det3d: Option<&std::path::Path>) -> Option<Repo
     if !cfg.tracker.use_2d {
         src.det2d = None;
     }
-    let (rep, sum) = track_and_evaluate(&src, &split("val").unwrap(), cfg, &[]).unwrap();
+    let min_score = parse_min_score(min_score, cfg).unwrap();
+    let (rep, sum) = track_and_evaluate(&src, &split("val").unwrap(), cfg, &min_score).unwrap();
     assert_eq!(sum.frames, 3908);
     eprintln!("{}", rep.table());
     Some(rep)
@@ -107,6 +118,34 @@ fn the_default_meets_its_floors_on_val() {
     );
     let (cs, _) = a(&rep, Class::Cyclist);
     assert!(cs >= 75.0, "cyclist sAMOTA {cs:.2}");
+    // Without the protocol's score drift (evaluation.md A.10.1) the cyclists are above
+    // AB3DMOT's 93.78 (val: 95.44).
+    let cyc = rep
+        .class(Class::Cyclist)
+        .and_then(|c| c.kitti3d.as_ref())
+        .unwrap();
+    assert!(
+        cyc.samota_without_drift >= 0.94,
+        "{}",
+        cyc.samota_without_drift
+    );
+}
+
+/// HOTA with the output threshold chosen on train (`--min-score car=0.5,pedestrian=0.5`):
+/// the issue's floors, car ≥ 80 and pedestrian ≥ 50 (val: 84.26 and 53.94, with the 2D
+/// match's image box in the result files; 79.88 and 48.53 with the projections).
+#[test]
+fn the_default_meets_the_hota_floors_on_val() {
+    let cfg = TrackerConfig::kitti();
+    let Some(rep) = run_scored(&cfg, None, "car=0.5,pedestrian=0.5") else {
+        return;
+    };
+    let h = |c: Class| 100.0 * rep.class(c).and_then(|c| c.kitti2d.as_ref()).unwrap().hota;
+    let (car, ped) = (h(Class::Car), h(Class::Pedestrian));
+    assert!(
+        car >= 80.0 && ped >= 50.0,
+        "HOTA car {car:.2} pedestrian {ped:.2}"
+    );
 }
 
 #[test]

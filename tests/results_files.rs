@@ -52,7 +52,12 @@ fn kitti_results_read_back_and_evaluate_as_in_memory() {
     let mut inputs = Vec::new();
     for name in &seqs {
         let s = load_sequence(&src, name, &cfg).unwrap();
-        let memory = s.results(output_tracks(&track_sequence(&s, &cfg).frames, &names));
+        let cams = eagermot::dataset::camera_names(&s);
+        let memory = s.results(output_tracks(
+            &track_sequence(&s, &cfg).frames,
+            &names,
+            &cams,
+        ));
         assert_same_lines(
             std::slice::from_ref(&memory),
             &[s.read_results(&out).unwrap()],
@@ -77,7 +82,8 @@ fn sim_results_read_back_and_evaluate_as_in_memory() {
     let scene = SimScene::new("urban-7", &ds).unwrap();
     let cfg = TrackerConfig::kitti();
     let (frames, _) = track_scene(&scene, &cfg, &[]);
-    let memory = scene.results(output_tracks(&frames, &cfg.class_names()));
+    let cams = eagermot::dataset::camera_names(&scene);
+    let memory = scene.results(output_tracks(&frames, &cfg.class_names(), &cams));
     let out = common::temp_dir("results-sim");
     let written = scene.write_results(&out, &memory).unwrap();
     assert_eq!(written.len(), 1 + ds.rig.cameras.len());

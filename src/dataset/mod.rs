@@ -52,6 +52,13 @@ pub struct Tracked {
     pub tracks: usize,
 }
 
+/// The names of a scene's cameras in the tracker's order (for [`output_tracks`]).
+///
+/// [`output_tracks`]: crate::tracking::tracker::output_tracks
+pub fn camera_names(scene: &impl Scene) -> Vec<String> {
+    scene.cameras().into_iter().map(|c| c.name).collect()
+}
+
 /// Tracks a scene with a fresh tracker over its cameras, frame by frame.
 pub fn track_scene(scene: &impl Scene, cfg: &TrackerConfig) -> Tracked {
     let inputs = scene.inputs(cfg);

@@ -8,7 +8,7 @@ use crate::net::wire::{
 };
 use crate::tracking::detection::{ClassId, Detection2D, Detection3D};
 use crate::tracking::geometry::{Box2D, Box3D, Camera};
-use crate::tracking::tracker::{OutputTrack, TrackReport, UpdateKind};
+use crate::tracking::tracker::{OutputTrack, TrackReport, UpdateKind, valid_box2d};
 use nalgebra::{Matrix3x4, Matrix4};
 
 impl Pose {
@@ -145,6 +145,13 @@ pub fn track_msg(t: &TrackReport, class_names: &[String], camera_names: &[String
     }
 }
 
+/// A received track's 2D match (camera name and a valid image box), if it has one.
+fn matched_box(t: &TrackMsg) -> Option<(&str, Box2D)> {
+    let [x1, y1, x2, y2] = t.bbox2d?;
+    let b = Box2D::new(x1, y1, x2, y2);
+    valid_box2d(&b).then_some((t.camera.as_deref()?, b))
+}
+
 /// The tracks of received track frames, in order; frames that no LiDAR sweep drove (no
 /// sequence number) are left out.
 ///
@@ -167,6 +174,7 @@ pub fn received_tracks(frames: &[TrackFrame]) -> impl Iterator<Item = OutputTrac
                 class: &t.class,
                 ego: Box3D::new(t.center, t.size, t.yaw).transformed(&ego_from_world),
                 score: t.score,
+                matched2d: matched_box(t),
             })
         })
     })

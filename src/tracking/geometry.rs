@@ -367,13 +367,18 @@ impl Camera {
         if n < 4 {
             return None;
         }
+        self.clip(&Box2D::new(x1, y1, x2, y2))
+    }
+
+    /// The part of an image box inside the image, if any.
+    pub fn clip(&self, b: &Box2D) -> Option<Box2D> {
         let bx = Box2D::new(
-            x1.max(0.0),
-            y1.max(0.0),
-            x2.min(self.width),
-            y2.min(self.height),
+            b.x1.max(0.0),
+            b.y1.max(0.0),
+            b.x2.min(self.width),
+            b.y2.min(self.height),
         );
-        if bx.x2 <= bx.x1 || bx.y2 <= bx.y1 {
+        if !(bx.x2 > bx.x1 && bx.y2 > bx.y1) {
             return None;
         }
         Some(bx)

@@ -100,14 +100,28 @@ pub struct OutputTrack<'a> {
     /// The box in that frame's ego frame.
     pub ego: Box3D,
     pub score: f64,
+    /// The camera (by name) and image box of this frame's 2D match, if any: result files
+    /// that hold image boxes write this box in that camera's image, the detector's box
+    /// rather than the projection of the 3D box (docs/algorithm.md §6).
+    pub matched2d: Option<(&'a str, Box2D)>,
+}
+
+impl OutputTrack<'_> {
+    /// The track's 2D match, clipped to the image, when it is in camera `cam`.
+    pub fn image_box(&self, cam: &Camera) -> Option<Box2D> {
+        let (name, b) = self.matched2d?;
+        if name == cam.name { cam.clip(&b) } else { None }
+    }
 }
 
 /// The reported tracks of a run (`frames[k]`: the tracks reported at frame `k`) as
 /// [`OutputTrack`]s, class indices named by `class_names` (an index without a name, which a
-/// tracker never reports, is named `unknown`).
+/// tracker never reports, is named `unknown`), camera indices by `camera_names` (the
+/// tracker's cameras).
 pub fn output_tracks<'a>(
     frames: &'a [Vec<TrackReport>],
     class_names: &'a [String],
+    camera_names: &'a [String],
 ) -> impl Iterator<Item = OutputTrack<'a>> {
     frames.iter().enumerate().flat_map(move |(k, tracks)| {
         tracks.iter().map(move |t| OutputTrack {
@@ -116,6 +130,7 @@ pub fn output_tracks<'a>(
             class: t.class.of(class_names).map_or("unknown", String::as_str),
             ego: t.ego,
             score: t.score,
+            matched2d: (t.matched2d).and_then(|(c, b)| Some((camera_names.get(c)?.as_str(), b))),
         })
     })
 }
@@ -934,6 +949,28 @@ mod tests {
         // ... and dies when time_since_update reaches Age_max = 3.
         assert!(t.step(&frame(4, vec![], vec![])).is_empty());
         assert!(t.tracks().is_empty());
+    }
+
+    /// A result file writes a track's 2D match, clipped, in its own camera only.
+    #[test]
+    fn the_image_box_is_the_2d_match_in_its_camera() {
+        let cam = camera();
+        let (w, h) = (cam.width, cam.height);
+        let mut t = OutputTrack {
+            frame: 0,
+            id: 1,
+            class: "car",
+            ego: Box3D::new([20.0, 0.0, 0.0], [4.0, 1.8, 1.5], 0.0),
+            score: 1.0,
+            matched2d: Some((cam.name.as_str(), Box2D::new(-5.0, 10.0, 40.0, h + 3.0))),
+        };
+        assert_eq!(t.image_box(&cam), Some(Box2D::new(0.0, 10.0, 40.0, h)));
+        let other = crate::tracking::geometry::test_camera("left", 1.0);
+        assert_eq!(t.image_box(&other), None);
+        t.matched2d = Some((cam.name.as_str(), Box2D::new(w + 1.0, 0.0, w + 9.0, 5.0)));
+        assert_eq!(t.image_box(&cam), None);
+        t.matched2d = None;
+        assert_eq!(t.image_box(&cam), None);
     }
 
     /// With `score_model = "confidence"` the reported score rises with each 3D hit (by

@@ -1,9 +1,9 @@
 //! Offline runs over a dataset on disk: what `eagermot track` does, as a library function.
 
-use crate::dataset::SceneResults;
 use crate::dataset::kitti::label::ResultFile;
 use crate::dataset::kitti::sequence::Sequence;
 use crate::dataset::kitti::{SequenceResult, Sources, load_sequence, track_sequence};
+use crate::dataset::{SceneResults, camera_names};
 use crate::error::Result;
 use crate::eval::{Class, SequenceInput, evaluate_sequences};
 use crate::net::convert::received_tracks;
@@ -114,7 +114,11 @@ pub fn track_kitti(opts: &TrackOptions) -> Result<TrackSummary> {
         let s = load_sequence(&opts.sources, seq, &opts.config)?;
         let mut r = track_sequence(&s, &opts.config);
         apply_min_score(&mut r, &opts.min_score);
-        s.write_results(&opts.out, &s.results(output_tracks(&r.frames, &names)))?;
+        let cams = camera_names(&s);
+        s.write_results(
+            &opts.out,
+            &s.results(output_tracks(&r.frames, &names, &cams)),
+        )?;
         sum.add(&s, &r);
         sum.skipped_lines += s.skipped.count;
         for w in &s.warnings {
@@ -163,7 +167,8 @@ pub fn track_and_evaluate_loaded(
         apply_min_score(&mut r, min_score);
         time += r.tracker_time;
         sum.add(s, &r);
-        let results = s.results(output_tracks(&r.frames, &names));
+        let cams = camera_names(s);
+        let results = s.results(output_tracks(&r.frames, &names, &cams));
         inputs.push(sequence_input(s, data, results)?);
     }
     sum.finish(time);

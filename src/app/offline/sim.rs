@@ -18,10 +18,10 @@
 //! tracker reports them as cars). Results live in `<out>/<scene>.txt` (3D) and
 //! `<out>/<camera>/<scene>.txt` (2D).
 
-use crate::dataset::SceneResults;
 use crate::dataset::kitti::label::{ResultFile, TrackingLine, as_written};
 use crate::dataset::kitti::sequence::kitti_type;
 use crate::dataset::sim::{Dataset, GtObject, SimClass, SimConfig};
+use crate::dataset::{SceneResults, camera_names};
 use crate::error::{Error, Result};
 use crate::eval::{Class, Report, SequenceInput, evaluate_protocols};
 use crate::net::convert::received_tracks;
@@ -265,6 +265,7 @@ impl SceneResults for SimScene<'_> {
                 .push(sim_line(&h, self.largest_projection(ego), ego));
             for (c, cam) in self.cameras.iter().enumerate() {
                 if let Some(b) = cam.project_box(ego) {
+                    let b = tr.image_box(cam).unwrap_or(b);
                     t.lines_2d[c].push(sim_line(&h, Some(b), ego));
                 }
             }
@@ -450,7 +451,8 @@ pub fn track_and_evaluate_scenes(
     let mut sums = Vec::with_capacity(scenes.len());
     for scene in scenes {
         let (frames, sum) = track_scene(scene, cfg, min_score);
-        let results = scene.results(output_tracks(&frames, &names));
+        let cams = camera_names(scene);
+        let results = scene.results(output_tracks(&frames, &names, &cams));
         inputs.push(scene_inputs(scene, &results)?);
         sums.push(sum);
     }

@@ -258,9 +258,11 @@ pub fn kitti_type(class: &str) -> String {
 
 /// The KITTI tracking line of an ego-frame box, if it projects into image_02 (KITTI labels
 /// only objects in the camera's view): the 3D box in that frame's camera frame, the 2D box the
-/// clipped projection of the 3D box, truncation and occlusion 0.
+/// track's 2D match in image_02 if it has one there, else the projection of the 3D box (both
+/// clipped to the image), truncation and occlusion 0.
 pub fn kitti_line(seq: &Sequence, t: &OutputTrack) -> Option<TrackingLine> {
-    let b2 = seq.camera.project_box(&t.ego)?;
+    let projected = seq.camera.project_box(&t.ego)?;
+    let b2 = t.image_box(&seq.camera).unwrap_or(projected);
     let (xyz, hwl, ry) = seq.calib.ego_box_to_cam(&t.ego);
     let ry = wrap_angle(ry);
     Some(TrackingLine {
