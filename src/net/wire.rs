@@ -577,12 +577,44 @@ fn decode_with<M: Message>(
 
 /// The `version` field of a CBOR map, whatever its other fields; `None` when there is none.
 fn version_of(bytes: &[u8], scratch: &mut [u8]) -> Option<u32> {
-    #[derive(Deserialize)]
-    struct Versioned {
-        version: u32,
+    let head = &bytes[..bytes.len().min(VERSION_SCAN_BYTES)];
+    let v: VersionProbe = ciborium::de::from_reader_with_buffer(head, scratch).ok()?;
+    v.0
+}
+
+/// How far into a message [`version_of`] looks for its `version`: the version is read only
+/// for a message that failed to decode, and skipping the fields before it costs time (a
+/// fuzzed 2 MiB message of nested arrays took ~180 ms to skip whole), so a `version` written
+/// after this many bytes is not found and the message counts as malformed (docs/wire.md §1).
+const VERSION_SCAN_BYTES: usize = 64 * 1024;
+
+/// The `version` entry of a top-level map, read up to that entry only (the entries after it
+/// are not looked at); `None` when the map has none.
+struct VersionProbe(Option<u32>);
+
+impl<'de> Deserialize<'de> for VersionProbe {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V;
+        impl<'de> serde::de::Visitor<'de> for V {
+            type Value = VersionProbe;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str("a map")
+            }
+            fn visit_map<A: serde::de::MapAccess<'de>>(
+                self,
+                mut map: A,
+            ) -> Result<VersionProbe, A::Error> {
+                while let Some(key) = map.next_key::<ciborium::Value>()? {
+                    if key.as_text() == Some("version") {
+                        return Ok(VersionProbe(Some(map.next_value()?)));
+                    }
+                    map.next_value::<serde::de::IgnoredAny>()?;
+                }
+                Ok(VersionProbe(None))
+            }
+        }
+        d.deserialize_map(V)
     }
-    let v: Versioned = ciborium::de::from_reader_with_buffer(bytes, scratch).ok()?;
-    Some(v.version)
 }
 
 #[cfg(test)]
@@ -795,6 +827,46 @@ mod tests {
         assert_eq!(kind(1), "malformed");
         // The same new field in a message of another schema version: that is what it is.
         assert_eq!(kind(2), "wrong_version");
+    }
+
+    /// The version of a message that failed to decode is read from its first 64 KiB, up to
+    /// the `version` entry only: the fields after it are not skipped (a fuzzed message of
+    /// nested arrays cost ~180 ms to skip whole), the fields before it only that far.
+    #[test]
+    fn the_version_is_looked_for_in_the_first_64_kib() {
+        use ciborium::Value;
+        let kind = |b: &[u8]| {
+            decode::<Boxes3DBatch>(b, &Limits::default())
+                .unwrap_err()
+                .kind()
+        };
+        // {"version": 2, "extra": [[[…[0]…]]]}, 500 000 one-element arrays deep (written by
+        // hand: too deep for ciborium's writer): named for its version.
+        let mut first = vec![0xa2, 0x67];
+        first.extend(b"version");
+        first.extend([0x02, 0x65]);
+        first.extend(b"extra");
+        first.extend(vec![0x81u8; 500_000]);
+        first.push(0x00);
+        assert_eq!(kind(&first), "wrong_version");
+        let payload = |entries: Vec<(&str, Value)>| {
+            let map = entries.into_iter().map(|(k, v)| (Value::Text(k.into()), v));
+            let mut bytes = Vec::new();
+            ciborium::into_writer(&Value::Map(map.collect()), &mut bytes).unwrap();
+            bytes
+        };
+        // Version 2 after 70 kB of unknown bytes: not looked for that far, malformed.
+        let late = payload(vec![
+            ("extra", Value::Bytes(vec![0u8; 70_000])),
+            ("version", Value::Integer(2.into())),
+        ]);
+        assert_eq!(kind(&late), "malformed");
+        // ... and found within the first 64 KiB.
+        let early = payload(vec![
+            ("extra", Value::Bytes(vec![0u8; 60_000])),
+            ("version", Value::Integer(2.into())),
+        ]);
+        assert_eq!(kind(&early), "wrong_version");
     }
 
     #[test]
