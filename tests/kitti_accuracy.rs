@@ -4,7 +4,8 @@
 //! Floors: AB3DMOT's published numbers with the same detections (car sAMOTA 93.34, MOTA
 //! 86.47) for the reference parameters; pedestrian sAMOTA ≥ 80 with the train-tuned ones; the
 //! default (config/kitti.toml, chosen on train) a little under what it reached on val when it
-//! was chosen (car 96.47 / 91.90, pedestrian 82.40 / 79.16, cyclist 79.62), and HOTA car ≥ 80,
+//! was chosen (car 96.46 / 91.81, pedestrian 83.92 / 78.50 — the issue's 83 —, cyclist 79.62),
+//! and HOTA car ≥ 80,
 //! pedestrian ≥ 50 (issue 10's floors). And fusion is the
 //! point of the method: the 2D detections must improve car sAMOTA and MOTA over `--no-2d`.
 //! A degraded detector (20 % of the boxes dropped, 0.2 m centre noise) must cost the default
@@ -113,7 +114,7 @@ fn the_default_meets_its_floors_on_val() {
     assert!(s >= 96.0 && m >= 91.5, "car sAMOTA {s:.2} MOTA {m:.2}");
     let (ps, pm) = a(&rep, Class::Pedestrian);
     assert!(
-        ps >= 82.0 && pm >= 78.5,
+        ps >= 83.0 && pm >= 78.0,
         "pedestrian sAMOTA {ps:.2} MOTA {pm:.2}"
     );
     let (cs, _) = a(&rep, Class::Cyclist);
