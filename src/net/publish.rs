@@ -40,12 +40,9 @@ impl SensorPublisher {
         token_key: Option<String>,
         sensor: &str,
     ) -> Result<Self> {
-        // Express: a batch is sent at once, not held for Zenoh's batching (a sensor sends one
-        // message a step; the tracker waits for it).
         let publisher = session
             .declare_publisher(key)
             .encoding(Encoding::APPLICATION_CBOR)
-            .express(true)
             .await
             .map_err(Error::zenoh)?;
         let token = match token_key {

@@ -90,13 +90,10 @@ async fn run(
     // `wait_before_drop` (1 ms) and the frame is dropped for that subscriber only. Drop is
     // Zenoh's default for puts; it is set here so that it is not changed by accident
     // (tests/net_faults.rs, a monitor that stops reading for 10 s).
-    // Express: a track frame is sent at once, not held for Zenoh's batching (one message a
-    // step has nothing to batch with; docs/wire.md §3.4).
     let publisher = session
         .declare_publisher(keys.tracks())
         .encoding(Encoding::APPLICATION_CBOR)
         .congestion_control(zenoh::qos::CongestionControl::Drop)
-        .express(true)
         .await
         .map_err(Error::zenoh)?;
     let _token = session
