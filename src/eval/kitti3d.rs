@@ -762,6 +762,38 @@ pub fn final_pass_errors(
     }))
 }
 
+/// What accompanies a result computed where the reference evaluator would skip the class
+/// (missing result files, no tracker line of the class).
+fn evaluation_note(inputs: &[SequenceInput], seqs: &[SeqA], class: Class) -> Option<String> {
+    let mut notes = Vec::new();
+    if inputs.iter().any(|s| s.tracker_missing) {
+        notes.push(
+            "result files are missing (evaluated as empty); the reference evaluator would skip \
+             the class"
+                .to_string(),
+        );
+    }
+    if seqs.iter().all(|s| s.trks.is_empty()) {
+        notes.push(format!(
+            "no tracker line for {class}: the reference evaluator skips the class; \
+             the numbers are those of an empty tracker"
+        ));
+    }
+    (!notes.is_empty()).then(|| notes.join("; "))
+}
+
+/// The sum of sMOTA over the sweep `points` with the passes run without the score drift, on
+/// sequences no pass has run on yet: the full pass first (for the stale flags of A.10.3),
+/// then one pass per point.
+fn smota_sum_without_drift(seqs: &mut [SeqA], points: &[(f64, f64)], max_cost: f64) -> Result<f64> {
+    run_pass(seqs, FULL_PASS_THRESHOLD, max_cost, Drift::Without, None)?;
+    let mut sum = 0.0f64;
+    for &(tau, r) in points {
+        sum += run_pass(seqs, tau, max_cost, Drift::Without, None)?.smota(r);
+    }
+    Ok(sum)
+}
+
 /// [`evaluate_class`], the final pass's errors into `errors` when given.
 fn evaluate(
     inputs: &[SequenceInput],
@@ -778,21 +810,7 @@ fn evaluate(
     }
     // Before any pass has overwritten a score.
     let mut undrifted = seqs.clone();
-    let mut notes = Vec::new();
-    if inputs.iter().any(|s| s.tracker_missing) {
-        notes.push(
-            "result files are missing (evaluated as empty); the reference evaluator would skip \
-             the class"
-                .to_string(),
-        );
-    }
-    if seqs.iter().all(|s| s.trks.is_empty()) {
-        notes.push(format!(
-            "no tracker line for {class}: the reference evaluator skips the class; \
-             the numbers are those of an empty tracker"
-        ));
-    }
-    let note = (!notes.is_empty()).then(|| notes.join("; "));
+    let note = evaluation_note(inputs, &seqs, class);
     let max_cost = 1.0 - iou_threshold;
 
     let full = run_pass(
@@ -803,19 +821,7 @@ fn evaluate(
         None,
     )?;
     let points = sweep_thresholds(&full.scores, full.tp + full.fn_);
-    // The same passes without the drift (the full pass too, for the stale flags of A.10.3).
-    run_pass(
-        &mut undrifted,
-        FULL_PASS_THRESHOLD,
-        max_cost,
-        Drift::Without,
-        None,
-    )?;
-    let mut s_smota_without_drift = 0.0f64;
-    for &(tau, r) in &points {
-        s_smota_without_drift +=
-            run_pass(&mut undrifted, tau, max_cost, Drift::Without, None)?.smota(r);
-    }
+    let s_smota_without_drift = smota_sum_without_drift(&mut undrifted, &points, max_cost)?;
     let mut sweep = Vec::with_capacity(points.len());
     let (mut best_mota, mut best_tau) = (0.0f64, FULL_PASS_THRESHOLD);
     let (mut s_smota, mut s_mota, mut s_motp) = (0.0f64, 0.0f64, 0.0f64);
