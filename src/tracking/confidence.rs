@@ -11,7 +11,7 @@
 //! `p` is kept as `m = ln(1 − p)`: a long track's `p` is within an ulp of 1 long before its
 //! logit stops growing, and `m` keeps telling such tracks apart.
 
-use crate::tracking::config::{ScoreCalibration, TrackerParams};
+use crate::tracking::config::{ScoreCalibration, ScoreModel, TrackerParams};
 
 /// The smallest and largest probability a score is read as: scores on a quantile scale are
 /// strictly inside (0, 1), these bounds only guard against a score at the scale's ends.
@@ -64,6 +64,16 @@ pub fn probability(t: &TrackerParams, score: f64) -> Option<f64> {
             let z = (score - t.fit_center) / t.fit_spread;
             Some(1.0 / (1.0 + (-z).exp()))
         }
+    }
+}
+
+/// The probability a 3D detection's score gives the track's confidence, when the tracker
+/// keeps confidences (`score_model = "confidence"`); `None` otherwise, at no cost.
+pub fn kept_probability(t: &TrackerParams, score: f64) -> Option<f64> {
+    if t.score_model == ScoreModel::Confidence {
+        probability(t, score)
+    } else {
+        None
     }
 }
 

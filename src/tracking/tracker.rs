@@ -531,9 +531,7 @@ impl Tracker {
         t.kf.update(&self.models[t.class.index()], &frame.world3d[d]);
         t.score = frame.dets3d[d].score;
         let tp = &self.cfg.tracker;
-        if let (ScoreModel::Confidence, Some(p)) =
-            (tp.score_model, confidence::probability(tp, t.score))
-        {
+        if let Some(p) = confidence::kept_probability(tp, t.score) {
             t.confidence.hit(p, tp.confidence_gain);
             t.score = confidence::score(tp, &t.confidence);
         }
@@ -701,7 +699,9 @@ impl Tracker {
                 class: inst.class,
                 kf: KalmanFilter::new(&self.models[inst.class.index()], &frame.world3d[d]),
                 score,
-                confidence: Confidence::born(confidence::probability(tp, score).unwrap_or(0.5)),
+                confidence: Confidence::born(
+                    confidence::kept_probability(tp, score).unwrap_or(0.5),
+                ),
                 hits: 1,
                 age: 1,
                 time_since_update: 0,
