@@ -502,20 +502,10 @@ impl Recorded {
 
     /// Export: the subscriber's frames' result file, and the offline numbers; a window.
     fn check_export(&self) {
-        let (frames, site, seq) = (&self.frames, self.site, self.seq);
-        let (data, db, out) = (&self.data, &self.db, &self.out);
+        let (frames, seq) = (&self.frames, self.seq);
+        let (data, out) = (&self.data, &self.out);
         let exported = out.join("exported");
-        let mut ex = strings(&["export", "--db", db.to_str().unwrap(), "--site", site]);
-        ex.extend(strings(&[
-            "--data",
-            data.to_str().unwrap(),
-            "--seq",
-            seq,
-            "--out",
-            exported.to_str().unwrap(),
-        ]));
-        let (rc, text) =
-            Proc::spawn(RECORDER, &ex, &out.join("export.log")).wait(Duration::from_secs(30));
+        let (rc, text) = self.export(&[], &exported, "export.log");
         assert_eq!(rc, 0, "export: see {}", out.display());
         assert!(text.contains("106 frames"), "{text}");
         let cfg = TrackerConfig::kitti();
@@ -538,27 +528,25 @@ impl Recorded {
         common::assert_same(&net, &off);
         // A window: the frames of the first 3 s only.
         let until = frames[29].capture_ns.to_string();
-        let mut ex = strings(&[
-            "export",
-            "--db",
-            db.to_str().unwrap(),
-            "--site",
-            site,
-            "--until",
-            &until,
-        ]);
-        ex.extend(strings(&[
-            "--data",
-            data.to_str().unwrap(),
-            "--seq",
-            seq,
-            "--out",
-            out.join("window").to_str().unwrap(),
-        ]));
-        let (rc, text) =
-            Proc::spawn(RECORDER, &ex, &out.join("export2.log")).wait(Duration::from_secs(30));
+        let (rc, text) = self.export(&["--until", &until], &out.join("window"), "export2.log");
         assert_eq!(rc, 0);
         assert!(text.contains("30 frames"), "{text}");
+    }
+
+    /// `eagermot-recorder export` of this site's sequence from the database into `dir`, with
+    /// `extra` flags; its exit code and output (logged to `log`).
+    fn export(&self, extra: &[&str], dir: &std::path::Path, log: &str) -> (i32, String) {
+        let db = self.db.to_str().unwrap();
+        let mut ex = strings(&["export", "--db", db, "--site", self.site]);
+        ex.extend(strings(extra));
+        ex.extend(strings(&[
+            "--data",
+            self.data.to_str().unwrap(),
+            "--seq",
+            self.seq,
+        ]));
+        ex.extend(strings(&["--out", dir.to_str().unwrap()]));
+        Proc::spawn(RECORDER, &ex, &self.out.join(log)).wait(Duration::from_secs(30))
     }
 }
 
