@@ -672,7 +672,7 @@ struct FuzzArgs {
     /// Where the simulated seeds and any finding's input are written.
     #[arg(long, default_value = "target/fuzz")]
     out: PathBuf,
-    /// An input taking longer than this is a hang, ms.
+    /// An input taking more CPU time than this (the decoding thread's) is a hang, ms.
     #[arg(long, default_value_t = 1000)]
     hang_ms: u64,
     /// Peak resident memory over this is a finding, MiB.

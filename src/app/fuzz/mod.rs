@@ -2,7 +2,8 @@
 //! stable Rust. Each target's seeds are real inputs of its kind (targets.rs); each input is a
 //! seed with one to four mutations (mutate.rs). A panic, an input slower than the hang bound,
 //! or a peak memory over the bound is a finding: the input is written to the output folder
-//! and the command fails.
+//! and the command fails. An input's time is the CPU time of the thread that decodes it, so a
+//! loaded machine (a build beside the fuzzer) does not make hangs of inputs that are not.
 
 pub mod mutate;
 pub mod targets;
@@ -25,7 +26,7 @@ pub struct FuzzOptions {
     pub kitti: Option<PathBuf>,
     /// Where the simulated seeds and the findings go.
     pub out: PathBuf,
-    /// An input slower than this is a hang.
+    /// An input that takes more CPU time than this is a hang.
     pub hang: Duration,
     /// Peak resident memory of the process over this is a finding, bytes.
     pub max_rss: u64,
@@ -43,7 +44,7 @@ pub struct TargetReport {
     /// 1 when the process's peak memory first went over the bound during this target (the
     /// input that took it there is kept; the peak only grows, so later ones are not told).
     pub memory: u64,
-    /// The slowest input.
+    /// The slowest input (CPU time of the decoding thread).
     pub slowest: Duration,
     pub elapsed: Duration,
     /// The process's peak resident memory after this target (it only grows: the first
@@ -108,7 +109,7 @@ fn fuzz_target(t: &Target, o: &FuzzOptions, rng: &mut Rng, over: &mut bool) -> T
             let other = &t.seeds[mutate::below(rng, t.seeds.len())];
             mutate::mutate(rng, t.shape, seed, other)
         };
-        let s = Instant::now();
+        let s = cpu_time::ThreadTime::now();
         let result = std::panic::catch_unwind(|| (t.run)(&input));
         let took = s.elapsed();
         r.inputs += 1;
@@ -217,6 +218,44 @@ mod tests {
         assert_eq!(r.accepted + r.rejected + r.panics, 2000);
         let kept = std::fs::read(out.join("picky-panic-1.bin")).unwrap();
         assert!(kept.contains(&b'n'));
+        std::fs::remove_dir_all(&out).ok();
+    }
+
+    /// A busy input over the hang bound is a hang, counted and kept; the bound is CPU time,
+    /// so a decoder that only waits (a sleep, here) is not one.
+    #[test]
+    fn a_slow_input_is_a_hang_in_cpu_time() {
+        let out = std::env::temp_dir().join(format!("eagermot-fuzz-hang-{}", std::process::id()));
+        std::fs::create_dir_all(&out).unwrap();
+        let t = |run: fn(&[u8]) -> bool| Target {
+            name: "slow",
+            shape: Shape::Text,
+            seeds: vec![b"spin".to_vec()],
+            run,
+        };
+        let o = FuzzOptions {
+            inputs: 3,
+            hang: Duration::from_millis(20),
+            ..options(&out)
+        };
+        let busy = t(|b| {
+            let s = Instant::now();
+            let mut x = 0u64;
+            while s.elapsed() < Duration::from_millis(40) {
+                x = std::hint::black_box(x.wrapping_add(b.len() as u64));
+            }
+            x > 0
+        });
+        let r = fuzz_target(&busy, &o, &mut Rng::new(5), &mut false);
+        assert_eq!(r.hangs, 3, "{r:?}");
+        assert!(r.slowest >= Duration::from_millis(20), "{r:?}");
+        assert!(out.join("slow-hang-1.bin").exists());
+        let sleepy = t(|_| {
+            std::thread::sleep(Duration::from_millis(40));
+            true
+        });
+        let r = fuzz_target(&sleepy, &o, &mut Rng::new(5), &mut false);
+        assert_eq!((r.hangs, r.accepted), (0, 3), "{r:?}");
         std::fs::remove_dir_all(&out).ok();
     }
 }
