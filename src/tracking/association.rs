@@ -100,7 +100,9 @@ impl Affinity {
 /// parry's.)
 #[derive(Debug, Default)]
 pub struct RectIndex {
-    /// `(rectangle, id)` sorted by `min[0]`.
+    /// The rectangles' left edges (`min[0]`), ascending: what a query searches and scans.
+    left: Vec<f64>,
+    /// `(rectangle, id)` in the order of `left`.
     rects: Vec<(Rect, usize)>,
     /// The widest rectangle's width in x.
     widest: f64,
@@ -109,17 +111,28 @@ pub struct RectIndex {
 impl RectIndex {
     /// Indexes `(id, rectangle)`; rectangles with non-finite or reversed bounds are left out.
     pub fn new(rects: impl IntoIterator<Item = (usize, Rect)>) -> Self {
-        let mut rects: Vec<(Rect, usize)> = rects
+        let valid: Vec<(Rect, usize)> = rects
             .into_iter()
             .filter(|(_, r)| r.is_valid())
             .map(|(id, r)| (r, id))
             .collect();
-        rects.sort_unstable_by(|a, b| a.0.min[0].total_cmp(&b.0.min[0]).then(a.1.cmp(&b.1)));
+        // Sorted as integers: the left edge's bits in total order, then the position (a
+        // query's ids come out in any order, so how ties fall does not matter).
+        let mut keys: Vec<u128> = (valid.iter().enumerate())
+            .map(|(k, (r, _))| (u128::from(ordered_bits(r.min[0])) << 64) | k as u128)
+            .collect();
+        keys.sort_unstable();
+        let rects: Vec<(Rect, usize)> = keys.iter().map(|&k| valid[k as u64 as usize]).collect();
+        let left = rects.iter().map(|(r, _)| r.min[0]).collect();
         let widest = rects
             .iter()
             .map(|(r, _)| r.max[0] - r.min[0])
             .fold(0.0, f64::max);
-        Self { rects, widest }
+        Self {
+            left,
+            rects,
+            widest,
+        }
     }
 
     /// Appends the ids of the rectangles that touch `q` to `out` (any order).
@@ -127,18 +140,20 @@ impl RectIndex {
         if !q.is_valid() {
             return;
         }
-        let start = self
-            .rects
-            .partition_point(|(r, _)| r.min[0] < q.min[0] - self.widest);
-        for (r, id) in &self.rects[start..] {
-            if r.min[0] > q.max[0] {
-                break;
-            }
+        let start = self.left.partition_point(|&x| x < q.min[0] - self.widest);
+        let end = start + self.left[start..].partition_point(|&x| x <= q.max[0]);
+        for (r, id) in &self.rects[start..end] {
             if r.touches(q) {
                 out.push(*id);
             }
         }
     }
+}
+
+/// A finite or infinite `f64`'s bits as an integer in the same order (`f64::total_cmp`'s).
+fn ordered_bits(x: f64) -> u64 {
+    let b = x.to_bits();
+    if b >> 63 == 1 { !b } else { b | (1 << 63) }
 }
 
 /// Matches rows to columns; returns `(row, col)` pairs.
@@ -278,6 +293,28 @@ mod tests {
             index.query(&Rect::around(f64::NAN, 0.0, 1.0), &mut out);
             assert!(out.is_empty());
         }
+    }
+
+    #[test]
+    fn ordered_bits_sort_as_total_cmp() {
+        let mut xs = vec![
+            3.5,
+            -0.0,
+            0.0,
+            -7.25,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            1e-300,
+            -1e-300,
+            f64::MAX,
+            f64::MIN,
+            2.0,
+        ];
+        let mut by_bits = xs.clone();
+        xs.sort_by(f64::total_cmp);
+        by_bits.sort_by_key(|&x| ordered_bits(x));
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<u64>>();
+        assert_eq!(bits(&xs), bits(&by_bits));
     }
 
     #[test]

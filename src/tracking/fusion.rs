@@ -41,8 +41,8 @@ pub fn fuse(
     matching: Matching,
     multi: MultiCameraFusion,
 ) -> Vec<Instance> {
-    // Per 3D detection, the candidate fusions: (camera, 2D index, projected area).
-    let mut fused_in: Vec<Vec<(usize, usize, f64)>> = vec![Vec::new(); dets3d.len()];
+    // The candidate fusions: (3D index, camera, 2D index, projected area), cameras in order.
+    let mut fused: Vec<(usize, usize, usize, f64)> = Vec::new();
     let mut used2d: Vec<Vec<bool>> = dets2d.iter().map(|d| vec![false; d.len()]).collect();
     for (c, cam) in cameras.iter().enumerate() {
         let Some(d2) = dets2d.get(c) else { continue };
@@ -70,32 +70,39 @@ pub fn fuse(
         );
         for (i, j) in match_pairs(matching, &aff) {
             let area = projected[i].map_or(0.0, |b| b.area());
-            fused_in[i].push((c, j, area));
+            fused.push((i, c, j, area));
             used2d[c][j] = true;
         }
     }
-    let mut out = Vec::with_capacity(dets3d.len() + dets2d.iter().map(Vec::len).sum::<usize>());
-    for (i, cands) in fused_in.iter().enumerate() {
+    // Per 3D detection, its candidates are a run of `fused` (cameras in order).
+    fused.sort_by_key(|f| f.0);
+    let mut best: Vec<Option<(usize, usize)>> = vec![None; dets3d.len()];
+    for run in fused.chunk_by(|a, b| a.0 == b.0) {
         // Largest projected area wins; on a tie the lower camera index.
-        let best = cands
-            .iter()
-            .copied()
-            .reduce(|a, b| if b.2 > a.2 { b } else { a });
-        if let Some((bc, bj, _)) = best {
-            if multi == MultiCameraFusion::ReturnToPool {
-                for &(c, j, _) in cands {
-                    if (c, j) != (bc, bj) {
-                        used2d[c][j] = false;
-                    }
+        let Some(&(i, bc, bj, _)) = run.iter().reduce(|a, b| if b.3 > a.3 { b } else { a }) else {
+            continue;
+        };
+        best[i] = Some((bc, bj));
+        if multi == MultiCameraFusion::ReturnToPool {
+            for &(_, c, j, _) in run {
+                if (c, j) != (bc, bj) {
+                    used2d[c][j] = false;
                 }
             }
         }
-        out.push(Instance {
-            class: dets3d[i].class,
-            det3d: Some(i),
-            det2d: best.map(|(c, j, _)| (c, j)),
-        });
     }
+    let mut out = Vec::with_capacity(dets3d.len() + dets2d.iter().map(Vec::len).sum::<usize>());
+    out.extend(
+        dets3d
+            .iter()
+            .zip(&best)
+            .enumerate()
+            .map(|(i, (d, b))| Instance {
+                class: d.class,
+                det3d: Some(i),
+                det2d: *b,
+            }),
+    );
     for (c, d2) in dets2d.iter().enumerate() {
         for (j, d) in d2.iter().enumerate() {
             if !used2d[c][j] {
