@@ -323,7 +323,7 @@ fn track_sim_cmd(a: TrackArgs) -> Result<()> {
         )?;
         println!(
             "{name}: {} frames, {} cameras, {} tracks, {} reported track-frames: {} beyond the LiDAR range ({} m); \
-             {} updated by a 2D box only, {} of them beyond the LiDAR range",
+             {} updated by a 2D box only, {} of them beyond the LiDAR range; {} image tracks started, {} continued by a 3D box",
             s.frames,
             ds.rig.cameras.len(),
             s.tracks,
@@ -331,7 +331,9 @@ fn track_sim_cmd(a: TrackArgs) -> Result<()> {
             s.beyond_lidar,
             scene.vis.lidar_range,
             s.from_2d_only,
-            s.from_2d_only_beyond_lidar
+            s.from_2d_only_beyond_lidar,
+            s.stats.image_tracks_born,
+            s.stats.image_handovers
         );
         println!(
             "{name}: tracker time {:.3} s, {:.0} frames/s",

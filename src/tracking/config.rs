@@ -142,6 +142,75 @@ pub struct ClassParams {
     /// This class's Kalman numbers where they differ from `[kalman]` (default: none).
     #[serde(default, skip_serializing_if = "KalmanOverride::is_empty")]
     pub kalman: KalmanOverride,
+    /// Image-first tracks of this class (`[classes.NAME.image]`; default: off).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub image: Option<ImageTracks>,
+}
+
+/// Image-first tracks (docs/algorithm.md §6.2): a 2D-only detection that no track claims starts
+/// a track whose 3D box is estimated from the image alone.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ImageTracks {
+    /// The class's size prior `[l, w, h]`, metres: the depth comes from the box's height and
+    /// `h`, the 3D box has this size.
+    pub size: [f64; 3],
+    /// An image track is confirmed (reported) after this many 2D hits.
+    #[serde(default = "default_image_min_hits")]
+    pub min_hits: u32,
+    /// The monocular depth's standard deviation as a fraction of the depth (the box height's
+    /// noise and the spread of the class's heights).
+    #[serde(default = "default_depth_sigma")]
+    pub depth_sigma: f64,
+    /// A box edge's standard deviation as a fraction of the box's height: the noise of the
+    /// depth from the ground plane, where the rig gives it (docs/algorithm.md §6.2).
+    #[serde(default = "default_edge_sigma")]
+    pub edge_sigma: f64,
+    /// No image track is started for an estimate nearer than this, metres from the camera (0:
+    /// everywhere; e.g. the LiDAR's range, to start them only where the LiDAR cannot).
+    #[serde(default)]
+    pub min_depth: f64,
+}
+
+fn default_image_min_hits() -> u32 {
+    3
+}
+
+fn default_depth_sigma() -> f64 {
+    0.1
+}
+
+fn default_edge_sigma() -> f64 {
+    0.05
+}
+
+/// The image settings of class `name` checked; the error names the field.
+fn check_image(name: &str, i: &ImageTracks) -> std::result::Result<(), ConfigError> {
+    let at = |f: &str| format!("classes.{name}.image.{f}");
+    if !i.size.iter().all(|v| v.is_finite() && *v > 0.0) {
+        return Err(ConfigError::invalid(
+            at("size"),
+            format!("must be three positive lengths [l, w, h], is {:?}", i.size),
+        ));
+    }
+    for (field, v) in [("depth_sigma", i.depth_sigma), ("edge_sigma", i.edge_sigma)] {
+        if !(v.is_finite() && v > 0.0) {
+            return Err(ConfigError::invalid(
+                at(field),
+                format!("must be a positive fraction, is {v}"),
+            ));
+        }
+    }
+    if !(i.min_depth.is_finite() && i.min_depth >= 0.0) {
+        return Err(ConfigError::invalid(
+            at("min_depth"),
+            format!("must be ≥ 0 metres, is {}", i.min_depth),
+        ));
+    }
+    if i.min_hits == 0 {
+        return Err(ConfigError::invalid(at("min_hits"), "must be ≥ 1"));
+    }
+    Ok(())
 }
 
 /// Per-class replacements of `[kalman]` values (`[classes.NAME.kalman]`); a missing key keeps
@@ -438,6 +507,9 @@ impl TrackerConfig {
                     "must be ≥ 1",
                 ));
             }
+            if let Some(i) = &c.image {
+                check_image(name, i)?;
+            }
         }
         Ok(())
     }
@@ -500,6 +572,42 @@ mod tests {
         let tuned =
             TrackerConfig::from_toml(include_str!("../../config/kitti-tuned.toml")).unwrap();
         assert_eq!(tuned.classes["car"].max_age, 5);
+    }
+
+    /// `[classes.NAME.image]`: its defaults, and each bad value named in the error.
+    #[test]
+    fn image_track_settings_are_read_and_checked() {
+        let with = |body: &str| {
+            TrackerConfig::from_toml(&format!(
+                "{KITTI_REFERENCE_TOML}\n[classes.car.image]\n{body}"
+            ))
+        };
+        let c = with("size = [4.5, 1.9, 1.6]").unwrap();
+        let i = c.classes["car"].image.unwrap();
+        assert_eq!(
+            (i.min_hits, i.depth_sigma, i.edge_sigma, i.min_depth),
+            (3, 0.1, 0.05, 0.0)
+        );
+        assert!(c.classes["pedestrian"].image.is_none());
+        let c = with("size = [4.5, 1.9, 1.6]\nmin_hits = 5\ndepth_sigma = 0.2\nedge_sigma = 0.03\nmin_depth = 40.0")
+            .unwrap();
+        let i = c.classes["car"].image.unwrap();
+        assert_eq!(
+            (i.min_hits, i.depth_sigma, i.edge_sigma, i.min_depth),
+            (5, 0.2, 0.03, 40.0)
+        );
+        for (body, field) in [
+            ("size = [4.5, 0.0, 1.6]", "size"),
+            ("size = [4.5, 1.9, 1.6]\nmin_hits = 0", "min_hits"),
+            ("size = [4.5, 1.9, 1.6]\ndepth_sigma = -1.0", "depth_sigma"),
+            ("size = [4.5, 1.9, 1.6]\nedge_sigma = nan", "edge_sigma"),
+            ("size = [4.5, 1.9, 1.6]\nmin_depth = -3.0", "min_depth"),
+            ("min_hits = 3", "size"),
+            ("size = [4.5, 1.9, 1.6]\nmin_hit = 3", "min_hit"),
+        ] {
+            let e = with(body).unwrap_err().to_string();
+            assert!(e.contains(field), "{body}: {e}");
+        }
     }
 
     #[test]

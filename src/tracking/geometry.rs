@@ -273,6 +273,9 @@ pub struct Camera {
     pub cam_from_ego: Matrix4<f64>,
     pub width: f64,
     pub height: f64,
+    /// The height of the ground plane in the ego frame (`z = ground_z`), where the rig tells it:
+    /// the monocular estimate of image tracks uses it (docs/algorithm.md §6.2).
+    pub ground_z: Option<f64>,
     /// projection · cam_from_ego, precomputed.
     full: Matrix3x4<f64>,
     /// The frustum planes of [`Camera::may_see`] and their normals' lengths, precomputed.
@@ -298,9 +301,16 @@ impl Camera {
             cam_from_ego,
             width,
             height,
+            ground_z: None,
             full,
             planes,
         }
+    }
+
+    /// The same camera with the ground plane at `z = ground_z` in the ego frame.
+    pub fn with_ground(mut self, ground_z: f64) -> Self {
+        self.ground_z = ground_z.is_finite().then_some(ground_z);
+        self
     }
 
     /// The same camera for points in another frame: `ego_from_other` maps them into the ego

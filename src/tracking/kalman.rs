@@ -87,17 +87,23 @@ fn gain(p: f64, r: f64) -> Option<f64> {
 impl KalmanFilter {
     /// A new filter at a detected box, velocity 0, covariance `P0`.
     pub fn new(model: &KalmanModel, b: &Box3D) -> Self {
+        Self::with_variances(model, b, &[model.p0_state; 7])
+    }
+
+    /// A new filter at a box, velocity 0 (variance `P0`'s), with the given variances of
+    /// `x, y, z, θ, l, w, h` (a weak measurement: an estimate from the image alone).
+    pub fn with_variances(model: &KalmanModel, b: &Box3D, var: &[f64; 7]) -> Self {
         let mut x = State::zeros();
         x.fixed_rows_mut::<7>(0).copy_from(&measurement(b));
-        let axis = AxisCov {
-            xx: model.p0_state,
+        let axis = |xx: f64| AxisCov {
+            xx,
             xv: 0.0,
             vv: model.p0_vel,
         };
         Self {
             x,
-            axes: [axis; 3],
-            shape: [model.p0_state; 4],
+            axes: [axis(var[0]), axis(var[1]), axis(var[2])],
+            shape: [var[3], var[4], var[5], var[6]],
         }
     }
 
@@ -150,19 +156,29 @@ impl KalmanFilter {
     /// `P ← (I − KH) P (I − KH)ᵀ + K R Kᵀ`. Returns false (and leaves the filter as it was)
     /// when the innovation covariance is not invertible.
     pub fn update(&mut self, model: &KalmanModel, b: &Box3D) -> bool {
+        self.update_with_noise(b, &[model.r; 7])
+    }
+
+    /// As [`KalmanFilter::update`] with the measurement noise of each of `x, y, z, θ, l, w, h`
+    /// given (`R` diagonal): a weak measurement has large ones.
+    pub fn update_with_noise(&mut self, b: &Box3D, noise: &[f64; 7]) -> bool {
         let mut z = measurement(b);
         z[3] = align_yaw(z[3], self.x[3]);
-        let r = model.r;
         let (mut ka, mut ks) = ([0.0; 3], [0.0; 4]);
-        for (g, a) in ka.iter_mut().zip(&self.axes) {
-            let Some(v) = gain(a.xx, r) else { return false };
+        for (k, (g, a)) in ka.iter_mut().zip(&self.axes).enumerate() {
+            let Some(v) = gain(a.xx, noise[k]) else {
+                return false;
+            };
             *g = v;
         }
-        for (g, v) in ks.iter_mut().zip(&self.shape) {
-            let Some(v) = gain(*v, r) else { return false };
+        for (k, (g, v)) in ks.iter_mut().zip(&self.shape).enumerate() {
+            let Some(v) = gain(*v, noise[3 + k]) else {
+                return false;
+            };
             *g = v;
         }
         for (k, (a, k1)) in self.axes.iter_mut().zip(ka).enumerate() {
+            let r = noise[k];
             // K = [k1, k2] = [xx, xv] / (xx + r).
             let k2 = a.xv / (a.xx + r);
             let y = z[k] - self.x[k];
@@ -178,7 +194,7 @@ impl KalmanFilter {
         for (i, (v, k)) in self.shape.iter_mut().zip(ks).enumerate() {
             self.x[3 + i] += k * (z[3 + i] - self.x[3 + i]);
             let g = 1.0 - k;
-            *v = g * g * *v + k * k * r;
+            *v = g * g * *v + k * k * noise[3 + i];
         }
         self.x[3] = wrap_angle(self.x[3]);
         true
@@ -191,6 +207,35 @@ mod tests {
 
     fn model() -> KalmanModel {
         KalmanModel::new(&KalmanParams::default(), 0.1)
+    }
+
+    /// A measurement's own noise weighs it: with the model's `r` it is the ordinary update; a
+    /// large noise moves the state little; the initial variances are the ones given.
+    #[test]
+    fn per_measurement_noise_and_initial_variances() {
+        let m = model();
+        let b = Box3D::new([1.0, 2.0, 0.5], [4.0, 2.0, 1.5], 0.3);
+        let z = Box3D::new([3.0, 2.0, 0.5], [4.0, 2.0, 1.5], 0.3);
+        let mut a = KalmanFilter::new(&m, &b);
+        let mut same = a.clone();
+        a.update(&m, &z);
+        same.update_with_noise(&z, &[m.r; 7]);
+        assert_eq!(a, same);
+        let mut weak = KalmanFilter::new(&m, &b);
+        weak.update_with_noise(&z, &[1e6; 7]);
+        assert!(
+            weak.x[0] - 1.0 < 1e-3 && a.x[0] > 2.9,
+            "{} {}",
+            weak.x[0],
+            a.x[0]
+        );
+        let v = KalmanFilter::with_variances(&m, &b, &[4.0, 5.0, 6.0, 0.1, 0.2, 0.3, 0.4]);
+        let p = v.covariance();
+        assert_eq!(
+            [p[(0, 0)], p[(1, 1)], p[(2, 2)], p[(6, 6)]],
+            [4.0, 5.0, 6.0, 0.4]
+        );
+        assert_eq!(p[(7, 7)], KalmanFilter::new(&m, &b).covariance()[(7, 7)]);
     }
 
     #[test]

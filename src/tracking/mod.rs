@@ -11,5 +11,6 @@ pub mod detection;
 pub mod fusion;
 pub mod geometry;
 pub mod kalman;
+pub mod monocular;
 pub mod rig;
 pub mod tracker;

@@ -248,9 +248,11 @@ impl Rig {
         self.lidar.pose.ego_from_body()
     }
 
-    /// The cameras, in rig order (the tracker's camera indices).
+    /// The cameras, in rig order (the tracker's camera indices), with the rig's ground plane.
     pub fn cameras(&self) -> Vec<Camera> {
-        self.cameras.iter().map(CameraSpec::camera).collect()
+        (self.cameras.iter())
+            .map(|c| c.camera().with_ground(self.ground_z))
+            .collect()
     }
 
     /// Index of a camera by name.

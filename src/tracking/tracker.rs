@@ -13,8 +13,14 @@ use crate::tracking::geometry::{
     Box2D, Box3D, Camera, Rect, ground_distance, iou_3d, scaled_distance,
 };
 use crate::tracking::kalman::{KalmanFilter, KalmanModel};
+use crate::tracking::monocular;
 use nalgebra::Matrix4;
 use std::time::{Duration, Instant};
+
+/// An image track faster than this (m/s) is taken to head where it moves.
+const MOVING_SPEED: f64 = 1.0;
+/// The variance of that heading as a measurement of the yaw, rad².
+const MOVING_YAW_VARIANCE: f64 = 0.1;
 
 /// How a track was updated in the latest frame.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
@@ -30,13 +36,27 @@ pub enum UpdateKind {
     Predicted,
 }
 
+/// Where a track's 3D state comes from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TrackSource {
+    /// 3D detections (born from one, or continued by one).
+    #[default]
+    Lidar,
+    /// The image alone so far (docs/algorithm.md §6.2): a monocular estimate.
+    Image,
+}
+
 /// One track.
 #[derive(Debug, Clone)]
 pub struct Track {
     pub id: u64,
     pub class: ClassId,
     pub kf: KalmanFilter,
-    /// The track's score: the latest 3D detection's, or its confidence's (`score_model`).
+    /// Whether the 3D state is from 3D detections or from the image only.
+    pub source: TrackSource,
+    /// The track's score: the latest 3D detection's, or its confidence's (`score_model`); an
+    /// image track's: its latest 2D detection's.
     pub score: f64,
     /// `score_model = "confidence"`: the track's confidence (otherwise not updated).
     pub confidence: Confidence,
@@ -85,6 +105,8 @@ pub struct TrackReport {
     pub time_since_2d_update: u32,
     pub last_update: UpdateKind,
     pub matched2d: Option<(usize, Box2D)>,
+    #[serde(default)]
+    pub source: TrackSource,
 }
 
 /// One reported track at one frame as result files and remote consumers record it: what a
@@ -144,6 +166,10 @@ pub struct TrackerStats {
     pub updates_2d: u64,
     /// Detections dropped for an unknown class index or non-finite values.
     pub rejected_detections: u64,
+    /// Image-first tracks started (docs/algorithm.md §6.2; also counted in `tracks_born`).
+    pub image_tracks_born: u64,
+    /// Image tracks a 3D detection continued.
+    pub image_handovers: u64,
 }
 
 /// Where a tracker's time goes, summed over frames (see [`Tracker::set_profiling`]).
@@ -206,6 +232,7 @@ struct Frame {
     /// Seconds since the previous frame (0 for the first, or a time that did not advance).
     dt: f64,
     ego_from_world: Matrix4<f64>,
+    world_from_ego: Matrix4<f64>,
     /// Kept 3D detections, ego frame.
     dets3d: Vec<Detection3D>,
     /// Their boxes in the tracking (world) frame.
@@ -354,7 +381,10 @@ impl Tracker {
         );
         self.timed(
             |t| &mut t.second_stage,
-            |s| s.second_stage(&frame, &mut matched),
+            |s| {
+                s.image_handover(&frame, &mut matched);
+                s.second_stage(&frame, &mut matched);
+            },
         );
         self.timed(
             |t| &mut t.birth_report,
@@ -362,6 +392,7 @@ impl Tracker {
                 s.decay_confidence();
                 s.death();
                 s.birth(&frame, &matched.instances);
+                s.birth_image(&frame, &matched.instances);
                 s.report(&frame, out);
             },
         );
@@ -403,6 +434,7 @@ impl Tracker {
         Frame {
             dt,
             ego_from_world: ego_pose.try_inverse().unwrap_or_else(Matrix4::identity),
+            world_from_ego: ego_pose,
             dets3d,
             world3d,
             dets2d,
@@ -528,7 +560,15 @@ impl Tracker {
     fn update_3d(&mut self, track: usize, inst: &Instance, frame: &Frame) {
         let Some(d) = inst.det3d else { return };
         let t = &mut self.tracks[track];
-        t.kf.update(&self.models[t.class.index()], &frame.world3d[d]);
+        let model = &self.models[t.class.index()];
+        if t.source == TrackSource::Image {
+            // The monocular state is far weaker than a 3D box: start the filter afresh there.
+            t.kf = KalmanFilter::new(model, &frame.world3d[d]);
+            t.source = TrackSource::Lidar;
+            self.stats.image_handovers += 1;
+        } else {
+            t.kf.update(model, &frame.world3d[d]);
+        }
         t.score = frame.dets3d[d].score;
         let tp = &self.cfg.tracker;
         if let Some(p) = confidence::kept_probability(tp, t.score) {
@@ -547,18 +587,69 @@ impl Tracker {
     /// Second association stage (docs/algorithm.md §3), per class: 2D-only instances ↔ the
     /// tracks left from the first stage, by IoU ≥ θ_2d with the track's projection in each
     /// camera (or its last 2D box there). A track matched in several cameras keeps the camera
-    /// where its box is largest; each match updates its track (§4).
+    /// where its box is largest; each match updates its track (§4; an image track's 3D state
+    /// also takes the monocular estimate, §6.2).
     fn second_stage(&mut self, frame: &Frame, matched: &mut Matched) {
+        let found = self.image_matches(frame, matched, |_| true, |i| i.det3d.is_none());
+        for (track, c, inst) in found {
+            let Some((_, jd)) = frame.instances[inst].det2d else {
+                continue;
+            };
+            matched.instances[inst] = true;
+            matched.tracks[track] = true;
+            let det = &frame.dets2d[c][jd];
+            self.update_2d(track, c, det.bbox);
+            if self.tracks[track].source == TrackSource::Image {
+                self.update_image(track, c, det, frame);
+            }
+        }
+    }
+
+    /// Image tracks into the LiDAR's range (docs/algorithm.md §6.2): after the first stage, a
+    /// fused instance left unmatched continues an image track left unmatched when its 2D box
+    /// matches the track's box in that camera as in the second stage; the track takes the 3D
+    /// box (§4) and keeps its id.
+    fn image_handover(&mut self, frame: &Frame, matched: &mut Matched) {
+        if !self.tracks.iter().any(|t| t.source == TrackSource::Image) {
+            return;
+        }
+        let found = self.image_matches(
+            frame,
+            matched,
+            |t| t.source == TrackSource::Image,
+            Instance::is_fused,
+        );
+        for (track, _, inst) in found {
+            matched.instances[inst] = true;
+            matched.tracks[track] = true;
+            self.update_3d(track, &frame.instances[inst], frame);
+        }
+    }
+
+    /// The image-box matches of the unmatched tracks that `track_ok` takes and the unmatched
+    /// instances with a 2D box that `inst_ok` takes, per class and camera (the second stage's
+    /// rule): `(track, camera, instance)`.
+    fn image_matches(
+        &self,
+        frame: &Frame,
+        matched: &Matched,
+        track_ok: impl Fn(&Track) -> bool,
+        inst_ok: impl Fn(&Instance) -> bool,
+    ) -> Vec<(usize, usize, usize)> {
         let instances = &frame.instances;
         let n_classes = self.params.len();
         let left_by_class = indices_by_class(
             n_classes,
-            (self.tracks.iter().zip(&matched.tracks)).map(|(t, m)| (!m).then_some(t.class)),
+            (self.tracks.iter().zip(&matched.tracks))
+                .map(|(t, m)| (!m && track_ok(t)).then_some(t.class)),
         );
-        // The 2D-only instances of each class, per camera.
+        // The instances of each class, per camera.
         let mut inst2d_by_class = vec![vec![Vec::new(); self.cameras.len()]; n_classes];
         for (k, it) in instances.iter().enumerate() {
-            if let (None, Some((c, _))) = (it.det3d, it.det2d) {
+            if matched.instances[k] || !inst_ok(it) {
+                continue;
+            }
+            if let Some((c, _)) = it.det2d {
                 if let Some(slot) = inst2d_by_class
                     .get_mut(it.class.index())
                     .and_then(|v| v.get_mut(c))
@@ -567,8 +658,9 @@ impl Tracker {
                 }
             }
         }
+        let mut out = Vec::new();
         if inst2d_by_class.iter().flatten().all(Vec::is_empty) {
-            return;
+            return out;
         }
         // The cameras for world-frame boxes: tracks are projected without moving each into
         // the ego frame.
@@ -584,15 +676,12 @@ impl Tracker {
             let class = ClassId::from_index(c);
             let best = self.second_stage_matches(class, left, inst2d, &world_cams, frame);
             for (j, b) in best.iter().enumerate() {
-                let Some((c, ii, _)) = *b else { continue };
-                let Some((_, jd)) = instances[ii].det2d else {
-                    continue;
-                };
-                matched.instances[ii] = true;
-                matched.tracks[left[j]] = true;
-                self.update_2d(left[j], c, frame.dets2d[c][jd].bbox);
+                if let Some((c, ii, _)) = *b {
+                    out.push((left[j], c, ii));
+                }
             }
         }
+        out
     }
 
     /// The second stage's matches of one class in every camera (`inst2d[c]`: the class's
@@ -682,6 +771,7 @@ impl Tracker {
     /// Death (docs/algorithm.md §6): a track is removed when `time_since_update ≥ Age_max`.
     fn death(&mut self) {
         let params = &self.params;
+
         self.tracks
             .retain(|t| t.time_since_update < params[t.class.index()].max_age);
     }
@@ -698,6 +788,7 @@ impl Tracker {
                 id: self.next_id,
                 class: inst.class,
                 kf: KalmanFilter::new(&self.models[inst.class.index()], &frame.world3d[d]),
+                source: TrackSource::Lidar,
                 score,
                 confidence: Confidence::born(
                     confidence::kept_probability(tp, score).unwrap_or(0.5),
@@ -720,6 +811,75 @@ impl Tracker {
         }
     }
 
+    /// Image-first tracks (docs/algorithm.md §6.2): a 2D-only instance that no track claimed,
+    /// of a class with `[classes.NAME.image]`, starts a track at its monocular estimate when
+    /// that is at least `min_depth` away.
+    fn birth_image(&mut self, frame: &Frame, matched: &[bool]) {
+        let n_cams = self.cameras.len();
+        for (inst, _) in frame.instances.iter().zip(matched).filter(|(_, m)| !**m) {
+            let (None, Some((c, j))) = (inst.det3d, inst.det2d) else {
+                continue;
+            };
+            let Some(prior) = self.params[inst.class.index()].image else {
+                continue;
+            };
+            let det = &frame.dets2d[c][j];
+            let Some(est) = monocular::estimate(&self.cameras[c], &det.bbox, &prior)
+                .filter(|e| e.depth >= prior.min_depth)
+            else {
+                continue;
+            };
+            let world = est.ego.transformed(&frame.world_from_ego);
+            let mut t = Track {
+                id: self.next_id,
+                class: inst.class,
+                kf: KalmanFilter::with_variances(
+                    &self.models[inst.class.index()],
+                    &world,
+                    &est.variance,
+                ),
+                source: TrackSource::Image,
+                score: det.score,
+                confidence: Confidence::born(0.5),
+                hits: 1,
+                age: 1,
+                time_since_update: 0,
+                time_since_2d_update: 0,
+                boxes2d: vec![None; n_cams],
+                last_update: UpdateKind::TwoD { camera: c },
+                matched2d: None,
+                pending: Vec::new(),
+            };
+            set_2d(&mut t, c, det.bbox);
+            self.next_id += 1;
+            self.stats.tracks_born += 1;
+            self.stats.image_tracks_born += 1;
+            self.tracks.push(t);
+        }
+    }
+
+    /// An image track's 3D update from its 2D match in camera `c` (docs/algorithm.md §6.2):
+    /// the monocular estimate as a weak measurement; its yaw is the direction of the track's
+    /// motion once it moves, else along the ray. The score is the 2D detection's.
+    fn update_image(&mut self, track: usize, c: usize, det: &Detection2D, frame: &Frame) {
+        let t = &mut self.tracks[track];
+        t.score = det.score;
+        let Some(prior) = self.params[t.class.index()].image else {
+            return;
+        };
+        let Some(est) = monocular::estimate(&self.cameras[c], &det.bbox, &prior) else {
+            return;
+        };
+        let mut world = est.ego.transformed(&frame.world_from_ego);
+        let mut noise = est.variance;
+        let [vx, vy, _] = t.kf.velocity();
+        if vx.hypot(vy) >= MOVING_SPEED {
+            world.yaw = vy.atan2(vx);
+            noise[3] = MOVING_YAW_VARIANCE;
+        }
+        t.kf.update_with_noise(&world, &noise);
+    }
+
     /// Report (docs/algorithm.md §6): the tracks matched in this frame (or coasting for at
     /// most `report_coasting` frames) that the score rule reports, with their reported score.
     ///
@@ -729,8 +889,12 @@ impl Tracker {
         let mut tracks = std::mem::take(&mut self.tracks);
         for t in &mut tracks {
             let p = &self.params[t.class.index()];
-            let confirmed = t.hits >= p.min_hits
-                || (self.frame_count <= u64::from(p.min_hits) && t.hits >= t.age);
+            let min_hits = match (t.source, p.image) {
+                (TrackSource::Image, Some(i)) => i.min_hits,
+                _ => p.min_hits,
+            };
+            let confirmed =
+                t.hits >= min_hits || (self.frame_count <= u64::from(min_hits) && t.hits >= t.age);
             if t.time_since_update > p.report_coasting {
                 continue;
             }
@@ -793,6 +957,7 @@ fn track_report(t: &Track, frame: &Frame, score: f64, confirmed: bool) -> TrackR
         time_since_2d_update: t.time_since_2d_update,
         last_update: t.last_update,
         matched2d: t.matched2d,
+        source: t.source,
     }
 }
 
@@ -948,6 +1113,93 @@ mod tests {
         assert_eq!(t.tracks().len(), 1);
         // ... and dies when time_since_update reaches Age_max = 3.
         assert!(t.step(&frame(4, vec![], vec![])).is_empty());
+        assert!(t.tracks().is_empty());
+    }
+
+    /// A tracker whose cars start image tracks (the test camera 0.75 m above the ground, the
+    /// height of the cars' centres), with the first stage's θ.
+    fn image_tracker(min_depth: f64, first_stage: f64) -> (Tracker, ClassId) {
+        let mut cfg = TrackerConfig::kitti_reference();
+        let car = cfg.class_id("car").unwrap();
+        let c = cfg.classes.get_mut("car").unwrap();
+        c.first_stage_threshold = first_stage;
+        c.image = Some(crate::tracking::config::ImageTracks {
+            size: [4.0, 1.8, 1.5],
+            min_hits: 3,
+            depth_sigma: 0.1,
+            edge_sigma: 0.05,
+            min_depth,
+        });
+        let cam = camera().with_ground(-0.75);
+        (Tracker::new(cfg, vec![cam]), car)
+    }
+
+    /// A car seen in the image only, `x` metres ahead.
+    fn far_car(x: f64, car: ClassId) -> (Box3D, Detection2D) {
+        let b = Box3D::new([x, 1.0, 0.0], [4.0, 1.8, 1.5], 0.0);
+        (
+            b,
+            Detection2D::new(camera().project_box(&b).unwrap(), car, 0.9),
+        )
+    }
+
+    /// An object seen first in the image starts a track there, reported once it has
+    /// `image.min_hits` 2D hits, near where it is; the LiDAR's first box of it continues the
+    /// same track — through the first stage when the monocular box is within θ_3d, through its
+    /// 2D box otherwise.
+    #[test]
+    fn an_image_track_starts_in_the_image_and_the_lidar_continues_it() {
+        for first_stage in [3.5, 0.01] {
+            let (mut t, car) = image_tracker(30.0, first_stage);
+            // The first frames confirm every track at once (the reference's rule): start later.
+            for f in 0..4 {
+                assert!(t.step(&frame(f, vec![], vec![])).is_empty());
+            }
+            let mut id = None;
+            for f in 4..8 {
+                let (truth, d2) = far_car(64.0 - f64::from(f), car);
+                let out = t.step(&frame(f, vec![], vec![d2]));
+                // Born at frame 4, hits 1, 2, 3, 4: reported from frame 6.
+                assert_eq!(out.len(), usize::from(f >= 6), "frame {f}: {out:?}");
+                if let Some(r) = out.first() {
+                    assert_eq!(r.source, TrackSource::Image);
+                    assert_eq!(r.last_update, UpdateKind::TwoD { camera: 0 });
+                    let err = (r.world.center[0] - truth.center[0]).hypot(r.world.center[1] - 1.0);
+                    assert!(err < 3.0, "{r:?} vs {truth:?}");
+                    assert!(id.is_none_or(|i| i == r.id));
+                    id = Some(r.id);
+                }
+            }
+            let (truth, d2) = far_car(56.0, car);
+            let d3 = Detection3D {
+                bbox: truth,
+                class: car,
+                score: 8.0,
+            };
+            let out = t.step(&frame(8, vec![d3], vec![d2]));
+            assert_eq!(out.len(), 1, "{out:?}");
+            assert_eq!(Some(out[0].id), id);
+            assert_eq!(out[0].source, TrackSource::Lidar);
+            assert_eq!(out[0].last_update, UpdateKind::ThreeD);
+            assert_eq!(out[0].world.center, truth.center);
+            assert_eq!(
+                (t.stats().image_tracks_born, t.stats().image_handovers),
+                (1, 1)
+            );
+        }
+    }
+
+    /// No image track starts nearer than `min_depth`, or for a class without `[image]`.
+    #[test]
+    fn image_tracks_start_beyond_min_depth_and_only_where_configured() {
+        for (x, min_depth, born) in [(50.0, 30.0, 1), (20.0, 30.0, 0), (20.0, 0.0, 1)] {
+            let (mut t, car) = image_tracker(min_depth, 3.5);
+            t.step(&frame(0, vec![], vec![far_car(x, car).1]));
+            assert_eq!(t.tracks().len(), born, "{x} m, min_depth {min_depth}");
+            assert_eq!(t.stats().image_tracks_born, born as u64);
+        }
+        let (mut t, car, _) = tracker();
+        t.step(&frame(0, vec![], vec![far_car(50.0, car).1]));
         assert!(t.tracks().is_empty());
     }
 

@@ -432,6 +432,7 @@ mod tests {
             time_since_2d_update: 0,
             last_update: UpdateKind::ThreeD,
             matched2d: None,
+            source: Default::default(),
         };
         let sample = NuSample {
             token: "s".into(),
