@@ -23,7 +23,12 @@ fn shipped_configs_load() {
         eagermot::tracking::config::TrackerConfig::nuscenes()
     );
     assert_eq!(n.sync.lidar_timeout_ms, 1500.0);
-    for f in ["kitti.toml", "kitti-tuned.toml", "kitti-reference.toml"] {
+    for f in [
+        "kitti.toml",
+        "kitti-tuned.toml",
+        "kitti-reference.toml",
+        "sim.toml",
+    ] {
         eagermot::tracking::config::TrackerConfig::from_file(&root.join(f)).unwrap();
     }
     // The AB3DMOT-like baseline: 3D only, 3D IoU 0.01, optimal assignment, Age_max 2,

@@ -133,3 +133,52 @@ fn two_d_detections_beat_no_2d_and_keep_far_tracks() {
         }
     }
 }
+
+/// Image-first tracks (config/sim.toml, docs/algorithm.md §10) on a highway scene: beyond the
+/// LiDAR's range they add car tracks the 3D protocol counts, so the whole-range car MOTA and
+/// HOTA rise; within the LiDAR's range nothing changes much; a 3D detection continues some of
+/// them under their id. The same configuration without its `[classes.*.image]` tables is the
+/// baseline.
+#[test]
+fn image_first_tracks_add_far_cars() {
+    let with = TrackerConfig::from_file(std::path::Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/config/sim.toml"
+    )))
+    .unwrap();
+    assert!(with.classes["car"].image.is_some());
+    let mut without = with.clone();
+    for c in without.classes.values_mut() {
+        c.image = None;
+    }
+    let ds = dataset("highway", 101, 200);
+    let mut scene = SimScene::new("highway", &ds).unwrap();
+    let (r_img, s_img) = track_and_evaluate_scene(&scene, &with, &[]).unwrap();
+    let (r_base, s_base) = track_and_evaluate_scene(&scene, &without, &[]).unwrap();
+    eprintln!("with image tracks\n{}\n{s_img:?}", r_img.table());
+    eprintln!("without\n{}\n{s_base:?}", r_base.table());
+    assert!(
+        mota(&r_img, Class::Car) > mota(&r_base, Class::Car) + 0.03,
+        "car MOTA {} vs {}",
+        mota(&r_img, Class::Car),
+        mota(&r_base, Class::Car)
+    );
+    assert!(
+        hota(&r_img, Class::Car) > hota(&r_base, Class::Car) + 0.02,
+        "car HOTA {} vs {}",
+        hota(&r_img, Class::Car),
+        hota(&r_base, Class::Car)
+    );
+    assert!(s_img.stats.image_tracks_born >= 50, "{s_img:?}");
+    assert!(s_img.stats.image_handovers >= 5, "{s_img:?}");
+    assert_eq!(s_base.stats.image_tracks_born, 0);
+    scene.max_range = Some(40.0);
+    let (n_img, _) = track_and_evaluate_scene(&scene, &with, &[]).unwrap();
+    let (n_base, _) = track_and_evaluate_scene(&scene, &without, &[]).unwrap();
+    assert!(
+        (mota(&n_img, Class::Car) - mota(&n_base, Class::Car)).abs() < 0.01,
+        "car MOTA within 40 m {} vs {}",
+        mota(&n_img, Class::Car),
+        mota(&n_base, Class::Car)
+    );
+}

@@ -540,11 +540,14 @@ impl Tracker {
                 .map(|&k| instances[k].det3d.map(|d| &frame.world3d[d]))
                 .collect();
             let trks: Vec<&Box3D> = trk_idx.iter().map(|&k| &predicted[k]).collect();
+            let image: Vec<bool> = (trk_idx.iter())
+                .map(|&k| self.tracks[k].source == TrackSource::Image)
+                .collect();
             let aff = first_stage_affinities(
                 self.cfg.tracker.first_stage_metric,
                 self.params[class.index()].first_stage_threshold,
                 &dets,
-                &trks,
+                (&trks, &image),
             );
             for (i, j) in match_pairs(self.cfg.tracker.matching, &aff) {
                 let (ii, tk) = (inst3d[i], trk_idx[j]);
@@ -989,13 +992,22 @@ fn set_2d(t: &mut Track, c: usize, b: Box2D) {
 /// the spatial gate (docs/algorithm.md §2): as squares around the centres, both distances are
 /// at least |Δx| and |Δy| (the track a point, the detection ±θ); overlapping footprints are
 /// within the sum of their half-diagonals in x and in y. With an infinite distance θ no gate applies.
+///
+/// An image track (`image[j]`, docs/algorithm.md §10) is compared by the ground distance instead
+/// of the scaled distance: its yaw and size are the prior's, not measured.
 fn first_stage_affinities(
     metric: FirstStageMetric,
     theta: f64,
     dets: &[Option<&Box3D>],
-    trks: &[&Box3D],
+    (trks, image): (&[&Box3D], &[bool]),
 ) -> Affinity {
-    let pair = |i: usize, j: usize| first_stage_affinity(metric, dets[i]?, trks[j], theta);
+    let pair = |i: usize, j: usize| {
+        let m = match metric {
+            FirstStageMetric::ScaledDistance if image[j] => FirstStageMetric::GroundDistance,
+            m => m,
+        };
+        first_stage_affinity(m, dets[i]?, trks[j], theta)
+    };
     if metric != FirstStageMetric::Iou3d && !theta.is_finite() {
         return Affinity::build(dets.len(), trks.len(), pair);
     }
