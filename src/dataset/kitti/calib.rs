@@ -10,6 +10,11 @@ use nalgebra::{Matrix3, Matrix3x4, Matrix4, Vector3, Vector4};
 use std::collections::HashMap;
 use std::path::Path;
 
+/// The road's height in the Velodyne frame: the recording car's Velodyne is mounted 1.73 m above
+/// it (Geiger, Lenz, Stiller, Urtasun, "Vision meets Robotics: The KITTI Dataset", IJRR 2013,
+/// the sensor setup). Image-first tracks use it (docs/algorithm.md §10).
+pub const VELODYNE_GROUND_Z: f64 = -1.73;
+
 /// One sequence's calibration.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Calib {
@@ -104,9 +109,11 @@ impl Calib {
         })
     }
 
-    /// The image_02 camera against the Velodyne (ego) frame.
+    /// The image_02 camera against the Velodyne (ego) frame, the road at
+    /// [`VELODYNE_GROUND_Z`].
     pub fn camera(&self, width: f64, height: f64) -> Camera {
         Camera::new("image_02", self.p2, self.cam_from_velo, width, height)
+            .with_ground(VELODYNE_GROUND_Z)
     }
 
     /// A KITTI camera-frame box (bottom centre, h w l, ry) in the ego frame.
