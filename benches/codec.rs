@@ -75,6 +75,7 @@ fn tracks(n: usize) -> TrackFrame {
                 update: UpdateMsg::ThreeD,
                 camera: Some("cam_front".into()),
                 bbox2d: Some([10.0, 20.0, 110.0, 90.0]),
+                source: None,
             })
             .collect(),
         late: Vec::new(),

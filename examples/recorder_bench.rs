@@ -31,6 +31,7 @@ fn frame(step: u64) -> TrackFrame {
         update: UpdateMsg::ThreeD,
         camera: Some("image_02".into()),
         bbox2d: Some([100.0, 120.0, 260.0, 210.0]),
+        source: None,
     };
     TrackFrame {
         version: wire::SCHEMA_VERSION,

@@ -577,6 +577,7 @@ fn synthetic(step: u64, capture_ns: u64) -> TrackFrame {
             update: UpdateMsg::ThreeD,
             camera: None,
             bbox2d: None,
+            source: None,
         }],
         late: vec![],
     }

@@ -8,7 +8,7 @@ use crate::net::wire::{
 };
 use crate::tracking::detection::{ClassId, Detection2D, Detection3D};
 use crate::tracking::geometry::{Box2D, Box3D, Camera};
-use crate::tracking::tracker::{OutputTrack, TrackReport, UpdateKind, valid_box2d};
+use crate::tracking::tracker::{OutputTrack, TrackReport, TrackSource, UpdateKind, valid_box2d};
 use nalgebra::{Matrix3x4, Matrix4};
 
 impl Pose {
@@ -142,6 +142,7 @@ pub fn track_msg(t: &TrackReport, class_names: &[String], camera_names: &[String
         update: update_msg(t.last_update),
         camera: t.matched2d.and_then(|(c, _)| camera_names.get(c).cloned()),
         bbox2d: t.matched2d.map(|(_, b)| [b.x1, b.y1, b.x2, b.y2]),
+        source: (t.source != TrackSource::Lidar).then_some(t.source),
     }
 }
 

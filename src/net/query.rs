@@ -200,6 +200,7 @@ mod tests {
             update: UpdateMsg::ThreeD,
             camera: None,
             bbox2d: None,
+            source: None,
         }
     }
 

@@ -10,6 +10,8 @@
 use serde::{Deserialize, Serialize, de::DeserializeOwned};
 use std::collections::BTreeMap;
 
+pub use crate::tracking::tracker::TrackSource;
+
 /// The schema version every message carries.
 pub const SCHEMA_VERSION: u32 = 1;
 
@@ -205,6 +207,10 @@ pub struct TrackMsg {
     pub camera: Option<String>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub bbox2d: Option<[f64; 4]>,
+    /// `image` for an image-first track whose 3D box is the monocular estimate
+    /// (docs/algorithm.md §10); omitted (or `lidar`) for a track of 3D detections.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub source: Option<TrackSource>,
 }
 
 /// One tracking step's output: `<prefix>/<site>/tracks`. It holds the tracks reported in this
@@ -698,6 +704,7 @@ mod tests {
             update: UpdateMsg::Born,
             camera: None,
             bbox2d: None,
+            source: None,
         };
         let frame = TrackFrame {
             version: SCHEMA_VERSION,
@@ -734,12 +741,37 @@ mod tests {
             decode::<TrackFrame>(&encode(&bad), &l).unwrap_err().kind(),
             "non_finite"
         );
-        let mut bad = frame;
+        let mut bad = frame.clone();
         bad.late[0].ego_pose.rotation = [2.0, 0.0, 0.0, 0.0];
         assert_eq!(
             decode::<TrackFrame>(&encode(&bad), &l).unwrap_err().kind(),
             "invalid_value"
         );
+        // An image track says so; a LiDAR track's message has no `source` key ("lidar" is
+        // read as it), another source is malformed.
+        let mut image = frame;
+        image.tracks[0].source = Some(TrackSource::Image);
+        let bytes = encode(&image);
+        assert_eq!(decode::<TrackFrame>(&bytes, &l).unwrap(), image);
+        let as_text = |b: &[u8]| String::from_utf8_lossy(b).into_owned();
+        assert!(as_text(&bytes).contains("sourceeimage"));
+        assert!(!as_text(&encode(&plain)).contains("source"));
+        let lidar = bytes_replace(&bytes, b"sourceeimage", b"sourceelidar");
+        let back = decode::<TrackFrame>(&lidar, &l).unwrap();
+        assert_eq!(back.tracks[0].source, Some(TrackSource::Lidar));
+        let radar = bytes_replace(&bytes, b"sourceeimage", b"sourceeradar");
+        assert_eq!(
+            decode::<TrackFrame>(&radar, &l).unwrap_err().kind(),
+            "malformed"
+        );
+    }
+
+    /// `b` with the first `from` replaced by `to` (of the same length).
+    fn bytes_replace(b: &[u8], from: &[u8], to: &[u8]) -> Vec<u8> {
+        let at = b.windows(from.len()).position(|w| w == from).unwrap();
+        let mut out = b.to_vec();
+        out[at..at + to.len()].copy_from_slice(to);
+        out
     }
 
     #[test]
