@@ -91,6 +91,37 @@ fn demo_takes_tracker_parameters_and_no_2d() {
     assert!(bad.contains("/nonexistent.toml"), "{bad}");
 }
 
+/// Image-first tracks over Zenoh (config/sim.toml on a highway scene): the cameras' calibration
+/// messages carry the rig's ground, so the networked tracker starts, updates and hands over the
+/// same image tracks as offline; without the image tables the tables differ.
+#[test]
+fn simulated_demo_with_image_tracks_matches_offline() {
+    let dir = env!("CARGO_MANIFEST_DIR");
+    let with = format!("{dir}/config/sim.toml");
+    let mut cfg =
+        eagermot::tracking::config::TrackerConfig::from_file(std::path::Path::new(&with)).unwrap();
+    assert!(cfg.classes["car"].image.is_some());
+    for c in cfg.classes.values_mut() {
+        c.image = None;
+    }
+    let without = common::temp_dir("demo-image-cfg").join("no-image.toml");
+    std::fs::write(&without, toml::to_string(&cfg).unwrap()).unwrap();
+    let scene = ["demo", "--sim", "highway", "--frames", "60", "--lockstep"];
+    let tables_of = |config: &str, name: &str| {
+        let mut a = scene.to_vec();
+        a.extend(["--config", config]);
+        let out = run(&a, name);
+        assert!(out.contains("60 track frames"), "{out}");
+        let (net, off) = tables(&out);
+        assert_eq!(net.lines().count(), 5, "{out}");
+        assert_eq!(net, off, "{out}");
+        net
+    };
+    let img = tables_of(&with, "demo-image");
+    let base = tables_of(without.to_str().unwrap(), "demo-no-image");
+    assert_ne!(img, base, "the image tables changed nothing");
+}
+
 /// Runs eagermot expecting failure; returns its stderr.
 fn run_fails(args: &[&str]) -> String {
     let out = std::process::Command::new(EAGERMOT)

@@ -35,13 +35,17 @@ impl Pose {
 pub fn camera_from_calib(c: &CameraCalib) -> Camera {
     let p = Matrix3x4::from_row_slice(&c.projection);
     let t = Matrix4::from_row_slice(&c.cam_from_ego);
-    Camera::new(
+    let cam = Camera::new(
         c.sensor.clone(),
         p,
         t,
         f64::from(c.width),
         f64::from(c.height),
-    )
+    );
+    match c.ground_z {
+        Some(z) => cam.with_ground(z),
+        None => cam,
+    }
 }
 
 /// The calibration message of a camera.
@@ -65,6 +69,7 @@ pub fn calib_from_camera(c: &Camera) -> CameraCalib {
         cam_from_ego,
         width: c.width.round().max(1.0) as u32,
         height: c.height.round().max(1.0) as u32,
+        ground_z: c.ground_z,
     }
 }
 

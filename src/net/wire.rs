@@ -156,6 +156,10 @@ pub struct CameraCalib {
     pub cam_from_ego: [f64; 16],
     pub width: u32,
     pub height: u32,
+    /// The ground plane's height in the ego frame (`z = ground_z`, metres), where the rig
+    /// knows it: image-first tracks use it (docs/algorithm.md §10).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ground_z: Option<f64>,
 }
 
 /// Where a track's latest update came from.
@@ -452,6 +456,9 @@ impl Message for CameraCalib {
     fn validate(&self, _l: &Limits) -> Result<(), DecodeError> {
         finite(&self.projection, "projection")?;
         finite(&self.cam_from_ego, "cam_from_ego")?;
+        if let Some(z) = self.ground_z {
+            finite(&[z], "ground_z")?;
+        }
         if self.width == 0 || self.height == 0 || self.width > 100_000 || self.height > 100_000 {
             return Err(DecodeError::Invalid(format!(
                 "image size {}×{}",
