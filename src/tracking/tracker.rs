@@ -817,8 +817,13 @@ impl Tracker {
     /// Image-first tracks (docs/algorithm.md §6.2): a 2D-only instance that no track claimed,
     /// of a class with `[classes.NAME.image]`, starts a track at its monocular estimate when
     /// that is at least `min_depth` away.
+    ///
+    /// A detection that a track of its class (one matched in another camera, or one just born
+    /// from another camera's box of the same object) covers by IoU ≥ θ_2d in this camera is
+    /// that track's, not a new object.
     fn birth_image(&mut self, frame: &Frame, matched: &[bool]) {
         let n_cams = self.cameras.len();
+        let mut world_cams: Vec<Option<Camera>> = vec![None; n_cams];
         for (inst, _) in frame.instances.iter().zip(matched).filter(|(_, m)| !**m) {
             let (None, Some((c, j))) = (inst.det3d, inst.det2d) else {
                 continue;
@@ -827,6 +832,16 @@ impl Tracker {
                 continue;
             };
             let det = &frame.dets2d[c][j];
+            let cam = world_cams[c]
+                .get_or_insert_with(|| self.cameras[c].seen_from(&frame.ego_from_world));
+            let theta = self.params[inst.class.index()].second_stage_iou;
+            let covered = (self.tracks.iter())
+                .filter(|t| t.class == inst.class)
+                .filter_map(|t| cam.project_box(&t.kf.state_box()))
+                .any(|b| b.iou(&det.bbox) >= theta.max(f64::MIN_POSITIVE));
+            if covered {
+                continue;
+            }
             let Some(est) = monocular::estimate(&self.cameras[c], &det.bbox, &prior)
                 .filter(|e| e.depth >= prior.min_depth)
             else {
@@ -1199,6 +1214,86 @@ mod tests {
                 (1, 1)
             );
         }
+    }
+
+    /// A car driving from 100 m to 30 m, seen in the image all the way and by the LiDAR from
+    /// 40 m on (the 2D detector missing it every fifth frame): one track, one id, reported
+    /// from its third image hit on; a LiDAR track from its first 3D box.
+    #[test]
+    fn a_car_from_100_m_into_the_lidar_range_keeps_one_id() {
+        let (mut t, car) = image_tracker(40.0, 3.5);
+        for f in 0..4 {
+            t.step(&frame(f, vec![], vec![]));
+        }
+        let mut ids = std::collections::BTreeSet::new();
+        let mut sources = Vec::new();
+        for (k, x) in (30..=100).rev().enumerate() {
+            let f = 4 + k as u32;
+            let (truth, d2) = far_car(f64::from(x), car);
+            let d2 = if k % 5 == 4 { vec![] } else { vec![d2] };
+            let d3 = if x <= 40 {
+                vec![Detection3D {
+                    bbox: truth,
+                    class: car,
+                    score: 8.0,
+                }]
+            } else {
+                vec![]
+            };
+            for r in t.step(&frame(f, d3, d2)) {
+                ids.insert(r.id);
+                sources.push((x, r.source));
+            }
+        }
+        assert_eq!(ids.len(), 1, "{ids:?}");
+        assert_eq!(t.stats().tracks_born, 1);
+        assert!(
+            sources
+                .iter()
+                .any(|&(x, s)| x > 90 && s == TrackSource::Image)
+        );
+        assert!((sources.iter()).all(|&(x, s)| (x > 40) == (s == TrackSource::Image)));
+    }
+
+    /// An image track crossing from one camera's image into the next (60 m away, moving
+    /// across both fields of view at 5 m/s) keeps its id: its 3D box projects into the second camera
+    /// where the object's box is.
+    #[test]
+    fn an_image_track_keeps_its_id_from_one_camera_into_the_next() {
+        let (one_camera, car) = image_tracker(40.0, 3.5);
+        let cfg = one_camera.config().clone();
+        let cams = vec![
+            camera().with_ground(-0.75),
+            crate::tracking::geometry::test_camera("left", 1.0).with_ground(-0.75),
+        ];
+        let mut t = Tracker::new(cfg, cams.clone());
+        for f in 0..4 {
+            t.step(&frame(f, vec![], vec![]));
+        }
+        let (mut ids, mut seen) = (std::collections::BTreeSet::new(), [0, 0]);
+        for k in 0..150 {
+            // Bearing from 10° to 80° at 60 m: 0.5 m a frame.
+            let a = (10.0 + 70.0 * f64::from(k) / 149.0).to_radians();
+            let b = Box3D::new([60.0 * a.cos(), 60.0 * a.sin(), 0.0], [4.0, 1.8, 1.5], a);
+            let dets2d: Vec<Vec<Detection2D>> = (cams.iter())
+                .map(|c| c.project_box(&b).map(|p| Detection2D::new(p, car, 0.9)))
+                .map(|d| d.into_iter().collect())
+                .collect();
+            let input = FrameInput {
+                time: f64::from(4 + k) * 0.1,
+                ego_pose: None,
+                dets3d: vec![],
+                dets2d,
+            };
+            for r in t.step(&input) {
+                ids.insert(r.id);
+                if let Some((c, _)) = r.matched2d {
+                    seen[c] += 1;
+                }
+            }
+        }
+        assert_eq!(ids.len(), 1, "{ids:?} {:?}", t.stats());
+        assert!(seen[0] >= 5 && seen[1] >= 5, "{seen:?}");
     }
 
     /// No image track starts nearer than `min_depth`, or for a class without `[image]`.
