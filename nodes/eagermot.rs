@@ -313,9 +313,11 @@ fn track_sim_cmd(a: TrackArgs) -> Result<()> {
     let config = load_config(&a)?;
     let min_score = eagermot::app::offline::kitti::parse_min_score(&a.min_score, &config)?;
     let names = config.class_names();
+    let mut all = eagermot::app::offline::sim::SimTrackSummary::default();
     for (name, ds) in read_scenes(&a.data)? {
         let scene = SimScene::new(name.clone(), &ds)?;
         let (frames, s) = track_scene(&scene, &config, &min_score);
+        all.image_errors.extend_from_slice(&s.image_errors);
         let cams = eagermot::dataset::camera_names(&scene);
         scene.write_results(
             &a.out,
@@ -340,6 +342,13 @@ fn track_sim_cmd(a: TrackArgs) -> Result<()> {
             s.tracker_time.as_secs_f64(),
             s.frames_per_second()
         );
+    }
+    for ((lo, hi), n, median) in all.image_error_by_band() {
+        if let Some(m) = median {
+            println!(
+                "image tracks, all scenes, {lo:.0}–{hi:.0} m from the LiDAR: {n} boxes, median distance to the nearest object of the class {m:.2} m"
+            );
+        }
     }
     println!("results in {}", a.out.display());
     Ok(())

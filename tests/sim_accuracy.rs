@@ -155,8 +155,8 @@ fn image_first_tracks_add_far_cars() {
     let mut scene = SimScene::new("highway", &ds).unwrap();
     let (r_img, s_img) = track_and_evaluate_scene(&scene, &with, &[]).unwrap();
     let (r_base, s_base) = track_and_evaluate_scene(&scene, &without, &[]).unwrap();
-    eprintln!("with image tracks\n{}\n{s_img:?}", r_img.table());
-    eprintln!("without\n{}\n{s_base:?}", r_base.table());
+    eprintln!("with image tracks\n{}\n{:?}", r_img.table(), s_img.stats);
+    eprintln!("without\n{}\n{:?}", r_base.table(), s_base.stats);
     assert!(
         mota(&r_img, Class::Car) > mota(&r_base, Class::Car) + 0.03,
         "car MOTA {} vs {}",
@@ -169,9 +169,19 @@ fn image_first_tracks_add_far_cars() {
         hota(&r_img, Class::Car),
         hota(&r_base, Class::Car)
     );
-    assert!(s_img.stats.image_tracks_born >= 50, "{s_img:?}");
-    assert!(s_img.stats.image_handovers >= 5, "{s_img:?}");
+    assert!(s_img.stats.image_tracks_born >= 50, "{:?}", s_img.stats);
+    assert!(s_img.stats.image_handovers >= 5, "{:?}", s_img.stats);
     assert_eq!(s_base.stats.image_tracks_born, 0);
+    // The monocular boxes are where the objects are, to about a metre or two.
+    for ((lo, hi), n, median) in s_img.image_error_by_band() {
+        if (40.0..100.0).contains(&lo) {
+            let m = median.unwrap_or(f64::INFINITY);
+            assert!(
+                n >= 20 && m < 2.5,
+                "{lo}–{hi} m: {n} boxes, median error {m}"
+            );
+        }
+    }
     scene.max_range = Some(40.0);
     let (n_img, _) = track_and_evaluate_scene(&scene, &with, &[]).unwrap();
     let (n_base, _) = track_and_evaluate_scene(&scene, &without, &[]).unwrap();

@@ -20,7 +20,7 @@
 
 use crate::dataset::kitti::label::{ResultFile, TrackingLine, as_written};
 use crate::dataset::kitti::sequence::kitti_type;
-use crate::dataset::sim::{Dataset, GtObject, SimClass, SimConfig};
+use crate::dataset::sim::{Dataset, GtObject, SimClass, SimConfig, SimFrame};
 use crate::dataset::{SceneResults, camera_names};
 use crate::error::{Error, Result};
 use crate::eval::{Class, Report, SequenceInput, evaluate_protocols};
@@ -28,7 +28,7 @@ use crate::net::convert::received_tracks;
 use crate::tracking::config::TrackerConfig;
 use crate::tracking::geometry::{Box2D, Box3D, Camera, wrap_angle};
 use crate::tracking::tracker::{
-    FrameInput, OutputTrack, TrackReport, TrackerStats, UpdateKind, output_tracks,
+    FrameInput, OutputTrack, TrackReport, TrackSource, TrackerStats, UpdateKind, output_tracks,
 };
 use std::borrow::Cow;
 use std::path::{Path, PathBuf};
@@ -386,11 +386,40 @@ pub struct SimTrackSummary {
     pub from_2d_only_beyond_lidar: u64,
     /// Reported track frames farther from the LiDAR than its range (any update).
     pub beyond_lidar: u64,
+    /// Per reported image-track frame (docs/algorithm.md §10): its BEV distance from the LiDAR
+    /// and the BEV distance of its box's centre to the nearest ground-truth object of its
+    /// class, metres.
+    pub image_errors: Vec<(f64, f64)>,
     pub stats: TrackerStats,
     pub tracker_time: Duration,
 }
 
+/// The distance bands of [`SimTrackSummary::image_error_by_band`], metres from the LiDAR.
+pub const ERROR_BANDS: [(f64, f64); 5] = [
+    (0.0, 40.0),
+    (40.0, 60.0),
+    (60.0, 80.0),
+    (80.0, 100.0),
+    (100.0, f64::INFINITY),
+];
+
 impl SimTrackSummary {
+    /// Per band of [`ERROR_BANDS`]: the number of image-track boxes in it and their median
+    /// error (`None` without any).
+    pub fn image_error_by_band(&self) -> Vec<((f64, f64), usize, Option<f64>)> {
+        ERROR_BANDS
+            .iter()
+            .map(|&(lo, hi)| {
+                let mut e: Vec<f64> = (self.image_errors.iter())
+                    .filter(|(d, _)| (lo..hi).contains(d))
+                    .map(|&(_, e)| e)
+                    .collect();
+                e.sort_by(f64::total_cmp);
+                ((lo, hi), e.len(), e.get(e.len() / 2).copied())
+            })
+            .collect()
+    }
+
     pub fn frames_per_second(&self) -> f64 {
         let s = self.tracker_time.as_secs_f64();
         if s > 0.0 { self.frames as f64 / s } else { 0.0 }
@@ -414,9 +443,15 @@ pub fn track_scene(
         ..Default::default()
     };
     let mut ids = std::collections::BTreeSet::new();
-    for f in &mut out {
+    for (k, f) in out.iter_mut().enumerate() {
         f.retain(|r| r.class.of(min_score).is_none_or(|&m| r.score >= m));
         for r in f.iter() {
+            if r.source == TrackSource::Image {
+                if let Some(e) = scene.ds.frames.get(k).and_then(|g| nearest_gt(r, g, cfg)) {
+                    let d = (r.ego.center[0] - l[0]).hypot(r.ego.center[1] - l[1]);
+                    sum.image_errors.push((d, e));
+                }
+            }
             ids.insert(r.id);
             sum.reported_track_frames += 1;
             let far = (r.ego.center[0] - l[0]).hypot(r.ego.center[1] - l[1]) > vis.lidar_range;
@@ -428,6 +463,19 @@ pub fn track_scene(
     }
     sum.tracks = ids.len();
     (out, sum)
+}
+
+/// The BEV distance from a report's box to the nearest ground-truth object of its class in
+/// that frame (both in the frame's ego frame).
+fn nearest_gt(r: &TrackReport, frame: &SimFrame, cfg: &TrackerConfig) -> Option<f64> {
+    let ego_from_world = frame.ego_pose.try_inverse()?;
+    (frame.gt.iter())
+        .filter(|g| g.class.tracker_class(cfg) == Some(r.class))
+        .map(|g| {
+            let c = g.world.transformed(&ego_from_world).center;
+            (c[0] - r.ego.center[0]).hypot(c[1] - r.ego.center[1])
+        })
+        .min_by(f64::total_cmp)
 }
 
 /// Tracks and evaluates a scene in memory (no files): what the tests and tuning use.
