@@ -446,6 +446,12 @@ fn track_kitti_cmd(a: TrackArgs) -> Result<()> {
         "{} sequences, {} frames, {} tracks, {} reported track-frames ({} 2D-only updates), {} lines skipped",
         s.sequences, s.frames, s.tracks, s.reported_track_frames, s.updates_2d, s.skipped_lines
     );
+    if s.image_tracks_born > 0 {
+        println!(
+            "{} image tracks started, {} of them continued by a 3D box",
+            s.image_tracks_born, s.image_handovers
+        );
+    }
     println!(
         "tracker time {:.3} s: {:.0} frames/s (parsing and writing excluded); results in {}",
         s.tracker_seconds,

@@ -66,6 +66,9 @@ pub struct TrackSummary {
     pub tracks: u64,
     pub reported_track_frames: u64,
     pub updates_2d: u64,
+    /// Image-first tracks started, and of them continued by a 3D box (docs/algorithm.md §10).
+    pub image_tracks_born: u64,
+    pub image_handovers: u64,
     /// Seconds inside the tracker (parsing and writing excluded).
     pub tracker_seconds: f64,
     pub frames_per_second: f64,
@@ -81,6 +84,8 @@ impl TrackSummary {
         self.tracks += r.tracks as u64;
         self.reported_track_frames += r.frames.iter().map(|f| f.len() as u64).sum::<u64>();
         self.updates_2d += r.stats.updates_2d;
+        self.image_tracks_born += r.stats.image_tracks_born;
+        self.image_handovers += r.stats.image_handovers;
     }
 
     /// Sets the time inside the tracker, summed over the sequences, and the speed.
