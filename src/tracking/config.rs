@@ -147,7 +147,7 @@ pub struct ClassParams {
     pub image: Option<ImageTracks>,
 }
 
-/// Image-first tracks (docs/algorithm.md §6.2): a 2D-only detection that no track claims starts
+/// Image-first tracks (docs/algorithm.md §10): a 2D-only detection that no track claims starts
 /// a track whose 3D box is estimated from the image alone.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -163,7 +163,7 @@ pub struct ImageTracks {
     #[serde(default = "default_depth_sigma")]
     pub depth_sigma: f64,
     /// A box edge's standard deviation as a fraction of the box's height: the noise of the
-    /// depth from the ground plane, where the rig gives it (docs/algorithm.md §6.2).
+    /// depth from the ground plane, where the rig gives it (docs/algorithm.md §10).
     #[serde(default = "default_edge_sigma")]
     pub edge_sigma: f64,
     /// No image track is started for an estimate nearer than this, metres from the camera (0:

@@ -274,7 +274,7 @@ pub struct Camera {
     pub width: f64,
     pub height: f64,
     /// The height of the ground plane in the ego frame (`z = ground_z`), where the rig tells it:
-    /// the monocular estimate of image tracks uses it (docs/algorithm.md §6.2).
+    /// the monocular estimate of image tracks uses it (docs/algorithm.md §10).
     pub ground_z: Option<f64>,
     /// projection · cam_from_ego, precomputed.
     full: Matrix3x4<f64>,

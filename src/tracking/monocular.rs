@@ -1,4 +1,4 @@
-//! A 3D box from one image box (docs/algorithm.md §6.2): the estimate of an image-first track,
+//! A 3D box from one image box (docs/algorithm.md §10): the estimate of an image-first track,
 //! a weak measurement for its Kalman filter.
 //!
 //! Two estimates of the depth of the box's centre (along the camera's optical axis), combined by

@@ -43,7 +43,7 @@ pub enum TrackSource {
     /// 3D detections (born from one, or continued by one).
     #[default]
     Lidar,
-    /// The image alone so far (docs/algorithm.md §6.2): a monocular estimate.
+    /// The image alone so far (docs/algorithm.md §10): a monocular estimate.
     Image,
 }
 
@@ -166,7 +166,7 @@ pub struct TrackerStats {
     pub updates_2d: u64,
     /// Detections dropped for an unknown class index or non-finite values.
     pub rejected_detections: u64,
-    /// Image-first tracks started (docs/algorithm.md §6.2; also counted in `tracks_born`).
+    /// Image-first tracks started (docs/algorithm.md §10; also counted in `tracks_born`).
     pub image_tracks_born: u64,
     /// Image tracks a 3D detection continued.
     pub image_handovers: u64,
@@ -591,7 +591,7 @@ impl Tracker {
     /// tracks left from the first stage, by IoU ≥ θ_2d with the track's projection in each
     /// camera (or its last 2D box there). A track matched in several cameras keeps the camera
     /// where its box is largest; each match updates its track (§4; an image track's 3D state
-    /// also takes the monocular estimate, §6.2).
+    /// also takes the monocular estimate, §10).
     fn second_stage(&mut self, frame: &Frame, matched: &mut Matched) {
         let found = self.image_matches(frame, matched, |_| true, |i| i.det3d.is_none());
         for (track, c, inst) in found {
@@ -608,7 +608,7 @@ impl Tracker {
         }
     }
 
-    /// Image tracks into the LiDAR's range (docs/algorithm.md §6.2): after the first stage, a
+    /// Image tracks into the LiDAR's range (docs/algorithm.md §10): after the first stage, a
     /// fused instance left unmatched continues an image track left unmatched when its 2D box
     /// matches the track's box in that camera as in the second stage; the track takes the 3D
     /// box (§4) and keeps its id.
@@ -774,7 +774,6 @@ impl Tracker {
     /// Death (docs/algorithm.md §6): a track is removed when `time_since_update ≥ Age_max`.
     fn death(&mut self) {
         let params = &self.params;
-
         self.tracks
             .retain(|t| t.time_since_update < params[t.class.index()].max_age);
     }
@@ -814,7 +813,7 @@ impl Tracker {
         }
     }
 
-    /// Image-first tracks (docs/algorithm.md §6.2): a 2D-only instance that no track claimed,
+    /// Image-first tracks (docs/algorithm.md §10): a 2D-only instance that no track claimed,
     /// of a class with `[classes.NAME.image]`, starts a track at its monocular estimate when
     /// that is at least `min_depth` away.
     ///
@@ -876,7 +875,7 @@ impl Tracker {
         }
     }
 
-    /// An image track's 3D update from its 2D match in camera `c` (docs/algorithm.md §6.2):
+    /// An image track's 3D update from its 2D match in camera `c` (docs/algorithm.md §10):
     /// the monocular estimate as a weak measurement; its yaw is the direction of the track's
     /// motion once it moves, else along the ray. The score is the 2D detection's.
     fn update_image(&mut self, track: usize, c: usize, det: &Detection2D, frame: &Frame) {
