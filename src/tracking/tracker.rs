@@ -781,36 +781,48 @@ impl Tracker {
     /// Birth (docs/algorithm.md §6): every instance with a 3D box left unmatched after the
     /// first stage starts a track.
     fn birth(&mut self, frame: &Frame, matched: &[bool]) {
-        let n_cams = self.cameras.len();
-        let tp = &self.cfg.tracker;
         for (inst, _) in frame.instances.iter().zip(matched).filter(|(_, m)| !**m) {
             let Some(d) = inst.det3d else { continue };
             let score = frame.dets3d[d].score;
-            let mut t = Track {
-                id: self.next_id,
-                class: inst.class,
-                kf: KalmanFilter::new(&self.models[inst.class.index()], &frame.world3d[d]),
-                source: TrackSource::Lidar,
-                score,
-                confidence: Confidence::born(
-                    confidence::kept_probability(tp, score).unwrap_or(0.5),
-                ),
-                hits: 1,
-                age: 1,
-                time_since_update: 0,
-                time_since_2d_update: self.cfg.tracker.long_ago_2d,
-                boxes2d: vec![None; n_cams],
-                last_update: UpdateKind::Born,
-                matched2d: None,
-                pending: Vec::new(),
-            };
+            let p = confidence::kept_probability(&self.cfg.tracker, score).unwrap_or(0.5);
+            let kf = KalmanFilter::new(&self.models[inst.class.index()], &frame.world3d[d]);
+            let mut t = self.new_track(inst.class, kf, TrackSource::Lidar, score, p);
             if let Some((c, j2)) = inst.det2d {
                 set_2d(&mut t, c, frame.dets2d[c][j2].bbox);
             }
-            self.next_id += 1;
-            self.stats.tracks_born += 1;
             self.tracks.push(t);
         }
+    }
+
+    /// A new track with the next id (counted as born): one hit, age 1, updated now, its 2D
+    /// evidence `long_ago_2d` old until a 2D box is set.
+    fn new_track(
+        &mut self,
+        class: ClassId,
+        kf: KalmanFilter,
+        source: TrackSource,
+        score: f64,
+        confidence: f64,
+    ) -> Track {
+        let t = Track {
+            id: self.next_id,
+            class,
+            kf,
+            source,
+            score,
+            confidence: Confidence::born(confidence),
+            hits: 1,
+            age: 1,
+            time_since_update: 0,
+            time_since_2d_update: self.cfg.tracker.long_ago_2d,
+            boxes2d: vec![None; self.cameras.len()],
+            last_update: UpdateKind::Born,
+            matched2d: None,
+            pending: Vec::new(),
+        };
+        self.next_id += 1;
+        self.stats.tracks_born += 1;
+        t
     }
 
     /// Image-first tracks (docs/algorithm.md §10): a 2D-only instance that no track claimed,
@@ -847,29 +859,11 @@ impl Tracker {
                 continue;
             };
             let world = est.ego.transformed(&frame.world_from_ego);
-            let mut t = Track {
-                id: self.next_id,
-                class: inst.class,
-                kf: KalmanFilter::with_variances(
-                    &self.models[inst.class.index()],
-                    &world,
-                    &est.variance,
-                ),
-                source: TrackSource::Image,
-                score: det.score,
-                confidence: Confidence::born(0.5),
-                hits: 1,
-                age: 1,
-                time_since_update: 0,
-                time_since_2d_update: 0,
-                boxes2d: vec![None; n_cams],
-                last_update: UpdateKind::TwoD { camera: c },
-                matched2d: None,
-                pending: Vec::new(),
-            };
+            let model = &self.models[inst.class.index()];
+            let kf = KalmanFilter::with_variances(model, &world, &est.variance);
+            let mut t = self.new_track(inst.class, kf, TrackSource::Image, det.score, 0.5);
+            t.last_update = UpdateKind::TwoD { camera: c };
             set_2d(&mut t, c, det.bbox);
-            self.next_id += 1;
-            self.stats.tracks_born += 1;
             self.stats.image_tracks_born += 1;
             self.tracks.push(t);
         }
