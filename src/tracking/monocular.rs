@@ -25,7 +25,7 @@
 
 use crate::tracking::config::ImageTracks;
 use crate::tracking::geometry::{Box2D, Box3D, Camera};
-use nalgebra::{Matrix3, Matrix4, Vector3, Vector4};
+use nalgebra::{Matrix3, Matrix4, Vector3};
 
 /// Closer to the image's top or bottom edge than this (pixels), a box is taken as cut by it.
 const EDGE_PX: f64 = 1.0;
@@ -61,19 +61,20 @@ pub fn estimate(cam: &Camera, b: &Box2D, prior: &ImageTracks) -> Option<MonoEsti
     }
     let [l, w, h] = prior.size;
     let ego_from_cam = cam.cam_from_ego.try_inverse()?;
+    // The camera's centre in the ego frame.
+    let origin: Vector3<f64> = ego_from_cam.fixed_view::<3, 1>(0, 3).into();
     let uc = (b.x1 + b.x2) / 2.0;
     let by_height = (b.y1 > EDGE_PX).then(|| {
         let z = cam.projection[(1, 1)].abs() * h / h_px + (l + w) / 4.0;
         (z, (prior.depth_sigma * z).powi(2))
     });
-    let by_ground = ground_depth(cam, &ego_from_cam, [uc, b.y2], prior);
+    let by_ground = ground_depth(cam, &ego_from_cam, &origin, [uc, b.y2], prior);
     let (depth, var) = combine(by_height, by_ground)?;
     let at = point_at_depth(cam, [uc, (b.y1 + b.y2) / 2.0], depth)?;
     let mut centre = (ego_from_cam * at.push(1.0)).xyz();
     if let (Some(g), Some(_)) = (cam.ground_z, by_ground) {
         centre[2] = g + h / 2.0;
     }
-    let origin = (ego_from_cam * Vector4::new(0.0, 0.0, 0.0, 1.0)).xyz();
     let yaw = (centre[1] - origin[1]).atan2(centre[0] - origin[0]);
     let size_var = |s: f64| (SIZE_SIGMA * s).powi(2);
     let est = MonoEstimate {
@@ -93,16 +94,16 @@ pub fn estimate(cam: &Camera, b: &Box2D, prior: &ImageTracks) -> Option<MonoEsti
 }
 
 /// The depth of the box's centre from where the ray through its bottom edge `uv` meets the
-/// ground, and its variance; `None` without a ground, with a camera below or on it, or a ray
-/// that does not go down.
+/// ground, and its variance; `None` without a ground, with a camera (its centre `origin`, ego
+/// frame) below or on it, or a ray that does not go down.
 fn ground_depth(
     cam: &Camera,
     ego_from_cam: &Matrix4<f64>,
+    origin: &Vector3<f64>,
     uv: [f64; 2],
     prior: &ImageTracks,
 ) -> Option<Depth> {
     let ground = cam.ground_z?;
-    let origin = (ego_from_cam * Vector4::new(0.0, 0.0, 0.0, 1.0)).xyz();
     let above = origin[2] - ground;
     if above < MIN_CAMERA_HEIGHT {
         return None;
