@@ -435,7 +435,6 @@ pub fn track_scene(
 ) -> (Vec<Vec<TrackReport>>, SimTrackSummary) {
     let tracked = crate::dataset::track_scene(scene, cfg);
     let mut out = tracked.frames;
-    let (l, vis) = (scene.ds.rig.lidar.pose.translation, scene.vis);
     let mut sum = SimTrackSummary {
         frames: out.len(),
         stats: tracked.stats,
@@ -446,15 +445,15 @@ pub fn track_scene(
     for (k, f) in out.iter_mut().enumerate() {
         f.retain(|r| r.class.of(min_score).is_none_or(|&m| r.score >= m));
         for r in f.iter() {
+            let d = scene.lidar_distance(r.ego.center[0], r.ego.center[1]);
             if r.source == TrackSource::Image {
                 if let Some(e) = scene.ds.frames.get(k).and_then(|g| nearest_gt(r, g, cfg)) {
-                    let d = (r.ego.center[0] - l[0]).hypot(r.ego.center[1] - l[1]);
                     sum.image_errors.push((d, e));
                 }
             }
             ids.insert(r.id);
             sum.reported_track_frames += 1;
-            let far = (r.ego.center[0] - l[0]).hypot(r.ego.center[1] - l[1]) > vis.lidar_range;
+            let far = d > scene.vis.lidar_range;
             let two_d = matches!(r.last_update, UpdateKind::TwoD { .. });
             sum.beyond_lidar += u64::from(far);
             sum.from_2d_only += u64::from(two_d);
