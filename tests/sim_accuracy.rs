@@ -44,6 +44,11 @@ fn gt_as_results(scene: &SimScene, shift_m: f64) -> Vec<ResultFile> {
         .collect()
 }
 
+/// Asserts `a > b + margin`, saying what `a` and `b` are.
+fn assert_above(what: &str, a: f64, b: f64, margin: f64) {
+    assert!(a > b + margin, "{what} {a} vs {b}");
+}
+
 fn mota(rep: &Report, c: Class) -> f64 {
     rep.class(c).unwrap().kitti3d.as_ref().unwrap().mota
 }
@@ -103,17 +108,17 @@ fn two_d_detections_beat_no_2d_and_keep_far_tracks() {
         let (r3, s3) = track_and_evaluate_scene(&scene, &without, &[]).unwrap();
         eprintln!("{preset} with 2D\n{}\n{s2:?}", r2.table());
         eprintln!("{preset} --no-2d\n{}\n{s3:?}", r3.table());
-        assert!(
-            mota(&r2, Class::Car) > mota(&r3, Class::Car) + 0.03,
-            "{preset}: car MOTA {} vs {}",
+        assert_above(
+            &format!("{preset}: car MOTA"),
             mota(&r2, Class::Car),
-            mota(&r3, Class::Car)
+            mota(&r3, Class::Car),
+            0.03,
         );
-        assert!(
-            hota(&r2, Class::Car) > hota(&r3, Class::Car) + 0.03,
-            "{preset}: car HOTA {} vs {}",
+        assert_above(
+            &format!("{preset}: car HOTA"),
             hota(&r2, Class::Car),
-            hota(&r3, Class::Car)
+            hota(&r3, Class::Car),
+            0.03,
         );
         // Far objects: reported beyond the LiDAR range through 2D-only updates, never
         // without them.
@@ -122,14 +127,19 @@ fn two_d_detections_beat_no_2d_and_keep_far_tracks() {
         assert!(s3.beyond_lidar * 10 < s2.beyond_lidar, "{preset}: {s3:?}");
         if preset == "urban-intersection" {
             for c in [Class::Pedestrian, Class::Cyclist] {
-                assert!(
-                    mota(&r2, c) > mota(&r3, c) + 0.03,
-                    "{preset}: {c} MOTA {} vs {}",
+                assert_above(
+                    &format!("{preset}: {c} MOTA"),
                     mota(&r2, c),
-                    mota(&r3, c)
+                    mota(&r3, c),
+                    0.03,
                 );
             }
-            assert!(hota(&r2, Class::Pedestrian) > hota(&r3, Class::Pedestrian) + 0.03);
+            assert_above(
+                &format!("{preset}: pedestrian HOTA"),
+                hota(&r2, Class::Pedestrian),
+                hota(&r3, Class::Pedestrian),
+                0.03,
+            );
         }
     }
 }
@@ -157,17 +167,17 @@ fn image_first_tracks_add_far_cars() {
     let (r_base, s_base) = track_and_evaluate_scene(&scene, &without, &[]).unwrap();
     eprintln!("with image tracks\n{}\n{:?}", r_img.table(), s_img.stats);
     eprintln!("without\n{}\n{:?}", r_base.table(), s_base.stats);
-    assert!(
-        mota(&r_img, Class::Car) > mota(&r_base, Class::Car) + 0.03,
-        "car MOTA {} vs {}",
+    assert_above(
+        "car MOTA",
         mota(&r_img, Class::Car),
-        mota(&r_base, Class::Car)
+        mota(&r_base, Class::Car),
+        0.03,
     );
-    assert!(
-        hota(&r_img, Class::Car) > hota(&r_base, Class::Car) + 0.02,
-        "car HOTA {} vs {}",
+    assert_above(
+        "car HOTA",
         hota(&r_img, Class::Car),
-        hota(&r_base, Class::Car)
+        hota(&r_base, Class::Car),
+        0.02,
     );
     assert!(s_img.stats.image_tracks_born >= 50, "{:?}", s_img.stats);
     assert!(s_img.stats.image_handovers >= 5, "{:?}", s_img.stats);
