@@ -9,6 +9,8 @@
 //! - `eagermot sim --preset highway --seed 7 --frames 200 --out DIR [--rig FILE]`
 //! - `eagermot sim --format nuscenes --preset P1,P2 --seed 101,102 --frames 40 --out ROOT`
 //! - `eagermot demo [--lockstep] [--sim PRESET]`
+//! - `eagermot render kitti --data DIR --results DIR --seq 0014 --out PNGDIR [--gif FILE]`
+//! - `eagermot render sim --data SIMDIR --results DIR --gif FILE`
 
 use anyhow::{Context, Result, bail};
 use clap::{Parser, Subcommand};
@@ -93,6 +95,16 @@ enum Cmd {
         #[command(flatten)]
         args: FuzzArgs,
     },
+    /// Draw a result folder from above, frame by frame (PNG files, an animated GIF): tracks
+    /// with their ids against the ground truth, the 3D protocol's misses and false positives
+    /// highlighted.
+    Render {
+        /// Dataset: `kitti` (a sequence of a folder laid out like `data/kitti`) or `sim` (one
+        /// simulated scene folder).
+        dataset: String,
+        #[command(flatten)]
+        args: RenderArgs,
+    },
     /// Evaluate tracking results against the ground truth: KITTI (3D MOT and 2D HOTA), the
     /// simulator, or nuScenes (the devkit's AMOTA and CLEAR metrics).
     Eval {
@@ -102,6 +114,43 @@ enum Cmd {
         #[command(flatten)]
         args: EvalArgs,
     },
+}
+
+#[derive(clap::Args)]
+struct RenderArgs {
+    /// KITTI: the folder laid out like `data/kitti` (its `label_02/`); sim: the scene folder.
+    #[arg(long)]
+    data: PathBuf,
+    /// The result folder (`eagermot track` output).
+    #[arg(long)]
+    results: PathBuf,
+    /// KITTI: the sequence, e.g. `0014`.
+    #[arg(long)]
+    seq: Option<String>,
+    /// Write one PNG per frame into this folder.
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Write an animated GIF of the frames.
+    #[arg(long)]
+    gif: Option<PathBuf>,
+    /// Draw the tracks alone (no ground truth read, no errors marked).
+    #[arg(long)]
+    no_gt: bool,
+    /// Frames to draw, `FIRST:END` (end excluded), e.g. `0:100`.
+    #[arg(long)]
+    frames: Option<String>,
+    /// Picture width, pixels.
+    #[arg(long, default_value_t = 720)]
+    width: usize,
+    /// Metres shown ahead (KITTI; half of it to each side) or around the ego (sim).
+    #[arg(long, default_value_t = 60.0)]
+    range: f64,
+    /// Classes drawn and evaluated.
+    #[arg(long, default_value = "car,pedestrian,cyclist")]
+    classes: String,
+    /// Seconds a GIF frame is shown.
+    #[arg(long, default_value_t = 0.1)]
+    frame_time: f64,
 }
 
 #[derive(clap::Args)]
@@ -697,6 +746,88 @@ struct FuzzArgs {
     max_rss_mib: u64,
 }
 
+fn render(dataset: &str, a: RenderArgs) -> Result<()> {
+    use eagermot::app::render::{
+        Layout, RenderOptions, kitti_sequence, render_sequence, results_only,
+    };
+    let frames = match &a.frames {
+        Some(f) => {
+            let (x, y) = f
+                .split_once(':')
+                .with_context(|| format!("--frames {f:?}: expected FIRST:END"))?;
+            let parse = |v: &str| {
+                v.trim()
+                    .parse::<u32>()
+                    .with_context(|| format!("--frames {f:?}: {v:?} is not a frame number"))
+            };
+            Some((parse(x)?, parse(y)?))
+        }
+        None => None,
+    };
+    let opts = RenderOptions {
+        png_dir: a.out.clone(),
+        gif: a.gif.clone(),
+        frames,
+        width: a.width,
+        range: a.range,
+        classes: (a.classes.split(','))
+            .map(eagermot::eval::Class::parse)
+            .collect::<eagermot::Result<Vec<_>>>()?,
+        frame_time: a.frame_time,
+    };
+    if opts.png_dir.is_none() && opts.gif.is_none() {
+        bail!("render: give --out FOLDER (PNG frames) or --gif FILE, or both");
+    }
+    let (seq, layout) = match dataset {
+        "kitti" => {
+            let seq = a
+                .seq
+                .as_deref()
+                .context("render kitti: --seq is required")?;
+            (
+                kitti_sequence(&a.data, &a.results, seq, !a.no_gt)?,
+                Layout::Forward,
+            )
+        }
+        "sim" => {
+            use eagermot::app::offline::sim::{SimScene, scene_inputs};
+            use eagermot::dataset::SceneResults;
+            let [(name, ds)]: [_; 1] = read_scenes(std::slice::from_ref(&a.data))?
+                .try_into()
+                .map_err(|_| anyhow::anyhow!("render sim: one scene folder"))?;
+            let scene = SimScene::new(name.clone(), &ds)?;
+            let files = scene.read_results(&a.results)?;
+            let seq = if a.no_gt {
+                let f = files.first().context("render sim: no result file")?;
+                results_only(&name, f.path.clone(), f.lines.clone().unwrap_or_default())
+            } else {
+                scene_inputs(&scene, &files)?.0
+            };
+            (seq, Layout::Around)
+        }
+        other => bail!("render: unknown dataset {other:?} (kitti or sim)"),
+    };
+    let s = render_sequence(&seq, layout, &opts)?;
+    println!(
+        "{}: {} frames drawn, {} track boxes ({} false positives), {} ground-truth boxes ({} missed){}{}",
+        seq.name,
+        s.frames,
+        s.track_boxes,
+        s.false_positives,
+        s.gt_boxes,
+        s.missed,
+        opts.png_dir
+            .as_ref()
+            .map(|d| format!("; PNG in {}", d.display()))
+            .unwrap_or_default(),
+        opts.gif
+            .as_ref()
+            .map(|g| format!("; GIF {}", g.display()))
+            .unwrap_or_default(),
+    );
+    Ok(())
+}
+
 fn fuzz(a: FuzzArgs) -> Result<()> {
     use eagermot::app::fuzz::{FuzzOptions, peak_rss, run, table};
     let o = FuzzOptions {
@@ -841,6 +972,7 @@ fn main() -> Result<()> {
         Cmd::Eval { dataset, args } => eval(&dataset, args),
         Cmd::Tune { dataset, args } => tune(&dataset, args),
         Cmd::Fuzz { args } => fuzz(args),
+        Cmd::Render { dataset, args } => render(&dataset, args),
         Cmd::Sim { args } => sim(args),
         Cmd::Demo {
             lockstep,

@@ -9,6 +9,7 @@ pub mod fuzz;
 pub mod node;
 pub mod offline;
 pub mod procfs;
+pub mod render;
 pub mod replay;
 pub mod scale;
 pub mod sensors;
