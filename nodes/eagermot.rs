@@ -172,6 +172,10 @@ struct EvalArgs {
     /// Also write every number as JSON to this file.
     #[arg(long)]
     json: Option<PathBuf>,
+    /// `kitti` and `sim`: also draw the 3D protocol's score sweep (sMOTA and MOTA per recall
+    /// threshold, per class) as a PNG to this file.
+    #[arg(long)]
+    plot: Option<PathBuf>,
     /// `sim` only: evaluate within this distance of the LiDAR, metres (farther ground truth
     /// is ignored, farther tracker boxes dropped).
     #[arg(long)]
@@ -250,6 +254,29 @@ fn eval(dataset: &str, a: EvalArgs) -> Result<()> {
     if let Some(p) = &a.json {
         std::fs::write(p, report.to_json()?).with_context(|| format!("writing {}", p.display()))?;
     }
+    if let Some(p) = &a.plot {
+        write_sweep_plot(&report, p)?;
+    }
+    Ok(())
+}
+
+/// `eval --plot`: the classes' sweeps of the 3D protocol as one picture.
+fn write_sweep_plot(report: &eagermot::eval::Report, path: &std::path::Path) -> Result<()> {
+    use eagermot::app::render::plot::{SweepCurve, sweep_plot};
+    let curves: Vec<SweepCurve> = (report.classes.iter())
+        .filter_map(|c| {
+            let r = c.kitti3d.as_ref()?;
+            Some(SweepCurve {
+                label: format!("{} samota {:.2}", c.class.name(), 100.0 * r.samota),
+                points: (r.sweep.iter())
+                    .map(|p| (p.recall_label, p.smota, p.mota))
+                    .collect(),
+            })
+        })
+        .collect();
+    let canvas = sweep_plot("3d mot score sweep", &curves);
+    eagermot::app::render::output::write_png(path, &canvas)?;
+    eprintln!("sweep plot in {}", path.display());
     Ok(())
 }
 

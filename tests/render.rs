@@ -198,3 +198,42 @@ fn each_command_line_setting_changes_the_pictures() {
     let f = dec.read_next_frame().unwrap().unwrap();
     assert_eq!(f.delay, 50);
 }
+
+#[test]
+fn eval_plot_draws_each_class_sweep() {
+    let Some(data) = common::kitti_data() else {
+        return;
+    };
+    let out = common::temp_dir("render-plot");
+    let results = out.join("results");
+    eagermot::dataset::kitti::label::ResultFile::new(format!("{SEQ}.txt"), gt_as_results(&data))
+        .write(&results)
+        .unwrap();
+    let plot = out.join("sweep.png");
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_eagermot"))
+        .args([
+            "eval",
+            "kitti",
+            "--split",
+            SEQ,
+            "--classes",
+            "car,pedestrian",
+            "--data",
+        ])
+        .arg(&data)
+        .arg("--results")
+        .arg(&results)
+        .arg("--plot")
+        .arg(&plot)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let (w, h, px) = read_png(&plot);
+    assert_eq!((w, h), (720, 480));
+    // The ground truth as results: sMOTA 1 at every threshold, both classes drawn.
+    use eagermot::app::render::plot::curve_colour;
+    for k in 0..2 {
+        assert!(px.contains(&curve_colour(k)), "class {k} not drawn");
+    }
+    assert!(!px.contains(&curve_colour(2)));
+}

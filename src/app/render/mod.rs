@@ -5,9 +5,11 @@
 //!
 //! KITTI results are drawn in the camera's frame (forward up, the camera at the bottom), a
 //! simulated scene's in its virtual ego-aligned camera frame around the ego (src/app/offline/sim.rs).
+//! [`plot`] draws the evaluation's score sweep.
 
 pub mod bev;
 pub mod output;
+pub mod plot;
 pub mod raster;
 
 use crate::dataset::kitti::label::{TrackingLine, read_tracking_file};
