@@ -72,6 +72,9 @@ enum Cmd {
         /// Without the 2D detections (the cameras still publish; the tracker ignores them).
         #[arg(long)]
         no_2d: bool,
+        /// Also record what the monitor received as an MCAP file (Foxglove's schemas).
+        #[arg(long)]
+        mcap: Option<PathBuf>,
     },
     /// Simulate a scene (a preset of config/sim/) and write its detections and ground truth:
     /// a folder of KITTI-style files, or (`--format nuscenes`) several scenes as a nuScenes
@@ -673,6 +676,7 @@ fn demo(
     sim: Option<(String, u64, Option<usize>)>,
     config: Option<PathBuf>,
     no_2d: bool,
+    mcap: Option<PathBuf>,
 ) -> Result<()> {
     eagermot::app::node::init_logging_quiet();
     let tracker = Some(tracker_config(config.as_deref(), no_2d)?);
@@ -689,6 +693,7 @@ fn demo(
         sim,
         tracker,
         progress: true,
+        mcap,
     };
     println!(
         "eagermot demo: LiDAR, camera(s), tracker and monitor nodes as Zenoh peers on 127.0.0.1, {}",
@@ -1011,6 +1016,7 @@ fn main() -> Result<()> {
             frames,
             config,
             no_2d,
+            mcap,
         } => demo(
             lockstep,
             rate,
@@ -1018,6 +1024,7 @@ fn main() -> Result<()> {
             sim.map(|p| (p, seed, frames)),
             config,
             no_2d,
+            mcap,
         ),
     }
 }

@@ -61,7 +61,14 @@ struct Args {
     /// for this many seconds (a stuck consumer; the tracker must not notice).
     #[arg(long, default_value_t = 0.0)]
     stall_s: f64,
+    /// Live mode: record the track frames received, and the sites' status every 2 s and at
+    /// the end, as an MCAP file with Foxglove's schemas (docs/wire.md §9).
+    #[arg(long)]
+    mcap: Option<std::path::PathBuf>,
 }
+
+/// How often `--mcap` records the status.
+const MCAP_STATUS_EVERY: Duration = Duration::from_secs(2);
 
 /// Writes the track frames of a replayed simulated scene as result files.
 fn write_sim(
@@ -128,9 +135,28 @@ async fn main() -> anyhow::Result<()> {
         let rec = FrameCollector::start_stalling(&session, &keys, stall).await?;
         let t0 = Instant::now();
         let mut shown = 0;
+        let mut mcap = match &a.mcap {
+            Some(p) => Some((eagermot::net::mcap::McapRecorder::create(p)?, 0usize, t0)),
+            None => None,
+        };
         loop {
             tokio::time::sleep(Duration::from_millis(500)).await;
             let frames = rec.frames();
+            if let Some((file, written, status_at)) = &mut mcap {
+                for f in &frames[(*written).min(frames.len())..] {
+                    file.add_frame(f)?;
+                }
+                *written = frames.len();
+                if status_at.elapsed() >= MCAP_STATUS_EVERY {
+                    *status_at = Instant::now();
+                    for st in query_status(&session, &keys, timeout)
+                        .await
+                        .unwrap_or_default()
+                    {
+                        file.add_status(&st, eagermot::net::clock::wall_ns())?;
+                    }
+                }
+            }
             if frames.len() > shown && !a.quiet {
                 shown = frames.len();
                 // The latest frame of each site.
@@ -155,6 +181,19 @@ async fn main() -> anyhow::Result<()> {
             }
         }
         let frames = rec.frames();
+        if let Some((mut file, written, _)) = mcap {
+            for f in &frames[written.min(frames.len())..] {
+                file.add_frame(f)?;
+            }
+            // The status as the recording ends.
+            for st in query_status(&session, &keys, timeout)
+                .await
+                .unwrap_or_default()
+            {
+                file.add_status(&st, eagermot::net::clock::wall_ns())?;
+            }
+            file.finish()?;
+        }
         println!(
             "{} track frames received, {} steps missing",
             frames.len(),

@@ -132,3 +132,60 @@ fn run_fails(args: &[&str]) -> String {
     assert!(!out.status.success(), "{args:?} succeeded");
     String::from_utf8_lossy(&out.stderr).into_owned()
 }
+
+#[test]
+fn demo_records_an_mcap_file_with_foxglove_channels() {
+    let dir = common::temp_dir("demo-mcap");
+    let file = dir.join("demo.mcap");
+    let out = run(
+        &["demo", "--lockstep", "--mcap", file.to_str().unwrap()],
+        "demo-mcap-run",
+    );
+    assert!(out.contains("106 track frames"), "{out}");
+    let bytes = std::fs::read(&file).unwrap();
+    let mut count = std::collections::BTreeMap::<(String, String), usize>::new();
+    let mut entities = 0;
+    let mut status = None;
+    let mut last_time = 0;
+    for m in mcap::MessageStream::new(&bytes).unwrap() {
+        let m = m.unwrap();
+        let schema = m.channel.schema.as_ref().unwrap().name.clone();
+        *count
+            .entry((m.channel.topic.clone(), schema.clone()))
+            .or_default() += 1;
+        let body: serde_json::Value = serde_json::from_slice(&m.data).unwrap();
+        match schema.as_str() {
+            "foxglove.SceneUpdate" => {
+                assert!(m.log_time >= last_time, "log times in order");
+                last_time = m.log_time;
+                let es = body["entities"].as_array().unwrap();
+                let mut ids: Vec<&str> = es.iter().map(|e| e["id"].as_str().unwrap()).collect();
+                ids.sort();
+                ids.dedup();
+                assert_eq!(ids.len(), es.len(), "entity ids unique in an update");
+                for e in es {
+                    assert_eq!(e["frame_id"], "demo/world");
+                    let size = &e["cubes"][0]["size"];
+                    for k in ["x", "y", "z"] {
+                        assert!(size[k].as_f64().unwrap() > 0.0, "{e}");
+                    }
+                }
+                entities += es.len();
+            }
+            "eagermot.Status" => status = Some(body),
+            _ => {}
+        }
+    }
+    let key = |t: &str, s: &str| (t.to_string(), s.to_string());
+    assert_eq!(count[&key("/demo/tracks", "foxglove.SceneUpdate")], 106);
+    assert_eq!(
+        count[&key("/demo/transforms", "foxglove.FrameTransform")],
+        106
+    );
+    assert_eq!(count[&key("/demo/status", "eagermot.Status")], 1);
+    assert_eq!(count.len(), 3);
+    assert!(entities > 500, "{entities} track entities");
+    let status = status.unwrap();
+    assert_eq!(status["site"], "demo");
+    assert_eq!(status["steps"], 106);
+}

@@ -533,3 +533,67 @@ fn camera_killed_and_restarted() {
     );
     rt.block_on(async { ztimeout!(sess.close()).ok() });
 }
+
+/// `eagermot-monitor --mcap`: a live monitor records every track frame it receives and the
+/// tracker's status as an MCAP file.
+#[test]
+fn a_live_monitor_records_mcap() {
+    let Some(data) = common::kitti_data() else {
+        return;
+    };
+    let out = common::temp_dir("net-mcap");
+    let a = start_tracker("mc", &out, &["--deadline-ms", "10000"]);
+    let file = out.join("live.mcap");
+    let mut m = zenoh_flags("mc", None, &[a.port]);
+    m.extend(strings(&[
+        "--frames",
+        "106",
+        "--duration-s",
+        "40",
+        "--quiet",
+        "--mcap",
+    ]));
+    m.push(file.to_string_lossy().into_owned());
+    let monitor = Proc::spawn(MONITOR, &m, &out.join("monitor.log"));
+    std::thread::sleep(Duration::from_millis(1500));
+    let cam = Proc::spawn(
+        CAMERA,
+        &replay_args(&a, &data, "0014", &["--lockstep"]),
+        &out.join("camera.log"),
+    );
+    let lidar = Proc::spawn(
+        LIDAR,
+        &replay_args(&a, &data, "0014", &["--lockstep", "--wait-cameras", "1"]),
+        &out.join("lidar.log"),
+    );
+    assert_eq!(lidar.wait(Duration::from_secs(60)).0, 0);
+    assert_eq!(cam.wait(Duration::from_secs(30)).0, 0);
+    let (rc, stdout) = monitor.wait(Duration::from_secs(60));
+    assert_eq!(rc, 0, "see {}", out.display());
+    let received: usize = stdout
+        .lines()
+        .find_map(|l| l.strip_suffix(" steps missing"))
+        .and_then(|l| l.split_whitespace().next())
+        .and_then(|n| n.parse().ok())
+        .unwrap_or_else(|| panic!("no count in {stdout}"));
+    assert!(received >= 100, "{stdout}");
+    let bytes = std::fs::read(&file).unwrap();
+    let mut updates = 0;
+    let mut statuses = Vec::new();
+    for msg in mcap::MessageStream::new(&bytes).unwrap() {
+        let msg = msg.unwrap();
+        match msg.channel.topic.as_str() {
+            "/mc/tracks" => updates += 1,
+            "/mc/status" => {
+                statuses.push(serde_json::from_slice::<serde_json::Value>(&msg.data).unwrap())
+            }
+            _ => {}
+        }
+    }
+    assert_eq!(
+        updates, received,
+        "one scene update per track frame received"
+    );
+    let last = statuses.last().expect("the status at the end");
+    assert_eq!(last["steps"], 106);
+}

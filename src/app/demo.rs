@@ -14,7 +14,7 @@ use crate::eval::{Class, Report, evaluate_sequences};
 use crate::net::args::ZenohArgs;
 use crate::net::monitor::{FrameCollector, format_status, query_status};
 use crate::net::service::{ServiceConfig, TrackerService};
-use crate::net::wire::Status;
+use crate::net::wire::{Status, TrackFrame};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::{Path, PathBuf};
 use std::time::Duration;
@@ -74,6 +74,9 @@ pub struct DemoOptions {
     /// Tracker parameters instead of config/kitti.toml's (both runs, networked and offline).
     pub tracker: Option<crate::tracking::config::TrackerConfig>,
     pub progress: bool,
+    /// Record the track frames and the final status the monitor received as this MCAP file
+    /// (src/net/mcap.rs).
+    pub mcap: Option<PathBuf>,
 }
 
 /// What the demo replays.
@@ -273,6 +276,9 @@ pub async fn run_demo(o: &DemoOptions, work: &Path) -> Result<DemoReport> {
         .next()
         .ok_or_else(|| Error::Timeout("the tracker did not answer the status query".into()))?;
     let frames = recorder.frames();
+    if let Some(path) = &o.mcap {
+        record_mcap(path, &frames, &status)?;
+    }
     tracker.stop().await?;
     for s in [&monitor, &tracker_session] {
         let _ = s.close().await;
@@ -286,6 +292,16 @@ pub async fn run_demo(o: &DemoOptions, work: &Path) -> Result<DemoReport> {
         status,
         frames: frames.len(),
     })
+}
+
+/// Writes the monitor's track frames and the status it got as an MCAP file.
+fn record_mcap(path: &Path, frames: &[TrackFrame], status: &Status) -> Result<()> {
+    let mut rec = crate::net::mcap::McapRecorder::create(path)?;
+    for f in frames {
+        rec.add_frame(f)?;
+    }
+    rec.add_status(status, crate::net::clock::wall_ns())?;
+    rec.finish()
 }
 
 /// The replay options shared by the demo's LiDAR and cameras: lock-step, or real time from an
