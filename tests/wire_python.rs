@@ -77,25 +77,7 @@ fn python_example_runs_against_the_readme_tracker() {
 /// `$EAGERMOT_PYTHON`, else the project's venv; `None` (skip) when neither exists, unless `CI`
 /// is set, where a missing interpreter is a failure.
 fn python() -> Option<PathBuf> {
-    if let Some(p) = std::env::var_os("EAGERMOT_PYTHON") {
-        return Some(PathBuf::from(p));
-    }
-    let venv = Path::new(env!("CARGO_MANIFEST_DIR")).join("target/py-wire/bin/python");
-    if venv.exists() {
-        return Some(venv);
-    }
-    if std::env::var_os("CI").is_some() {
-        panic!(
-            "CI is set but {} is missing and EAGERMOT_PYTHON is unset: run .ci/run, which \
-             makes the venv with eclipse-zenoh and cbor2",
-            venv.display()
-        );
-    }
-    eprintln!(
-        "skipping: no Python with eclipse-zenoh ({} missing, EAGERMOT_PYTHON unset; .ci/run makes it)",
-        venv.display()
-    );
-    None
+    common::python_venv()
 }
 
 fn read_doc() -> String {

@@ -23,6 +23,30 @@ pub fn kitti_data() -> Option<PathBuf> {
     None
 }
 
+/// The Python with eclipse-zenoh, cbor2 and pytest: `$EAGERMOT_PYTHON`, or the venv `.ci/run`
+/// makes (`target/py-wire`). Missing: `None` (the test skips), unless `CI` is set.
+pub fn python_venv() -> Option<PathBuf> {
+    if let Some(p) = std::env::var_os("EAGERMOT_PYTHON") {
+        return Some(PathBuf::from(p));
+    }
+    let venv = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("target/py-wire/bin/python");
+    if venv.exists() {
+        return Some(venv);
+    }
+    if std::env::var_os("CI").is_some() {
+        panic!(
+            "CI is set but {} is missing and EAGERMOT_PYTHON is unset: run .ci/run, which \
+             makes the venv with eclipse-zenoh, cbor2 and pytest",
+            venv.display()
+        );
+    }
+    eprintln!(
+        "skipping: no Python with eclipse-zenoh ({} missing, EAGERMOT_PYTHON unset; .ci/run makes it)",
+        venv.display()
+    );
+    None
+}
+
 /// A fresh temporary folder under target/ for a test's outputs.
 pub fn temp_dir(name: &str) -> PathBuf {
     let p = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
