@@ -140,16 +140,23 @@ fn the_ground_truth_draws_no_error_and_a_spoiled_frame_draws_its_two() {
     assert!(!colour_near(&truth_png, ring_top(&ghost), C_FALSE));
 }
 
-#[test]
-fn each_command_line_setting_changes_the_pictures() {
-    let Some(data) = common::kitti_data() else {
-        return;
-    };
-    let out = common::temp_dir("render-cli");
+/// The KITTI data, a fresh output folder `name` and in it `results/`, the ground truth of
+/// [`SEQ`] written as a result file; `None` without the data.
+fn truth_on_disk(name: &str) -> Option<(PathBuf, PathBuf, PathBuf)> {
+    let data = common::kitti_data()?;
+    let out = common::temp_dir(name);
     let results = out.join("results");
     eagermot::dataset::kitti::label::ResultFile::new(format!("{SEQ}.txt"), gt_as_results(&data))
         .write(&results)
         .unwrap();
+    Some((data, out, results))
+}
+
+#[test]
+fn each_command_line_setting_changes_the_pictures() {
+    let Some((data, out, results)) = truth_on_disk("render-cli") else {
+        return;
+    };
     let run = |name: &str, extra: &[&str]| -> (String, PathBuf) {
         let dir = out.join(name);
         let o = std::process::Command::new(env!("CARGO_BIN_EXE_eagermot"))
@@ -201,14 +208,9 @@ fn each_command_line_setting_changes_the_pictures() {
 
 #[test]
 fn eval_plot_draws_each_class_sweep() {
-    let Some(data) = common::kitti_data() else {
+    let Some((data, out, results)) = truth_on_disk("render-plot") else {
         return;
     };
-    let out = common::temp_dir("render-plot");
-    let results = out.join("results");
-    eagermot::dataset::kitti::label::ResultFile::new(format!("{SEQ}.txt"), gt_as_results(&data))
-        .write(&results)
-        .unwrap();
     let plot = out.join("sweep.png");
     let o = std::process::Command::new(env!("CARGO_BIN_EXE_eagermot"))
         .args([
