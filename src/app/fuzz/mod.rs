@@ -238,8 +238,10 @@ mod tests {
             hang: Duration::from_millis(20),
             ..options(&out)
         };
+        // Busy for 40 ms of this thread's CPU time (not wall-clock time: on a loaded machine
+        // 40 ms of wall-clock time can hold less than the 20 ms bound of CPU).
         let busy = t(|b| {
-            let s = Instant::now();
+            let s = cpu_time::ThreadTime::now();
             let mut x = 0u64;
             while s.elapsed() < Duration::from_millis(40) {
                 x = std::hint::black_box(x.wrapping_add(b.len() as u64));
