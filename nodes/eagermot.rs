@@ -212,11 +212,7 @@ fn eval(dataset: &str, a: EvalArgs) -> Result<()> {
     if dataset == "nuscenes" {
         return eval_nuscenes(&a);
     }
-    let classes = a
-        .classes
-        .split(',')
-        .map(eagermot::eval::Class::parse)
-        .collect::<eagermot::Result<Vec<_>>>()?;
+    let classes = eagermot::eval::Class::parse_list(&a.classes)?;
     let t0 = std::time::Instant::now();
     let report = match dataset {
         "kitti" => eagermot::eval::evaluate_kitti(
@@ -802,9 +798,7 @@ fn render(dataset: &str, a: RenderArgs) -> Result<()> {
         frames,
         width: a.width,
         range: a.range,
-        classes: (a.classes.split(','))
-            .map(eagermot::eval::Class::parse)
-            .collect::<eagermot::Result<Vec<_>>>()?,
+        classes: eagermot::eval::Class::parse_list(&a.classes)?,
         frame_time: a.frame_time,
     };
     if opts.png_dir.is_none() && opts.gif.is_none() {
@@ -923,11 +917,7 @@ fn tune(dataset: &str, a: TuneArgs) -> Result<()> {
             s => bail!("--search {s:?}: `grid` or `coordinate`"),
         },
         metric: Metric::parse(&a.objective)?,
-        classes: a
-            .classes
-            .split(',')
-            .map(eagermot::eval::Class::parse)
-            .collect::<eagermot::Result<_>>()?,
+        classes: eagermot::eval::Class::parse_list(&a.classes)?,
         max_points: a.max_points,
         max_time: std::time::Duration::from_secs_f64(a.max_seconds.max(0.0)),
     };

@@ -69,6 +69,11 @@ impl Class {
             ))),
         }
     }
+
+    /// Parses a comma-separated list such as `car,pedestrian` (the `--classes` flags).
+    pub fn parse_list(s: &str) -> Result<Vec<Class>> {
+        s.split(',').map(Class::parse).collect()
+    }
 }
 
 impl std::fmt::Display for Class {
