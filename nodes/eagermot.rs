@@ -801,9 +801,6 @@ fn render(dataset: &str, a: RenderArgs) -> Result<()> {
         classes: eagermot::eval::Class::parse_list(&a.classes)?,
         frame_time: a.frame_time,
     };
-    if opts.png_dir.is_none() && opts.gif.is_none() {
-        bail!("render: give --out FOLDER (PNG frames) or --gif FILE, or both");
-    }
     let (seq, layout) = match dataset {
         "kitti" => {
             let seq = a

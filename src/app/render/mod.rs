@@ -123,7 +123,7 @@ pub fn render_sequence(
 ) -> Result<RenderSummary> {
     if opts.png_dir.is_none() && opts.gif.is_none() {
         return Err(Error::Usage(
-            "render: nothing to write (give a PNG folder or a GIF file)".into(),
+            "render: nothing to write (give a PNG folder, --out, or a GIF file, --gif)".into(),
         ));
     }
     let sane = opts.range.is_finite() && opts.range > 0.0 && (16..=8192).contains(&opts.width);

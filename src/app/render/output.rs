@@ -18,7 +18,7 @@ pub fn write_png(path: &Path, canvas: &Canvas) -> Result<()> {
         png::EncodingError::IoError(e) => Error::io(path, e),
         other => Error::io(path, std::io::Error::other(other)),
     };
-    let (w, h) = dimensions(path, canvas)?;
+    let (w, h) = canvas_dimensions(path, canvas)?;
     let file = std::fs::File::create(path).map_err(|e| Error::io(path, e))?;
     let mut out = BufWriter::new(file);
     let mut encoder = png::Encoder::new(&mut out, u32::from(w), u32::from(h));
@@ -32,16 +32,28 @@ pub fn write_png(path: &Path, canvas: &Canvas) -> Result<()> {
 }
 
 /// A picture's size as the formats store it (GIF: 16 bits a side).
-fn dimensions(path: &Path, canvas: &Canvas) -> Result<(u16, u16)> {
-    match (u16::try_from(canvas.width), u16::try_from(canvas.height)) {
-        (Ok(w), Ok(h)) if canvas.pixels.len() == canvas.width * canvas.height => Ok((w, h)),
+fn dimensions(path: &Path, width: usize, height: usize) -> Result<(u16, u16)> {
+    match (u16::try_from(width), u16::try_from(height)) {
+        (Ok(w), Ok(h)) => Ok((w, h)),
         _ => Err(Error::Usage(format!(
-            "{}: a picture of {} × {} pixels cannot be written",
-            path.display(),
-            canvas.width,
-            canvas.height
+            "{}: a picture of {width} × {height} pixels cannot be written",
+            path.display()
         ))),
     }
+}
+
+/// [`dimensions`] of a canvas whose pixels fill it.
+fn canvas_dimensions(path: &Path, canvas: &Canvas) -> Result<(u16, u16)> {
+    if canvas.pixels.len() != canvas.width * canvas.height {
+        return Err(Error::Usage(format!(
+            "{}: {} pixels for a picture of {} × {}",
+            path.display(),
+            canvas.pixels.len(),
+            canvas.width,
+            canvas.height
+        )));
+    }
+    dimensions(path, canvas.width, canvas.height)
 }
 
 /// An animated GIF written frame by frame, looping.
@@ -55,8 +67,7 @@ pub struct GifWriter {
 impl GifWriter {
     /// Creates `path` for frames of `view`'s size, each shown `frame_time` seconds.
     pub fn create(path: &Path, view: &View, frame_time: f64) -> Result<Self> {
-        let probe = Canvas::new(view.width(), view.height(), 0);
-        let (w, h) = dimensions(path, &probe)?;
+        let (w, h) = dimensions(path, view.width(), view.height())?;
         if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
             std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
         }
@@ -75,9 +86,15 @@ impl GifWriter {
 
     /// Appends one frame.
     pub fn add(&mut self, canvas: &Canvas) -> Result<()> {
-        let (w, h) = dimensions(&self.path, canvas)?;
-        let mut frame = gif::Frame::from_indexed_pixels(w, h, canvas.pixels.clone(), None);
-        frame.delay = self.delay;
+        let (w, h) = canvas_dimensions(&self.path, canvas)?;
+        // The canvas's own pixels, borrowed (no copy of the frame).
+        let frame = gif::Frame {
+            width: w,
+            height: h,
+            delay: self.delay,
+            buffer: std::borrow::Cow::Borrowed(&canvas.pixels),
+            ..gif::Frame::default()
+        };
         self.encoder
             .write_frame(&frame)
             .map_err(|e| gif_error(&self.path, e))
