@@ -4,6 +4,7 @@
 use clap::Parser;
 use eagermot::app::node::init_logging;
 use eagermot::net::ZenohArgs;
+use eagermot::net::mcap::McapRecorder;
 use eagermot::net::monitor::{
     FrameCollector, format_recorder_status, format_status, format_tracks, missing_steps,
     query_recorded, query_recorder_status, query_status, query_tracks,
@@ -69,6 +70,34 @@ struct Args {
 
 /// How often `--mcap` records the status.
 const MCAP_STATUS_EVERY: Duration = Duration::from_secs(2);
+
+/// `--mcap`: records the frames after the first `written` ones; returns how many are written.
+fn record_new_frames(
+    file: &mut McapRecorder,
+    frames: &[eagermot::net::wire::TrackFrame],
+    written: usize,
+) -> anyhow::Result<usize> {
+    for f in &frames[written.min(frames.len())..] {
+        file.add_frame(f)?;
+    }
+    Ok(frames.len())
+}
+
+/// `--mcap`: records the sites' status as they answer now (no answer: nothing recorded).
+async fn record_status(
+    file: &mut McapRecorder,
+    session: &zenoh::Session,
+    keys: &eagermot::net::Keys,
+    timeout: Duration,
+) -> anyhow::Result<()> {
+    for st in query_status(session, keys, timeout)
+        .await
+        .unwrap_or_default()
+    {
+        file.add_status(&st, eagermot::net::clock::wall_ns())?;
+    }
+    Ok(())
+}
 
 /// Writes the track frames of a replayed simulated scene as result files.
 fn write_sim(
@@ -136,25 +165,17 @@ async fn main() -> anyhow::Result<()> {
         let t0 = Instant::now();
         let mut shown = 0;
         let mut mcap = match &a.mcap {
-            Some(p) => Some((eagermot::net::mcap::McapRecorder::create(p)?, 0usize, t0)),
+            Some(p) => Some((McapRecorder::create(p)?, 0usize, t0)),
             None => None,
         };
         loop {
             tokio::time::sleep(Duration::from_millis(500)).await;
             let frames = rec.frames();
             if let Some((file, written, status_at)) = &mut mcap {
-                for f in &frames[(*written).min(frames.len())..] {
-                    file.add_frame(f)?;
-                }
-                *written = frames.len();
+                *written = record_new_frames(file, &frames, *written)?;
                 if status_at.elapsed() >= MCAP_STATUS_EVERY {
                     *status_at = Instant::now();
-                    for st in query_status(&session, &keys, timeout)
-                        .await
-                        .unwrap_or_default()
-                    {
-                        file.add_status(&st, eagermot::net::clock::wall_ns())?;
-                    }
+                    record_status(file, &session, &keys, timeout).await?;
                 }
             }
             if frames.len() > shown && !a.quiet {
@@ -182,16 +203,9 @@ async fn main() -> anyhow::Result<()> {
         }
         let frames = rec.frames();
         if let Some((mut file, written, _)) = mcap {
-            for f in &frames[written.min(frames.len())..] {
-                file.add_frame(f)?;
-            }
+            record_new_frames(&mut file, &frames, written)?;
             // The status as the recording ends.
-            for st in query_status(&session, &keys, timeout)
-                .await
-                .unwrap_or_default()
-            {
-                file.add_status(&st, eagermot::net::clock::wall_ns())?;
-            }
+            record_status(&mut file, &session, &keys, timeout).await?;
             file.finish()?;
         }
         println!(

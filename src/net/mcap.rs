@@ -182,15 +182,6 @@ pub fn ego_frame(site: &str) -> String {
     format!("{site}/ego")
 }
 
-/// A unit enum's name on the wire (`"3d"`, `"image"`, …).
-fn wire_name<T: serde::Serialize>(v: &T) -> String {
-    match serde_json::to_value(v) {
-        Ok(Value::String(s)) => s,
-        Ok(other) => other.to_string(),
-        Err(_) => String::new(),
-    }
-}
-
 /// One track as a scene entity.
 fn track_entity(f: &TrackFrame, t: &TrackMsg) -> Value {
     let rgb = class_colour(&t.class);
@@ -229,7 +220,7 @@ fn track_entity(f: &TrackFrame, t: &TrackMsg) -> Value {
             meta("confirmed", t.confirmed.to_string()),
             meta("hits", t.hits.to_string()),
             meta("update", t.update.name().to_string()),
-            meta("source", t.source.map_or_else(|| "lidar".into(), |s| wire_name(&s))),
+            meta("source", t.source.unwrap_or_default().name().to_string()),
         ],
         "arrows": arrows,
         "cubes": [{ "pose": pose, "size": vec3(t.size), "color": colour(rgb, alpha) }],

@@ -791,6 +791,14 @@ mod tests {
     }
 
     #[test]
+    fn source_names_are_the_wire_names() {
+        for s in [TrackSource::Lidar, TrackSource::Image] {
+            let wire = serde_json::to_value(s).unwrap();
+            assert_eq!(wire.as_str(), Some(s.name()));
+        }
+    }
+
+    #[test]
     fn strict_decoding_rejects_each_kind() {
         let l = Limits::default();
         let kind = |bytes: &[u8]| decode::<Boxes3DBatch>(bytes, &l).unwrap_err().kind();

@@ -47,6 +47,16 @@ pub enum TrackSource {
     Image,
 }
 
+impl TrackSource {
+    /// The name as on the wire and in recordings (`lidar`, `image`).
+    pub fn name(self) -> &'static str {
+        match self {
+            TrackSource::Lidar => "lidar",
+            TrackSource::Image => "image",
+        }
+    }
+}
+
 /// One track.
 #[derive(Debug, Clone)]
 pub struct Track {
