@@ -9,6 +9,7 @@ writes a message; optional fields left ``None`` (and an empty ``late``) are omit
 from __future__ import annotations
 
 import dataclasses
+import functools
 import io
 import math
 import typing
@@ -207,7 +208,10 @@ _PY_NAME = {v: k for k, v in _WIRE_NAME.items()}
 _TOP_LEVEL = (Boxes3DBatch, Boxes2DBatch, CameraCalib, TrackFrame, TrackHistory, Status, RecorderStatus)
 
 
+@functools.lru_cache(maxsize=None)
 def _hints(cls: type) -> Dict[str, Any]:
+    """The field types of a message class, resolved once (``get_type_hints`` is slow, and a
+    track frame has a hundred tracks)."""
     return typing.get_type_hints(cls)
 
 
