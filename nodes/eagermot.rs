@@ -8,7 +8,7 @@
 //! - `eagermot eval nuscenes --data ROOT --version V --split val --results FILE [--json FILE]`
 //! - `eagermot sim --preset highway --seed 7 --frames 200 --out DIR [--rig FILE]`
 //! - `eagermot sim --format nuscenes --preset P1,P2 --seed 101,102 --frames 40 --out ROOT`
-//! - `eagermot demo [--lockstep] [--sim PRESET]`
+//! - `eagermot demo [--lockstep] [--sim PRESET] [--mcap FILE] [--web ADDR]`
 //! - `eagermot render kitti --data DIR --results DIR --seq 0014 --out PNGDIR [--gif FILE]`
 //! - `eagermot render sim --data SIMDIR --results DIR --gif FILE`
 
@@ -44,37 +44,8 @@ enum Cmd {
     /// loopback, replaying the bundled KITTI sequence (or `--sim PRESET`: a simulated six-camera
     /// scene); ends with the evaluation table.
     Demo {
-        /// Lock-step (reproducible, as fast as possible) instead of 10 Hz real time.
-        #[arg(long)]
-        lockstep: bool,
-        /// Real-time rate, Hz.
-        #[arg(long, default_value_t = 10.0)]
-        rate: f64,
-        /// Use this data folder (laid out like data/kitti) instead of the bundled sequence ...
-        #[arg(long, requires = "seq")]
-        data: Option<PathBuf>,
-        /// ... and this sequence of it.
-        #[arg(long)]
-        seq: Option<String>,
-        /// A simulated scene instead (a preset of config/sim/, e.g. urban-intersection): one
-        /// camera peer per camera of its rig.
-        #[arg(long, conflicts_with = "data")]
-        sim: Option<String>,
-        /// Seed of the simulated scene.
-        #[arg(long, default_value_t = 101)]
-        seed: u64,
-        /// Frames of the simulated scene (default: the preset's).
-        #[arg(long)]
-        frames: Option<usize>,
-        /// Tracker parameters (TOML, like config/kitti.toml) instead of the default.
-        #[arg(long)]
-        config: Option<PathBuf>,
-        /// Without the 2D detections (the cameras still publish; the tracker ignores them).
-        #[arg(long)]
-        no_2d: bool,
-        /// Also record what the monitor received as an MCAP file (Foxglove's schemas).
-        #[arg(long)]
-        mcap: Option<PathBuf>,
+        #[command(flatten)]
+        args: DemoArgs,
     },
     /// Simulate a scene (a preset of config/sim/) and write its detections and ground truth:
     /// a folder of KITTI-style files, or (`--format nuscenes`) several scenes as a nuScenes
@@ -665,17 +636,51 @@ fn sim_nuscenes(a: SimArgs) -> Result<()> {
     Ok(())
 }
 
-fn demo(
+#[derive(clap::Args)]
+struct DemoArgs {
+    /// Lock-step (reproducible, as fast as possible) instead of 10 Hz real time.
+    #[arg(long)]
     lockstep: bool,
+    /// Real-time rate, Hz.
+    #[arg(long, default_value_t = 10.0)]
     rate: f64,
-    data: Option<(PathBuf, String)>,
-    sim: Option<(String, u64, Option<usize>)>,
+    /// Use this data folder (laid out like data/kitti) instead of the bundled sequence ...
+    #[arg(long, requires = "seq")]
+    data: Option<PathBuf>,
+    /// ... and this sequence of it.
+    #[arg(long)]
+    seq: Option<String>,
+    /// A simulated scene instead (a preset of config/sim/, e.g. urban-intersection): one
+    /// camera peer per camera of its rig.
+    #[arg(long, conflicts_with = "data")]
+    sim: Option<String>,
+    /// Seed of the simulated scene.
+    #[arg(long, default_value_t = 101)]
+    seed: u64,
+    /// Frames of the simulated scene (default: the preset's).
+    #[arg(long)]
+    frames: Option<usize>,
+    /// Tracker parameters (TOML, like config/kitti.toml) instead of the default.
+    #[arg(long)]
     config: Option<PathBuf>,
+    /// Without the 2D detections (the cameras still publish; the tracker ignores them).
+    #[arg(long)]
     no_2d: bool,
+    /// Also record what the monitor received as an MCAP file (Foxglove's schemas).
+    #[arg(long)]
     mcap: Option<PathBuf>,
-) -> Result<()> {
+    /// Serve the live web monitor on this address (e.g. 127.0.0.1:8080; port 0: any free
+    /// port, printed) during the replay and after it, until Ctrl-C.
+    #[arg(long)]
+    web: Option<std::net::SocketAddr>,
+    /// With `--web`: stop serving this many seconds after the replay instead of at Ctrl-C.
+    #[arg(long, requires = "web")]
+    web_hold_s: Option<f64>,
+}
+
+fn demo(a: DemoArgs) -> Result<()> {
     eagermot::app::node::init_logging_quiet();
-    let tracker = Some(tracker_config(config.as_deref(), no_2d)?);
+    let tracker = Some(tracker_config(a.config.as_deref(), a.no_2d)?);
     let work = std::env::temp_dir().join(format!("eagermot-demo-{}", std::process::id()));
     std::fs::create_dir_all(&work).with_context(|| format!("creating {}", work.display()))?;
     let rt = tokio::runtime::Builder::new_multi_thread()
@@ -683,25 +688,33 @@ fn demo(
         .enable_all()
         .build()?;
     let opts = eagermot::app::demo::DemoOptions {
-        lockstep,
-        rate_hz: rate,
-        data,
-        sim,
+        lockstep: a.lockstep,
+        rate_hz: a.rate,
+        data: a.data.zip(a.seq),
+        sim: a.sim.map(|p| (p, a.seed, a.frames)),
         tracker,
         progress: true,
-        mcap,
+        mcap: a.mcap,
+        web: a.web,
+        web_hold: a
+            .web_hold_s
+            .map(|s| std::time::Duration::from_secs_f64(s.clamp(0.0, 1e6))),
     };
     println!(
         "eagermot demo: LiDAR, camera(s), tracker and monitor nodes as Zenoh peers on 127.0.0.1, {}",
-        if lockstep {
+        if opts.lockstep {
             "lock-step".to_string()
         } else {
-            format!("{rate} Hz real time")
+            format!("{} Hz real time", opts.rate_hz)
         }
     );
     let r = rt.block_on(eagermot::app::demo::run_demo(&opts, &work));
     let _ = std::fs::remove_dir_all(&work);
-    eagermot::app::demo::print_report(&r?);
+    let r = r?;
+    // With the web monitor, the report was printed when the replay ended.
+    if opts.web.is_none() {
+        eagermot::app::demo::print_report(&r);
+    }
     Ok(())
 }
 
@@ -993,25 +1006,6 @@ fn main() -> Result<()> {
         Cmd::Fuzz { args } => fuzz(args),
         Cmd::Render { dataset, args } => render(&dataset, args),
         Cmd::Sim { args } => sim(args),
-        Cmd::Demo {
-            lockstep,
-            rate,
-            data,
-            seq,
-            sim,
-            seed,
-            frames,
-            config,
-            no_2d,
-            mcap,
-        } => demo(
-            lockstep,
-            rate,
-            data.zip(seq),
-            sim.map(|p| (p, seed, frames)),
-            config,
-            no_2d,
-            mcap,
-        ),
+        Cmd::Demo { args } => demo(args),
     }
 }

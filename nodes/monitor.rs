@@ -9,6 +9,7 @@ use eagermot::net::monitor::{
     FrameCollector, format_recorder_status, format_status, format_tracks, missing_steps,
     query_recorded, query_recorder_status, query_status, query_tracks,
 };
+use eagermot::net::web::{WebMonitor, WebOptions};
 use std::time::{Duration, Instant};
 
 #[derive(Parser)]
@@ -66,6 +67,10 @@ struct Args {
     /// the end, as an MCAP file with Foxglove's schemas (docs/wire.md §9).
     #[arg(long)]
     mcap: Option<std::path::PathBuf>,
+    /// Live mode: also serve the web monitor on this address (e.g. 127.0.0.1:8080; port 0: any
+    /// free port, printed): the sites' tracks from above, their status, the recent history.
+    #[arg(long, conflicts_with = "once")]
+    web: Option<std::net::SocketAddr>,
 }
 
 /// How often `--mcap` records the status.
@@ -164,6 +169,14 @@ async fn main() -> anyhow::Result<()> {
         let rec = FrameCollector::start_stalling(&session, &keys, stall).await?;
         let t0 = Instant::now();
         let mut shown = 0;
+        let web = match a.web {
+            Some(addr) => {
+                let w = WebMonitor::start(&session, &keys, &WebOptions::new(addr)).await?;
+                println!("web monitor: {}", w.url());
+                Some(w)
+            }
+            None => None,
+        };
         let mut mcap = match &a.mcap {
             Some(p) => Some((McapRecorder::create(p)?, 0usize, t0)),
             None => None,
@@ -200,6 +213,9 @@ async fn main() -> anyhow::Result<()> {
             {
                 break;
             }
+        }
+        if let Some(w) = web {
+            w.stop().await;
         }
         let frames = rec.frames();
         if let Some((mut file, written, _)) = mcap {

@@ -14,6 +14,7 @@ use crate::eval::{Class, Report, evaluate_sequences};
 use crate::net::args::ZenohArgs;
 use crate::net::monitor::{FrameCollector, format_status, query_status};
 use crate::net::service::{ServiceConfig, TrackerService};
+use crate::net::web::{WebMonitor, WebOptions};
 use crate::net::wire::{Status, TrackFrame};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::{Path, PathBuf};
@@ -77,6 +78,11 @@ pub struct DemoOptions {
     /// Record the track frames and the final status the monitor received as this MCAP file
     /// (src/net/mcap.rs).
     pub mcap: Option<PathBuf>,
+    /// Serve the live web monitor (src/net/web/) on this address during the replay, and after
+    /// it, with the tracker still answering history queries, for `web_hold` (`None`: until
+    /// Ctrl-C).
+    pub web: Option<std::net::SocketAddr>,
+    pub web_hold: Option<Duration>,
 }
 
 /// What the demo replays.
@@ -220,6 +226,14 @@ pub async fn run_demo(o: &DemoOptions, work: &Path) -> Result<DemoReport> {
     let tracker = TrackerService::start(tracker_session.clone(), keys.clone(), scfg).await?;
     let monitor = peer().open().await?;
     let recorder = FrameCollector::start(&monitor, &keys).await?;
+    let web = match o.web {
+        Some(addr) => {
+            let w = WebMonitor::start(&monitor, &keys, &WebOptions::new(addr)).await?;
+            println!("web monitor: {}", w.url());
+            Some(w)
+        }
+        None => None,
+    };
     let mut camera_sessions = Vec::with_capacity(cameras.len());
     for _ in &cameras {
         camera_sessions.push(peer().open().await?);
@@ -279,19 +293,44 @@ pub async fn run_demo(o: &DemoOptions, work: &Path) -> Result<DemoReport> {
     if let Some(path) = &o.mcap {
         record_mcap(path, &frames, &status)?;
     }
-    tracker.stop().await?;
-    for s in [&monitor, &tracker_session] {
-        let _ = s.close().await;
-    }
-
     let (network, offline) = source.evaluate(&frames, &cfg.tracker)?;
-    Ok(DemoReport {
+    let report = DemoReport {
         sequence: source.name(),
         network,
         offline,
         status,
         frames: frames.len(),
-    })
+    };
+    if let Some(w) = web {
+        print_report(&report);
+        hold_web(&w, o.web_hold).await;
+        w.stop().await;
+    }
+    tracker.stop().await?;
+    for s in [&monitor, &tracker_session] {
+        let _ = s.close().await;
+    }
+    Ok(report)
+}
+
+/// Keeps the web monitor serving after the replay: for `hold`, or until Ctrl-C.
+async fn hold_web(w: &WebMonitor, hold: Option<Duration>) {
+    match hold {
+        Some(d) => {
+            println!(
+                "\nweb monitor: {} serves for {:.0} s more",
+                w.url(),
+                d.as_secs_f64()
+            );
+            tokio::time::sleep(d).await;
+        }
+        None => {
+            println!("\nweb monitor: {} serves until Ctrl-C", w.url());
+            if let Err(e) = tokio::signal::ctrl_c().await {
+                tracing::warn!("waiting for Ctrl-C: {e}");
+            }
+        }
+    }
 }
 
 /// Writes the monitor's track frames and the status it got as an MCAP file.

@@ -1,6 +1,6 @@
 //! The network layer, on top of the tracking core: wire messages and their strict CBOR codec,
 //! key expressions, time synchronisation of sensor batches, the tracker service, the recorder,
-//! publishers for users' own detectors, monitors and queries, MCAP recordings, and the flags every node shares.
+//! publishers for users' own detectors, monitors and queries, MCAP recordings, the live web monitor, and the flags every node shares.
 
 pub mod args;
 pub mod clock;
@@ -14,6 +14,7 @@ pub mod ratelog;
 pub mod recorder;
 pub mod service;
 pub mod sync;
+pub mod web;
 pub mod wire;
 
 pub use args::ZenohArgs;

@@ -3,7 +3,7 @@
 
 use super::keys::Keys;
 use crate::error::{Error, Result};
-use crate::net::wire::{self, Limits, RecorderStatus, Status, TrackFrame};
+use crate::net::wire::{self, CameraCalib, Limits, RecorderStatus, Status, TrackFrame};
 use std::fmt::Write as _;
 use std::time::Duration;
 
@@ -133,6 +133,33 @@ pub fn format_recorder_status(st: &[RecorderStatus]) -> String {
         }
     }
     s
+}
+
+/// Asks the cameras' calibrations, `<prefix>/<site>/camera/*/calib` (docs/wire.md §3.3): each
+/// with the site of its reply key.
+pub async fn query_calibrations(
+    session: &zenoh::Session,
+    keys: &Keys,
+    timeout: Duration,
+) -> Result<Vec<(String, CameraCalib)>> {
+    let replies = session
+        .get(keys.camera_calib("*"))
+        .timeout(timeout)
+        .await
+        .map_err(Error::zenoh)?;
+    let mut out = Vec::new();
+    while let Ok(r) = replies.recv_async().await {
+        if let Ok(s) = r.result() {
+            let Some(site) = keys.site_of(s.key_expr().as_str()) else {
+                continue;
+            };
+            match wire::decode::<CameraCalib>(&s.payload().to_bytes(), &Limits::default()) {
+                Ok(c) => out.push((site.to_string(), c)),
+                Err(e) => tracing::warn!("bad calibration from {}: {e}", s.key_expr()),
+            }
+        }
+    }
+    Ok(out)
 }
 
 /// Asks `<prefix>/<site>/status`.

@@ -6,7 +6,7 @@
 //! Parry (glam types) appears only in this module's tests, as an independent check of the
 //! polygon intersection (see [`convex_intersection_area`]).
 
-use nalgebra::{Matrix3x4, Matrix4, Vector3, Vector4};
+use nalgebra::{Matrix3, Matrix3x4, Matrix4, Vector3, Vector4};
 use std::f64::consts::PI;
 
 /// An axis-aligned rectangle, `[min x, min y]` to `[max x, max y]` (closed).
@@ -340,6 +340,19 @@ impl Camera {
         self.planes
             .iter()
             .all(|(p, n)| p.dot(&c) >= -r * n * (1.0 + 1e-9) - 1e-9)
+    }
+
+    /// The camera-frame point on the ray through pixel `uv` at depth `z` (its camera-frame z).
+    /// With the projection `[M | p]`, the point `X` satisfies `M X + p = λ (u, v, 1)`; with `X_z`
+    /// fixed that is three linear equations in `X_x`, `X_y` and `λ`.
+    pub fn point_at_depth(&self, uv: [f64; 2], z: f64) -> Option<Vector3<f64>> {
+        let m = self.projection.fixed_view::<3, 3>(0, 0);
+        let p = self.projection.column(3);
+        let ray = Vector3::new(uv[0], uv[1], 1.0);
+        let a = Matrix3::from_columns(&[m.column(0).into(), m.column(1).into(), -ray]);
+        let rhs = -p - m.column(2) * z;
+        let s = a.try_inverse()? * rhs;
+        Some(Vector3::new(s[0], s[1], z))
     }
 
     /// Projects an ego-frame point; `None` when it is not in front of the camera (depth ≤ 0).

@@ -25,7 +25,7 @@
 
 use crate::tracking::config::ImageTracks;
 use crate::tracking::geometry::{Box2D, Box3D, Camera};
-use nalgebra::{Matrix3, Matrix4, Vector3};
+use nalgebra::{Matrix4, Vector3};
 
 /// Closer to the image's top or bottom edge than this (pixels), a box is taken as cut by it.
 const EDGE_PX: f64 = 1.0;
@@ -70,7 +70,7 @@ pub fn estimate(cam: &Camera, b: &Box2D, prior: &ImageTracks) -> Option<MonoEsti
     });
     let by_ground = ground_depth(cam, &ego_from_cam, &origin, [uc, b.y2], prior);
     let (depth, var) = combine(by_height, by_ground)?;
-    let at = point_at_depth(cam, [uc, (b.y1 + b.y2) / 2.0], depth)?;
+    let at = cam.point_at_depth([uc, (b.y1 + b.y2) / 2.0], depth)?;
     let mut centre = (ego_from_cam * at.push(1.0)).xyz();
     if let (Some(g), Some(_)) = (cam.ground_z, by_ground) {
         centre[2] = g + h / 2.0;
@@ -109,7 +109,7 @@ fn ground_depth(
         return None;
     }
     // The point of the ray at depth 1: the ray meets the ground at depth t.
-    let unit = (ego_from_cam * point_at_depth(cam, uv, 1.0)?.push(1.0)).xyz();
+    let unit = (ego_from_cam * cam.point_at_depth(uv, 1.0)?.push(1.0)).xyz();
     let down = origin[2] - unit[2];
     if down.is_nan() || down <= 0.0 {
         return None;
@@ -131,19 +131,6 @@ fn combine(a: Option<Depth>, b: Option<Depth>) -> Option<Depth> {
         (Some(d), Some(_)) => Some(d),
         (None, None) => None,
     }
-}
-
-/// The camera-frame point on the ray through pixel `uv` at depth `z` (its camera-frame z).
-/// With the projection `[M | p]`, the point `X` satisfies `M X + p = λ (u, v, 1)`; with `X_z`
-/// fixed that is three linear equations in `X_x`, `X_y` and `λ`.
-fn point_at_depth(cam: &Camera, uv: [f64; 2], z: f64) -> Option<Vector3<f64>> {
-    let m = cam.projection.fixed_view::<3, 3>(0, 0);
-    let p = cam.projection.column(3);
-    let ray = Vector3::new(uv[0], uv[1], 1.0);
-    let a = Matrix3::from_columns(&[m.column(0).into(), m.column(1).into(), -ray]);
-    let rhs = -p - m.column(2) * z;
-    let s = a.try_inverse()? * rhs;
-    Some(Vector3::new(s[0], s[1], z))
 }
 
 #[cfg(test)]
