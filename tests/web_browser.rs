@@ -491,3 +491,119 @@ fn the_web_monitor_shows_the_demo_tracks_where_they_are() {
     drop(b);
     demo.kill();
 }
+
+/// A synthetic track frame of `site` with `n` tracks on a 3 m grid ahead of the ego; ids from
+/// 2⁶⁰ (beyond what a JavaScript number holds exactly).
+fn grid_frame(site: &str, step: u64, n: usize) -> eagermot::net::wire::TrackFrame {
+    use eagermot::net::wire::{Pose, TrackFrame, TrackMsg, UpdateMsg};
+    let tracks = (0..n)
+        .map(|k| TrackMsg {
+            id: (1u64 << 60) + k as u64,
+            class: ["car", "pedestrian", "cyclist"][k % 3].into(),
+            score: 0.9,
+            confirmed: true,
+            center: [
+                5.0 + 3.0 * (k / 40) as f64 + 0.1 * step as f64,
+                -58.5 + 3.0 * (k % 40) as f64,
+                0.0,
+            ],
+            size: [2.0, 1.0, 1.5],
+            yaw: 0.0,
+            velocity: [1.0, 0.0, 0.0],
+            hits: 3,
+            age: step as u32 + 1,
+            time_since_update: 0,
+            time_since_2d_update: 0,
+            update: UpdateMsg::ThreeD,
+            camera: None,
+            bbox2d: None,
+            source: None,
+        })
+        .collect();
+    TrackFrame {
+        version: 1,
+        site: site.into(),
+        step,
+        capture_ns: 1_000_000_000 + step * 100_000_000,
+        lidar_seq: Some(step),
+        cameras: Vec::new(),
+        frame_id: "world".into(),
+        ego_pose: Pose::IDENTITY,
+        tracks,
+        late: Vec::new(),
+    }
+}
+
+#[test]
+fn a_fleet_monitor_keeps_up_with_a_thousand_tracks_at_10_hz() {
+    const STEPS: u64 = 50;
+    const N: usize = 1000;
+    let Some(chromium) = chromium() else { return };
+    let out = common::temp_dir("web-fleet");
+    let port = free_port();
+    let mut args = zenoh_flags("*", Some(port), &[]);
+    args.extend(strings(&[
+        "--web",
+        "127.0.0.1:0",
+        "--quiet",
+        "--duration-s",
+        "300",
+    ]));
+    let mut monitor = Proc::spawn(MONITOR, &args, &out.join("monitor.log"));
+    let stdout = lines_of(monitor.child.stdout.take().expect("stdout"));
+    let line = wait_line(&stdout, "web monitor: http://", Duration::from_secs(60));
+    let addr = line
+        .split("http://")
+        .nth(1)
+        .and_then(|s| s.split('/').next())
+        .expect("the web monitor's address")
+        .to_string();
+    let mut b = Browser::open(&chromium, &out.join("chromium"), &format!("http://{addr}/"));
+    let wait = Duration::from_secs(30);
+    b.wait_exact("connection", "live", wait);
+
+    // Two sites at 10 Hz: "a" with a thousand tracks, "b" with three.
+    let rt = runtime();
+    rt.block_on(async {
+        let s = session("fleet-test", port).await;
+        let keys = |site: &str| eagermot::net::Keys::new("eagermot", site);
+        let mut tick = tokio::time::interval(Duration::from_millis(100));
+        for step in 0..STEPS {
+            tick.tick().await;
+            for (site, n) in [("a", N), ("b", 3)] {
+                let bytes = eagermot::net::wire::encode(&grid_frame(site, step, n));
+                ztimeout!(s.put(keys(site).tracks(), bytes)).expect("put");
+            }
+        }
+        let _ = s.close().await;
+    });
+
+    b.wait_exact("frames-received", &STEPS.to_string(), wait);
+    b.wait_exact("site-step", &(STEPS - 1).to_string(), wait);
+    assert_eq!(b.text("tracks-shown"), N.to_string());
+    let first_id = b.eval("window.eagermot.ui.shown.tracks[0].id");
+    assert_eq!(
+        first_id,
+        json!((1u64 << 60).to_string()),
+        "ids arrive exact"
+    );
+    let options = b.eval("[...document.getElementById('site').options].map(o => o.value)");
+    assert_eq!(options, json!(["a", "b"]));
+    let snap = get_json(&addr, "/api/snapshot");
+    assert_eq!(snap["lagged_events"], 0, "{}", snap["lagged_events"]);
+    let drawn: u64 = b.text("frames-drawn").parse().expect("frames drawn");
+    let times = b.eval("window.eagermot.drawTimes()");
+    eprintln!("{STEPS} frames of {N} tracks at 10 Hz: {drawn} drawn; drawing p50 / max {times} ms");
+    let png_bytes = b.screenshot();
+    std::fs::write(out.join("web-fleet.png"), &png_bytes).expect("keep the screenshot");
+
+    // The site picker shows the other site.
+    b.eval(
+        "(() => { const s = document.getElementById('site'); s.value = 'b'; \
+           s.dispatchEvent(new Event('change')); })()",
+    );
+    b.wait_exact("tracks-shown", "3", wait);
+    assert_eq!(b.text("frames-received"), STEPS.to_string());
+    drop(b);
+    monitor.kill();
+}

@@ -15,6 +15,8 @@ use tokio::sync::broadcast;
 
 /// Events queued per page before the slowest page starts to lose them.
 const EVENT_QUEUE: usize = 64;
+/// Frames per site an opening page gets at once: its trails (the page's `TRAIL`).
+const OPENING_FRAMES: usize = 30;
 
 /// One server-sent event: its name (`frame`, `status`, `cameras`) and its JSON data.
 #[derive(Debug, Clone)]
@@ -180,8 +182,8 @@ impl Live {
         self.with_sites(|sites| sites.keys().cloned().collect())
     }
 
-    /// What a page needs when it opens, as events: per site its latest frame, status and
-    /// cameras.
+    /// What a page needs when it opens, as events: per site its cameras, status and latest
+    /// frames (enough for the trails), oldest first.
     pub fn opening_events(&self) -> Vec<Event> {
         self.with_sites(|sites| {
             let mut out = Vec::new();
@@ -198,7 +200,8 @@ impl Live {
                         data: st.clone(),
                     });
                 }
-                if let Some((_, f)) = s.frames.back() {
+                let skip = s.frames.len().saturating_sub(OPENING_FRAMES);
+                for (_, f) in s.frames.iter().skip(skip) {
                     out.push(Event {
                         name: "frame",
                         data: f.clone(),
@@ -294,13 +297,19 @@ mod tests {
             slow.try_recv(),
             Err(broadcast::error::TryRecvError::Lagged(10))
         ));
-        // An opening page gets the latest frame of each site at once.
+        // An opening page gets the kept frames of each site at once (up to 30; 10 kept here),
+        // oldest first.
         let opening = live.opening_events();
-        assert_eq!(opening.len(), 1);
+        assert_eq!(opening.len(), 10);
         assert!(
-            opening[0].data.contains("\"step\":73"),
+            opening[0].data.contains("\"step\":64"),
             "{}",
             opening[0].data
+        );
+        assert!(
+            opening[9].data.contains("\"step\":73"),
+            "{}",
+            opening[9].data
         );
     }
 

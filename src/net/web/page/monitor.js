@@ -3,6 +3,7 @@
 "use strict";
 
 const TRAIL = 30;            // frames of trail per track
+const RESTART_GAP = 100;     // a frame this many steps before the last: a restarted tracker
 const BACKGROUND = "#15181c";
 const CLASS_COLOURS = {
   car: [78, 161, 255], pedestrian: [255, 107, 107], cyclist: [255, 209, 102],
@@ -18,7 +19,8 @@ const ctx = canvas.getContext("2d");
 // Per site: latest frames for the trails, counts, status and cameras.
 const sites = new Map();
 const ui = { site: null, paused: false, history: null, index: 0, range: 60, drawn: 0,
-  dirty: true, shown: null };
+  dirty: true, shown: null, drawMs: [] };
+const DRAW_TIMES = 200;      // drawings whose time the page keeps
 
 function site(name) {
   let s = sites.get(name);
@@ -63,9 +65,12 @@ function addToTrails(s, f) {
 function onFrame(f) {
   const s = site(f.site);
   if (f.received !== undefined) s.received = f.received;
-  // The opening event may repeat a frame the stream also sends.
-  if (f.step === s.lastStep) return;
-  if (f.step < s.lastStep) { s.frames = []; s.trails.clear(); }  // the tracker restarted
+  // The opening events may repeat frames the stream also sends; a step far below the last
+  // one, or 0, is a restarted tracker.
+  if (f.step <= s.lastStep) {
+    if (f.step !== 0 && s.lastStep - f.step < RESTART_GAP) return;
+    s.frames = []; s.trails.clear();
+  }
   s.lastStep = f.step;
   s.frames.push(f);
   if (s.frames.length > TRAIL) s.frames.shift();
@@ -165,9 +170,17 @@ function drawTrails(v, trails) {
   }
 }
 
+// Ids are drawn only while few enough tracks are on screen to read them.
+const MAX_LABELS = 200;
+
 function drawTracks(v, tracks) {
   const dpr = devicePixelRatio;
   ctx.font = `${11 * dpr}px system-ui, sans-serif`;
+  const onScreen = tracks.filter((t) => {
+    const [x, y] = v.world(t.x, t.y);
+    return x >= 0 && y >= 0 && x < canvas.width && y < canvas.height;
+  }).length;
+  const labels = onScreen <= MAX_LABELS;
   for (const t of tracks) {
     const col = colour(t.class);
     const pts = boxCorners(t).map(([x, y]) => v.world(x, y));
@@ -189,6 +202,7 @@ function drawTracks(v, tracks) {
     // Velocity over one second.
     const c = v.world(t.x, t.y), e = v.world(t.x + t.vx, t.y + t.vy);
     if (Math.hypot(e[0] - c[0], e[1] - c[1]) > 3 * dpr) arrow(c, e, col);
+    if (!labels) continue;
     ctx.fillStyle = "#e8e8e8";
     const [lx, ly] = pts.reduce((a, p) => (p[1] < a[1] ? p : a));
     ctx.fillText(shortId(t.id), lx + 3 * dpr, ly - 3 * dpr);
@@ -232,6 +246,7 @@ function shown() {
 }
 
 function draw() {
+  const t0 = performance.now();
   const sh = shown();
   ctx.fillStyle = BACKGROUND;
   ctx.fillRect(0, 0, canvas.width, canvas.height);
@@ -247,6 +262,15 @@ function draw() {
   }
   ui.shown = frame;
   showFrame(sh);
+  ui.drawMs.push(performance.now() - t0);
+  if (ui.drawMs.length > DRAW_TIMES) ui.drawMs.shift();
+}
+
+// The median and the largest of the last drawings' times, ms.
+function drawTimes() {
+  if (!ui.drawMs.length) return [0, 0];
+  const s = [...ui.drawMs].sort((a, b) => a - b);
+  return [s[Math.floor(s.length / 2)], s[s.length - 1]];
 }
 
 function showFrame(sh) {
@@ -255,6 +279,8 @@ function showFrame(sh) {
   $("tracks-shown").textContent = f ? String(f.tracks.length) : "0";
   $("frames-received").textContent = sh ? String(sh.site.received) : "0";
   $("frames-drawn").textContent = String(ui.drawn);
+  const [p50, max] = drawTimes();
+  $("draw-ms").textContent = `${p50.toFixed(1)} / ${max.toFixed(1)} ms`;
   $("capture-time").textContent = f ? (f.capture_ns / 1e9).toFixed(3) + " s" : "–";
   if (ui.paused && ui.history) {
     const n = ui.history.frames.length;
@@ -416,7 +442,7 @@ window.eagermot = {
     const [px, py] = viewOf(ui.shown).world(x, y);
     return [r.left + px / devicePixelRatio, r.top + py / devicePixelRatio];
   },
-  colour, FILL_ALPHA, BACKGROUND,
+  colour, FILL_ALPHA, BACKGROUND, drawTimes,
 };
 
 showLegend();
