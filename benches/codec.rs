@@ -26,6 +26,7 @@ fn lidar(n: usize) -> Boxes3DBatch {
                 center: [10.0 + k as f64 * 0.37, -2.0 + k as f64 * 0.11, 0.8],
                 size: [4.2, 1.8, 1.5],
                 yaw: 0.1 + k as f64 * 0.01,
+                velocity: None,
             })
             .collect(),
     }

@@ -673,7 +673,7 @@ struct DemoArgs {
     /// port, printed) during the replay and after it, until Ctrl-C.
     #[arg(long)]
     web: Option<std::net::SocketAddr>,
-    /// With `--web`: stop serving this many seconds after the replay instead of at Ctrl-C.
+    /// With `--web`: stop serving this many seconds after the replay (or at Ctrl-C).
     #[arg(long, requires = "web")]
     web_hold_s: Option<f64>,
 }

@@ -209,6 +209,7 @@ fn car(x: f64) -> Box3DMsg {
         center: [x, 1.0, 0.8],
         size: [4.0, 1.8, 1.5],
         yaw: 0.0,
+        velocity: None,
     }
 }
 

@@ -318,7 +318,12 @@ fn writer_reader_round_trip_and_errors_name_file_and_line() {
     assert!(frames.iter().map(|f| f.dets3d.len()).sum::<usize>() > 50);
     let ds = read_dataset(&dir).unwrap();
     assert_eq!(ds.rig, Rig::surround());
-    assert_eq!(ds.frames, frames);
+    // The KITTI-style files have no velocity column: it reads back as 0.
+    let mut written = frames.clone();
+    for d in written.iter_mut().flat_map(|f| f.dets3d.iter_mut()) {
+        d.velocity = [0.0, 0.0];
+    }
+    assert_eq!(ds.frames, written);
 
     // A bad number names the file and the line.
     let p = dir.join("det3d").join("0003.txt");
@@ -506,4 +511,42 @@ fn track_keeps_its_id_across_cameras() {
     assert_eq!(ids.len(), 1, "the car's track changed id: {ids:?}");
     assert_eq!(count, reported, "track {best}");
     assert!(cams.len() >= 4, "2D matches in cameras {cams:?}");
+}
+
+/// The simulated 3D detections' velocities: the object's along its heading, with noise of
+/// `[lidar] velocity_sigma` (0: exact).
+#[test]
+fn detection_velocities_follow_the_object_with_the_configured_noise() {
+    let moving = |id: u64, y: f64| SimObject {
+        speed: 12.0,
+        motion: Motion::Straight,
+        ..object(id, SimClass::Car, 15.0, y)
+    };
+    let spread = |sigma: f64| {
+        let mut cfg = quiet_config();
+        cfg.lidar.velocity_sigma = sigma;
+        let sim = Sim::from_objects(
+            cfg,
+            Rig::surround(),
+            5,
+            vec![moving(1, -4.0), moving(2, 4.0)],
+        );
+        let errs: Vec<f64> = sim
+            .frames(20)
+            .flat_map(|f| f.dets3d)
+            .map(|d| {
+                // Both objects head along yaw 0.3 at 12 m/s (the platform is static).
+                let want = [12.0 * 0.3f64.cos(), 12.0 * 0.3f64.sin()];
+                (d.velocity[0] - want[0]).hypot(d.velocity[1] - want[1])
+            })
+            .collect();
+        assert!(errs.len() > 20, "{} detections", errs.len());
+        errs.iter().sum::<f64>() / errs.len() as f64
+    };
+    assert!(spread(0.0) < 1e-9);
+    let noisy = spread(0.5);
+    assert!(
+        noisy > 0.3 && noisy < 1.5,
+        "mean error {noisy} m/s at σ 0.5"
+    );
 }

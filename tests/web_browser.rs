@@ -489,7 +489,22 @@ fn the_web_monitor_shows_the_demo_tracks_where_they_are() {
             .to_string()
     );
     drop(b);
-    demo.kill();
+    // Ctrl-C ends the demo's serving; it cleans up and exits by itself.
+    let pid = demo.child.id().to_string();
+    let sent = Command::new("kill").args(["-INT", &pid]).status();
+    assert!(sent.is_ok_and(|s| s.success()), "kill -INT {pid}");
+    let t0 = Instant::now();
+    let status = loop {
+        if let Ok(Some(s)) = demo.child.try_wait() {
+            break s;
+        }
+        assert!(
+            t0.elapsed() < Duration::from_secs(30),
+            "the demo did not stop after Ctrl-C"
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    };
+    assert!(status.success(), "the demo exited with {status}");
 }
 
 /// A synthetic track frame of `site` with `n` tracks on a 3 m grid ahead of the ego; ids from
@@ -572,7 +587,11 @@ fn a_fleet_monitor_keeps_up_with_a_thousand_tracks_at_10_hz() {
             tick.tick().await;
             for (site, n) in [("a", N), ("b", 3)] {
                 let bytes = eagermot::net::wire::encode(&grid_frame(site, step, n));
-                ztimeout!(s.put(keys(site).tracks(), bytes)).expect("put");
+                // Blocking, not dropping, when the link is congested: every frame arrives.
+                let put = s
+                    .put(keys(site).tracks(), bytes)
+                    .congestion_control(zenoh::qos::CongestionControl::Block);
+                ztimeout!(put).expect("put");
             }
         }
         let _ = s.close().await;
@@ -603,7 +622,8 @@ fn a_fleet_monitor_keeps_up_with_a_thousand_tracks_at_10_hz() {
            s.dispatchEvent(new Event('change')); })()",
     );
     b.wait_exact("tracks-shown", "3", wait);
-    assert_eq!(b.text("frames-received"), STEPS.to_string());
+    // Site b's last frame was published just after site a's.
+    b.wait_exact("frames-received", &STEPS.to_string(), wait);
     drop(b);
     monitor.kill();
 }

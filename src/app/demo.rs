@@ -313,22 +313,29 @@ pub async fn run_demo(o: &DemoOptions, work: &Path) -> Result<DemoReport> {
     Ok(report)
 }
 
-/// Keeps the web monitor serving after the replay: for `hold`, or until Ctrl-C.
+/// Keeps the web monitor serving after the replay: until Ctrl-C, or for `hold` at most.
 async fn hold_web(w: &WebMonitor, hold: Option<Duration>) {
+    let interrupted = async {
+        if let Err(e) = tokio::signal::ctrl_c().await {
+            tracing::warn!("waiting for Ctrl-C: {e}");
+            std::future::pending::<()>().await;
+        }
+    };
     match hold {
         Some(d) => {
             println!(
-                "\nweb monitor: {} serves for {:.0} s more",
+                "\nweb monitor: {} serves for {:.0} s more (or until Ctrl-C)",
                 w.url(),
                 d.as_secs_f64()
             );
-            tokio::time::sleep(d).await;
+            tokio::select! {
+                _ = tokio::time::sleep(d) => {}
+                _ = interrupted => {}
+            }
         }
         None => {
             println!("\nweb monitor: {} serves until Ctrl-C", w.url());
-            if let Err(e) = tokio::signal::ctrl_c().await {
-                tracing::warn!("waiting for Ctrl-C: {e}");
-            }
+            interrupted.await;
         }
     }
 }

@@ -80,6 +80,7 @@ pub fn detection3d(m: &Box3DMsg, class: ClassId) -> Detection3D {
         bbox: Box3D::new(m.center, m.size, m.yaw),
         class,
         score: m.score,
+        velocity: m.velocity.filter(|v| v.iter().all(|x| x.is_finite())),
     }
 }
 
@@ -102,6 +103,7 @@ pub fn box3d_msg(d: &Detection3D, class_names: &[String]) -> Option<Box3DMsg> {
         center: d.bbox.center,
         size: d.bbox.size,
         yaw: d.bbox.yaw,
+        velocity: d.velocity,
     })
 }
 

@@ -101,7 +101,14 @@ pub struct Box3DMsg {
     pub size: [f64; 3],
     /// Heading about +z, radians.
     pub yaw: f64,
+    /// Velocity over the ground (vx, vy), m/s, in the batch's frame, where the detector
+    /// estimates one; at most [`MAX_SPEED_MPS`].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub velocity: Option<[f64; 2]>,
 }
+
+/// The fastest velocity a 3D box may carry, m/s (540 km/h).
+pub const MAX_SPEED_MPS: f64 = 150.0;
 
 /// A 2D detection on the wire.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -399,6 +406,14 @@ fn check_box3d(b: &Box3DMsg, l: &Limits) -> Result<(), DecodeError> {
     finite(&b.center, "boxes.center")?;
     finite(&b.size, "boxes.size")?;
     finite(&[b.yaw, b.score], "boxes.yaw/score")?;
+    if let Some(v) = &b.velocity {
+        finite(v, "boxes.velocity")?;
+        if v[0].hypot(v[1]) > MAX_SPEED_MPS {
+            return Err(DecodeError::Invalid(format!(
+                "box velocity {v:?} faster than {MAX_SPEED_MPS} m/s"
+            )));
+        }
+    }
     if b.size.iter().any(|s| *s <= 0.0 || *s > l.max_size_m) {
         return Err(DecodeError::Invalid(format!(
             "box size {:?} outside (0, {}] m",
@@ -648,7 +663,31 @@ mod tests {
                 center: [10.0, -2.0, 0.8],
                 size: [4.2, 1.8, 1.5],
                 yaw: 0.1,
+                velocity: None,
             }],
+        }
+    }
+
+    #[test]
+    fn a_box_velocity_is_optional_finite_and_bounded() {
+        let mut b = batch();
+        let bytes = encode(&b);
+        assert_eq!(
+            decode::<Boxes3DBatch>(&bytes, &Limits::default()),
+            Ok(b.clone())
+        );
+        b.boxes[0].velocity = Some([12.0, -1.0]);
+        let bytes = encode(&b);
+        assert_eq!(
+            decode::<Boxes3DBatch>(&bytes, &Limits::default()),
+            Ok(b.clone())
+        );
+        for bad in [[f64::NAN, 0.0], [200.0, 0.0]] {
+            b.boxes[0].velocity = Some(bad);
+            assert!(
+                decode::<Boxes3DBatch>(&encode(&b), &Limits::default()).is_err(),
+                "{bad:?}"
+            );
         }
     }
 
@@ -962,7 +1001,8 @@ mod robustness {
                         score: 1.0,
                         center: [1.0, 2.0, 0.5],
                         size: [4.0, 2.0, 1.5],
-                        yaw: 0.3
+                        yaw: 0.3,
+                        velocity: None,
                     };
                     3
                 ],

@@ -243,6 +243,7 @@ impl KalmanOverride {
             q_state: self.q_state.unwrap_or(base.q_state),
             q_velocity: self.q_velocity.unwrap_or(base.q_velocity),
             r: self.r.unwrap_or(base.r),
+            detection_velocity_sigma: base.detection_velocity_sigma,
         }
     }
 }
@@ -261,6 +262,11 @@ pub struct KalmanParams {
     pub q_velocity: f64,
     /// Measurement noise of x y z θ l w h.
     pub r: f64,
+    /// Where a 3D detection carries a velocity (nuScenes detectors estimate one), a track born
+    /// from it starts with that velocity and this standard deviation, m/s, instead of velocity 0
+    /// with `p0_velocity`. Absent: detection velocities are not used.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub detection_velocity_sigma: Option<f64>,
 }
 
 impl Default for KalmanParams {
@@ -271,6 +277,7 @@ impl Default for KalmanParams {
             q_state: 1.0,
             q_velocity: 0.01,
             r: 0.01,
+            detection_velocity_sigma: None,
         }
     }
 }
@@ -345,6 +352,10 @@ fn check_kalman(at: &str, k: &KalmanParams) -> std::result::Result<(), ConfigErr
         ("q_state", k.q_state),
         ("q_velocity", k.q_velocity),
         ("r", k.r),
+        (
+            "detection_velocity_sigma",
+            k.detection_velocity_sigma.unwrap_or(1.0),
+        ),
     ] {
         if !(v.is_finite() && v > 0.0) {
             return Err(ConfigError::invalid(

@@ -38,6 +38,10 @@ pub struct Detection3D {
     pub bbox: Box3D,
     pub class: ClassId,
     pub score: f64,
+    /// The object's velocity over the ground (vx, vy, m/s, ego axes) where the detector
+    /// estimates one (nuScenes detectors do; KITTI's do not): a new track starts with it when
+    /// `[kalman] detection_velocity_sigma` is set.
+    pub velocity: Option<[f64; 2]>,
 }
 
 /// A 2D detection in one camera's image.

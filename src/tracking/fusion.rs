@@ -143,6 +143,7 @@ mod tests {
             bbox: Box3D::new([x, y, 0.0], [4.0, 1.8, 1.5], 0.0),
             class,
             score: 1.0,
+            velocity: None,
         }
     }
 

@@ -221,6 +221,15 @@ pub fn iou_3d(a: &Box3D, b: &Box3D) -> f64 {
     if u <= 0.0 { 0.0 } else { i / u }
 }
 
+/// A vector on the ground plane (x, y) turned by the rotation of the transform `m` (about +z:
+/// its upper-left 2×2 block), e.g. an ego-frame velocity into the world frame.
+pub fn rotate_ground(m: &Matrix4<f64>, v: [f64; 2]) -> [f64; 2] {
+    [
+        m[(0, 0)] * v[0] + m[(0, 1)] * v[1],
+        m[(1, 0)] * v[0] + m[(1, 1)] * v[1],
+    ]
+}
+
 /// Wraps an angle to (−π, π].
 pub fn wrap_angle(a: f64) -> f64 {
     let mut r = a.rem_euclid(2.0 * PI);

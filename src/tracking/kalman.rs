@@ -107,6 +107,16 @@ impl KalmanFilter {
         }
     }
 
+    /// The same filter with the velocity `v` (x, y, m/s) of standard deviation `sigma` (m/s)
+    /// instead of its own.
+    pub fn with_velocity(mut self, v: [f64; 2], sigma: f64) -> Self {
+        for (k, vk) in v.into_iter().enumerate() {
+            self.x[7 + k] = vk;
+            self.axes[k].vv = sigma * sigma;
+        }
+        self
+    }
+
     /// The box of the current state.
     pub fn state_box(&self) -> Box3D {
         let x = &self.x;
@@ -336,6 +346,7 @@ mod tests {
             q_state: 0.7,
             q_velocity: 0.2,
             r: 0.4,
+            detection_velocity_sigma: None,
         };
         let m = KalmanModel::new(&params, 0.5);
         let b = Box3D::new([1.0, -2.0, 0.5], [4.0, 2.0, 1.5], 0.3);
@@ -359,6 +370,20 @@ mod tests {
             let dx = (kf.x - x).abs().max();
             assert!(dp < 1e-12 && dx < 1e-9, "step {step}: dP {dp:e}, dx {dx:e}");
         }
+    }
+
+    #[test]
+    fn a_filter_started_with_a_velocity_predicts_along_it() {
+        let m = model();
+        let b = Box3D::new([0.0, 0.0, 0.0], [4.0, 2.0, 1.5], 0.0);
+        let mut kf = KalmanFilter::new(&m, &b).with_velocity([30.0, -2.0], 0.5);
+        assert_eq!(kf.covariance()[(7, 7)], 0.25);
+        kf.predict(&m, 0.5);
+        let c = kf.state_box().center;
+        assert!(
+            (c[0] - 15.0).abs() < 1e-9 && (c[1] + 1.0).abs() < 1e-9,
+            "{c:?}"
+        );
     }
 
     #[test]

@@ -10,7 +10,7 @@ use crate::tracking::config::{
 use crate::tracking::detection::{ClassId, Detection2D, Detection3D};
 use crate::tracking::fusion::{Instance, fuse};
 use crate::tracking::geometry::{
-    Box2D, Box3D, Camera, Rect, ground_distance, iou_3d, scaled_distance,
+    Box2D, Box3D, Camera, Rect, ground_distance, iou_3d, rotate_ground, scaled_distance,
 };
 use crate::tracking::kalman::{KalmanFilter, KalmanModel};
 use crate::tracking::monocular;
@@ -795,7 +795,13 @@ impl Tracker {
             let Some(d) = inst.det3d else { continue };
             let score = frame.dets3d[d].score;
             let p = confidence::kept_probability(&self.cfg.tracker, score).unwrap_or(0.5);
-            let kf = KalmanFilter::new(&self.models[inst.class.index()], &frame.world3d[d]);
+            let mut kf = KalmanFilter::new(&self.models[inst.class.index()], &frame.world3d[d]);
+            if let (Some(v), Some(sigma)) = (
+                frame.dets3d[d].velocity,
+                self.cfg.kalman.detection_velocity_sigma,
+            ) {
+                kf = kf.with_velocity(rotate_ground(&frame.world_from_ego, v), sigma);
+            }
             let mut t = self.new_track(inst.class, kf, TrackSource::Lidar, score, p);
             if let Some((c, j2)) = inst.det2d {
                 set_2d(&mut t, c, frame.dets2d[c][j2].bbox);
@@ -1106,6 +1112,7 @@ mod tests {
             bbox: Box3D::new([x, 0.0, 0.0], [4.0, 1.8, 1.5], 0.0),
             class,
             score,
+            velocity: None,
         }
     }
 
@@ -1144,6 +1151,31 @@ mod tests {
         // ... and dies when time_since_update reaches Age_max = 3.
         assert!(t.step(&frame(4, vec![], vec![])).is_empty());
         assert!(t.tracks().is_empty());
+    }
+
+    #[test]
+    fn a_track_starts_with_its_detections_velocity_when_configured() {
+        let fast = |x: f64, car: ClassId| Detection3D {
+            velocity: Some([30.0, 0.0]),
+            ..car_at(x, car, 8.0)
+        };
+        for sigma in [None, Some(0.5)] {
+            let mut cfg = TrackerConfig::kitti_reference();
+            cfg.kalman.detection_velocity_sigma = sigma;
+            let car = cfg.class_id("car").unwrap();
+            let mut t = Tracker::new(cfg, vec![camera()]);
+            let born = t.step(&frame(0, vec![fast(20.0, car)], vec![]));
+            assert_eq!(born.len(), 1);
+            let want = if sigma.is_some() { 30.0 } else { 0.0 };
+            assert_eq!(born[0].velocity[0], want, "{sigma:?}");
+            // 0.1 s later the car is 3 m on: a track that knows its velocity predicts it there.
+            let next = t.step(&frame(1, vec![fast(23.0, car)], vec![]));
+            if sigma.is_some() {
+                assert_eq!(next.len(), 1);
+                assert_eq!(next[0].id, born[0].id);
+                assert!((next[0].world.center[0] - 23.0).abs() < 0.05, "{next:?}");
+            }
+        }
     }
 
     /// A tracker whose cars start image tracks (the test camera 0.75 m above the ground, the
@@ -1205,6 +1237,7 @@ mod tests {
                 bbox: truth,
                 class: car,
                 score: 8.0,
+                velocity: None,
             };
             let out = t.step(&frame(8, vec![d3], vec![d2]));
             assert_eq!(out.len(), 1, "{out:?}");
@@ -1239,6 +1272,7 @@ mod tests {
                     bbox: truth,
                     class: car,
                     score: 8.0,
+                    velocity: None,
                 }]
             } else {
                 vec![]

@@ -44,6 +44,8 @@ class Box3DMsg:
     center: List[float]
     size: List[float]
     yaw: float
+    #: (vx, vy) m/s in the batch's frame, where the detector estimates a velocity.
+    velocity: Optional[List[float]] = None
 
 
 @dataclass

@@ -27,6 +27,8 @@ FIXTURES = {
         "boxes": [
             {"class": "car", "score": -1.5, "center": [10.0, 2.0, -0.5], "size": [4.25, 1.75, 1.5], "yaw": 0.0},
             {"class": "pedestrian", "score": 3.14159, "center": [5.1, -1.2, -0.8], "size": [0.6, 0.7, 1.7], "yaw": -1.0e-3},
+            {"class": "car", "score": 0.75, "center": [30.0, -3.5, 0.8], "size": [4.5, 1.9, 1.6], "yaw": 3.0,
+             "velocity": [-12.5, 0.25]},
         ],
     },
     "boxes2d": {

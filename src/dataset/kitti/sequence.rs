@@ -109,6 +109,7 @@ pub fn load_sequence(src: &Sources, seq: &str, cfg: &TrackerConfig) -> Result<Se
                         bbox: calib.cam_box_to_ego(d.xyz, d.hwl, d.ry),
                         class: *c,
                         score: d.score,
+                        velocity: None,
                     })
                     .collect()
             }),

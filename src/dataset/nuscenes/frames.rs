@@ -41,6 +41,8 @@ struct Box3DDet {
     class: NuClass,
     bbox: Box3D,
     score: f64,
+    /// Ego axes, m/s; `None` where the submission gives none (or NaN).
+    velocity: Option<[f64; 2]>,
 }
 
 /// One detected 2D box of a sample's camera.
@@ -219,6 +221,7 @@ fn frame_input(
                     bbox: d.bbox,
                     class: cfg.class_id(d.class.name())?,
                     score: d.score,
+                    velocity: d.velocity,
                 })
             })
             .collect(),
@@ -279,6 +282,7 @@ fn sample_dets3d(
                 class,
                 bbox: ego_box(&b.place, &ego_from_global),
                 score: b.detection_score,
+                velocity: ego_velocity(b.place.velocity, &ego_from_global),
             })
         })
         .collect()
@@ -340,6 +344,13 @@ fn yaw_of(q: &UnitQuaternion<f64>) -> f64 {
 }
 
 /// A global submission box in an ego frame (size [w, l, h] → [l, w, h]).
+/// A global-frame velocity over the ground in the ego's axes; `None` when it is not finite (a
+/// detector without velocities writes NaN, or nothing).
+fn ego_velocity(v: [f64; 2], ego_from_global: &Isometry3<f64>) -> Option<[f64; 2]> {
+    let e = ego_from_global.rotation * nalgebra::Vector3::new(v[0], v[1], 0.0);
+    (e.x.is_finite() && e.y.is_finite()).then_some([e.x, e.y])
+}
+
 fn ego_box(p: &BoxPlace, ego_from_global: &Isometry3<f64>) -> Box3D {
     let box_pose = Pose {
         translation: p.translation,

@@ -34,9 +34,13 @@ pub struct BoxPlace {
     pub size: [f64; 3],
     /// [w, x, y, z].
     pub rotation: [f64; 4],
-    /// vx vy, m/s.
-    #[serde(default)]
+    /// vx vy, m/s; NaN when the file gives none (trackers then ignore it).
+    #[serde(default = "no_velocity")]
     pub velocity: [f64; 2],
+}
+
+fn no_velocity() -> [f64; 2] {
+    [f64::NAN; 2]
 }
 
 impl BoxPlace {

@@ -167,6 +167,14 @@ pub struct LidarModel {
     /// Score of a false positive (± `score_sigma`).
     pub score_fp: f64,
     pub score_sigma: f64,
+    /// Velocity noise σ per axis at range 0, growing to twice this at `range`, m/s (a false
+    /// positive's velocity is 0 ± this); written in the nuScenes layout only.
+    #[serde(default = "default_velocity_sigma")]
+    pub velocity_sigma: f64,
+}
+
+fn default_velocity_sigma() -> f64 {
+    0.5
 }
 
 /// The per-camera 2D detector model.

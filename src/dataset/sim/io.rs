@@ -370,6 +370,8 @@ pub fn read_dataset(dir: &Path) -> Result<Dataset> {
                 class: l.class(1)?,
                 score: l.score(2)?,
                 bbox: l.box3d(3)?,
+                // KITTI's format has no velocity.
+                velocity: [0.0, 0.0],
             });
         }
         let mut dets2d = Vec::with_capacity(n_cams);

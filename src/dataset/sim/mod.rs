@@ -37,6 +37,9 @@ pub struct SimDet3D {
     pub class: SimClass,
     pub score: f64,
     pub bbox: Box3D,
+    /// The detector's velocity estimate over the ground, ego axes, m/s (written only in the
+    /// nuScenes layout: KITTI's format has no velocity).
+    pub velocity: [f64; 2],
 }
 
 /// A simulated 2D detection in one camera.
@@ -101,6 +104,7 @@ impl SimFrame {
                         bbox: d.bbox,
                         class: d.class.tracker_class(cfg)?,
                         score: d.score,
+                        velocity: None,
                     })
                 })
                 .collect(),
@@ -374,7 +378,10 @@ impl Sim {
         let seed = self.seed;
         let dets3d = lidar_detections(
             &self.config.lidar,
-            &mut Rng::stream(seed, index as u64, 0),
+            [
+                &mut Rng::stream(seed, index as u64, 0),
+                &mut Rng::stream(seed, index as u64, VELOCITY_STREAM),
+            ],
             objects,
             &ego,
             occ,
@@ -553,11 +560,16 @@ fn p_detect(p_near: f64, p_far: f64, t: f64, occ: f64, max_occ: f64) -> f64 {
     }
 }
 
-/// The LiDAR detector model of one frame (see [`LidarModel`]).
+/// The random stream of the detections' velocity noise (apart from the LiDAR's stream 0 and
+/// the cameras' 1, 2, ...: adding velocities left every other number as it was).
+const VELOCITY_STREAM: u64 = 1 << 32;
+
+/// The LiDAR detector model of one frame (see [`LidarModel`]): `rng` draws the boxes,
+/// `vel_rng` their velocities' noise.
 #[allow(clippy::too_many_arguments)]
 fn lidar_detections(
     m: &LidarModel,
-    rng: &mut Rng,
+    [rng, vel_rng]: [&mut Rng; 2],
     objects: &[SimObject],
     ego: &[Box3D],
     occ: &[f64],
@@ -589,10 +601,15 @@ fn lidar_detections(
             yaw += PI;
         }
         let score = lerp(m.score_near, m.score_far, t) * (1.0 - 0.3 * occ[k]);
+        let vs = m.velocity_sigma * (1.0 + t);
         out.push(SimDet3D {
             class: o.class,
             score: clamp_score(score + rng.gauss(m.score_sigma)),
             bbox: Box3D::new(center, size, wrap_angle(yaw)),
+            velocity: [
+                o.speed * b.yaw.cos() + vel_rng.gauss(vs),
+                o.speed * b.yaw.sin() + vel_rng.gauss(vs),
+            ],
         });
     }
     for _ in 0..rng.poisson(m.false_positives) {
@@ -612,6 +629,10 @@ fn lidar_detections(
                 size,
                 rng.range([-PI, PI]),
             ),
+            velocity: [
+                vel_rng.gauss(m.velocity_sigma),
+                vel_rng.gauss(m.velocity_sigma),
+            ],
         });
     }
     out

@@ -25,7 +25,7 @@ use crate::dataset::nuscenes::writer::{
     SceneInput, SensorInput, Visibility, WriteSummary,
 };
 use crate::error::{Error, Result};
-use crate::tracking::geometry::{Box3D, optical_from_body};
+use crate::tracking::geometry::{Box3D, optical_from_body, rotate_ground};
 use crate::tracking::rig::Rig;
 use nalgebra::{Matrix3, Matrix4, Rotation3, UnitQuaternion};
 use std::path::Path;
@@ -355,7 +355,8 @@ fn detection(f: &SimFrame, d: &SimDet3D, ground_z: f64) -> DetectionBox {
             translation: b.center,
             size: nu_size(b.size),
             rotation: yaw_quaternion(b.yaw),
-            velocity: [0.0, 0.0],
+            // The simulator's world is the global frame up to a height.
+            velocity: rotate_ground(&f.ego_pose, d.velocity),
         },
         detection_name: detection_name(d.class).to_string(),
         detection_score: d.score,
