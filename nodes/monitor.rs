@@ -9,7 +9,7 @@ use eagermot::net::monitor::{
     FrameCollector, format_recorder_status, format_status, format_tracks, missing_steps,
     query_recorded, query_recorder_status, query_status, query_tracks,
 };
-use eagermot::net::web::{WebMonitor, WebOptions};
+use eagermot::net::web::WebMonitor;
 use std::time::{Duration, Instant};
 
 #[derive(Parser)]
@@ -169,14 +169,7 @@ async fn main() -> anyhow::Result<()> {
         let rec = FrameCollector::start_stalling(&session, &keys, stall).await?;
         let t0 = Instant::now();
         let mut shown = 0;
-        let web = match a.web {
-            Some(addr) => {
-                let w = WebMonitor::start(&session, &keys, &WebOptions::new(addr)).await?;
-                println!("web monitor: {}", w.url());
-                Some(w)
-            }
-            None => None,
-        };
+        let web = WebMonitor::start_if(&session, &keys, a.web).await?;
         let mut mcap = match &a.mcap {
             Some(p) => Some((McapRecorder::create(p)?, 0usize, t0)),
             None => None,

@@ -87,6 +87,16 @@ fn wait_line(rx: &mpsc::Receiver<String>, needle: &str, timeout: Duration) -> St
     }
 }
 
+/// The `host:port` of the line `web monitor: http://host:port/` a node prints at start.
+fn web_address(stdout: &mpsc::Receiver<String>) -> String {
+    let line = wait_line(stdout, "web monitor: http://", Duration::from_secs(60));
+    line.split("http://")
+        .nth(1)
+        .and_then(|s| s.split('/').next())
+        .expect("the web monitor's address")
+        .to_string()
+}
+
 /// A page of a headless Chromium, driven over the DevTools protocol.
 struct Browser {
     child: std::process::Child,
@@ -285,13 +295,14 @@ fn near(a: [u8; 3], b: [f64; 3], tol: f64) -> bool {
     a.iter().zip(b).all(|(&x, y)| (x as f64 - y).abs() <= tol)
 }
 
+/// The numbers of a JSON array.
+fn numbers(v: &Value) -> Vec<f64> {
+    let a = v.as_array().unwrap_or_else(|| panic!("not an array: {v}"));
+    a.iter().filter_map(Value::as_f64).collect()
+}
+
 fn rgb_of(v: &Value) -> [f64; 3] {
-    let c: Vec<f64> = v
-        .as_array()
-        .expect("a colour")
-        .iter()
-        .filter_map(Value::as_f64)
-        .collect();
+    let c = numbers(v);
     [c[0], c[1], c[2]]
 }
 
@@ -394,13 +405,7 @@ fn the_web_monitor_shows_the_demo_tracks_where_they_are() {
         &out.join("demo.log"),
     );
     let stdout = lines_of(demo.child.stdout.take().expect("stdout"));
-    let first = wait_line(&stdout, "web monitor: http://", Duration::from_secs(60));
-    let addr = first
-        .split("http://")
-        .nth(1)
-        .and_then(|s| s.split('/').next())
-        .expect("the web monitor's address")
-        .to_string();
+    let addr = web_address(&stdout);
     // The replay is over (and the report printed) when it says it keeps serving.
     wait_line(&stdout, "serves for", Duration::from_secs(180));
 
@@ -432,12 +437,7 @@ fn the_web_monitor_shows_the_demo_tracks_where_they_are() {
         "(() => { const r = document.getElementById('bev').getBoundingClientRect(); \
            return [r.left, r.top, r.right, r.bottom]; })()",
     );
-    let canvas: Vec<f64> = canvas
-        .as_array()
-        .expect("rect")
-        .iter()
-        .filter_map(Value::as_f64)
-        .collect();
+    let canvas = numbers(&canvas);
     // Only tracks inside the canvas can be checked; the demo's last frame has them all within
     // the default 60 m.
     let visible: Vec<Placed> = tracks
@@ -566,13 +566,7 @@ fn a_fleet_monitor_keeps_up_with_a_thousand_tracks_at_10_hz() {
     ]));
     let mut monitor = Proc::spawn(MONITOR, &args, &out.join("monitor.log"));
     let stdout = lines_of(monitor.child.stdout.take().expect("stdout"));
-    let line = wait_line(&stdout, "web monitor: http://", Duration::from_secs(60));
-    let addr = line
-        .split("http://")
-        .nth(1)
-        .and_then(|s| s.split('/').next())
-        .expect("the web monitor's address")
-        .to_string();
+    let addr = web_address(&stdout);
     let mut b = Browser::open(&chromium, &out.join("chromium"), &format!("http://{addr}/"));
     let wait = Duration::from_secs(30);
     b.wait_exact("connection", "live", wait);

@@ -14,7 +14,7 @@ use crate::eval::{Class, Report, evaluate_sequences};
 use crate::net::args::ZenohArgs;
 use crate::net::monitor::{FrameCollector, format_status, query_status};
 use crate::net::service::{ServiceConfig, TrackerService};
-use crate::net::web::{WebMonitor, WebOptions};
+use crate::net::web::WebMonitor;
 use crate::net::wire::{Status, TrackFrame};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::{Path, PathBuf};
@@ -226,14 +226,7 @@ pub async fn run_demo(o: &DemoOptions, work: &Path) -> Result<DemoReport> {
     let tracker = TrackerService::start(tracker_session.clone(), keys.clone(), scfg).await?;
     let monitor = peer().open().await?;
     let recorder = FrameCollector::start(&monitor, &keys).await?;
-    let web = match o.web {
-        Some(addr) => {
-            let w = WebMonitor::start(&monitor, &keys, &WebOptions::new(addr)).await?;
-            println!("web monitor: {}", w.url());
-            Some(w)
-        }
-        None => None,
-    };
+    let web = WebMonitor::start_if(&monitor, &keys, o.web).await?;
     let mut camera_sessions = Vec::with_capacity(cameras.len());
     for _ in &cameras {
         camera_sessions.push(peer().open().await?);

@@ -92,6 +92,17 @@ async fn get_statuses<T: wire::Message>(
     timeout: Duration,
     what: &str,
 ) -> Result<Vec<T>> {
+    let replies = get_keyed(session, key, timeout, what).await?;
+    Ok(replies.into_iter().map(|(_, v)| v).collect())
+}
+
+/// The replies on `key` that decode as `T`, each with its reply key.
+async fn get_keyed<T: wire::Message>(
+    session: &zenoh::Session,
+    key: &str,
+    timeout: Duration,
+    what: &str,
+) -> Result<Vec<(String, T)>> {
     let replies = session
         .get(key)
         .timeout(timeout)
@@ -101,7 +112,7 @@ async fn get_statuses<T: wire::Message>(
     while let Ok(r) = replies.recv_async().await {
         if let Ok(s) = r.result() {
             match wire::decode::<T>(&s.payload().to_bytes(), &Limits::default()) {
-                Ok(st) => out.push(st),
+                Ok(v) => out.push((s.key_expr().as_str().to_string(), v)),
                 Err(e) => tracing::warn!("bad {what} from {}: {e}", s.key_expr()),
             }
         }
@@ -142,24 +153,11 @@ pub async fn query_calibrations(
     keys: &Keys,
     timeout: Duration,
 ) -> Result<Vec<(String, CameraCalib)>> {
-    let replies = session
-        .get(keys.camera_calib("*"))
-        .timeout(timeout)
-        .await
-        .map_err(Error::zenoh)?;
-    let mut out = Vec::new();
-    while let Ok(r) = replies.recv_async().await {
-        if let Ok(s) = r.result() {
-            let Some(site) = keys.site_of(s.key_expr().as_str()) else {
-                continue;
-            };
-            match wire::decode::<CameraCalib>(&s.payload().to_bytes(), &Limits::default()) {
-                Ok(c) => out.push((site.to_string(), c)),
-                Err(e) => tracing::warn!("bad calibration from {}: {e}", s.key_expr()),
-            }
-        }
-    }
-    Ok(out)
+    let replies = get_keyed(session, &keys.camera_calib("*"), timeout, "calibration").await?;
+    Ok(replies
+        .into_iter()
+        .filter_map(|(key, c)| Some((keys.site_of(&key)?.to_string(), c)))
+        .collect())
 }
 
 /// Asks `<prefix>/<site>/status`.

@@ -132,6 +132,19 @@ impl WebMonitor {
         })
     }
 
+    /// With an address, [`WebMonitor::start`] with the default options, and prints the page's
+    /// address (`web monitor: http://…/`, what scripts and tests wait for); without, nothing.
+    pub async fn start_if(
+        session: &zenoh::Session,
+        keys: &Keys,
+        addr: Option<SocketAddr>,
+    ) -> Result<Option<Self>> {
+        let Some(addr) = addr else { return Ok(None) };
+        let w = Self::start(session, keys, &WebOptions::new(addr)).await?;
+        println!("web monitor: {}", w.url());
+        Ok(Some(w))
+    }
+
     /// The address it listens on.
     pub fn addr(&self) -> SocketAddr {
         self.addr
