@@ -6,8 +6,8 @@ use eagermot::app::node::init_logging;
 use eagermot::net::ZenohArgs;
 use eagermot::net::mcap::McapRecorder;
 use eagermot::net::monitor::{
-    FrameCollector, format_recorder_status, format_status, format_tracks, missing_steps,
-    query_recorded, query_recorder_status, query_status, query_tracks,
+    FrameCollector, StepGaps, format_recorder_status, format_status, format_tracks, query_recorded,
+    query_recorder_status, query_status, query_tracks,
 };
 use eagermot::net::web::WebMonitor;
 use std::time::{Duration, Instant};
@@ -76,16 +76,49 @@ struct Args {
 /// How often `--mcap` records the status.
 const MCAP_STATUS_EVERY: Duration = Duration::from_secs(2);
 
-/// `--mcap`: records the frames after the first `written` ones; returns how many are written.
-fn record_new_frames(
+/// `--mcap`: records the frames.
+fn record_frames(
     file: &mut McapRecorder,
     frames: &[eagermot::net::wire::TrackFrame],
-    written: usize,
-) -> anyhow::Result<usize> {
-    for f in &frames[written.min(frames.len())..] {
+) -> anyhow::Result<()> {
+    for f in frames {
         file.add_frame(f)?;
     }
-    Ok(frames.len())
+    Ok(())
+}
+
+/// What live mode keeps of the frames it has dealt with: their number, the gaps in each site's
+/// steps, the latest frame of each site, and every frame only for `--write-sim` (a monitor that
+/// runs for days must not grow).
+struct Watch {
+    received: usize,
+    gaps: StepGaps,
+    latest: std::collections::BTreeMap<String, eagermot::net::wire::TrackFrame>,
+    kept: Option<Vec<eagermot::net::wire::TrackFrame>>,
+}
+
+impl Watch {
+    fn new(keep_all: bool) -> Self {
+        Self {
+            received: 0,
+            gaps: StepGaps::default(),
+            latest: Default::default(),
+            kept: keep_all.then(Vec::new),
+        }
+    }
+
+    fn add(&mut self, frames: Vec<eagermot::net::wire::TrackFrame>) {
+        self.received += frames.len();
+        for f in &frames {
+            self.gaps.add(&f.site, f.step);
+        }
+        if let Some(kept) = &mut self.kept {
+            kept.extend(frames.iter().cloned());
+        }
+        for f in frames {
+            self.latest.insert(f.site.clone(), f);
+        }
+    }
 }
 
 /// `--mcap`: records the sites' status as they answer now (no answer: nothing recorded).
@@ -168,41 +201,32 @@ async fn main() -> anyhow::Result<()> {
         let stall = Duration::from_secs_f64(a.stall_s.clamp(0.0, 3600.0));
         let rec = FrameCollector::start_stalling(&session, &keys, stall).await?;
         let t0 = Instant::now();
-        let mut shown = 0;
         let web = WebMonitor::start_if(&session, &keys, a.web).await?;
         let mut mcap = match &a.mcap {
-            Some(p) => Some((McapRecorder::create(p)?, 0usize, t0)),
+            Some(p) => Some((McapRecorder::create(p)?, t0)),
             None => None,
         };
+        let mut watch = Watch::new(a.write_sim.is_some());
         loop {
             tokio::time::sleep(Duration::from_millis(500)).await;
-            let frames = rec.frames();
-            if let Some((file, written, status_at)) = &mut mcap {
-                *written = record_new_frames(file, &frames, *written)?;
+            let new = rec.take();
+            if let Some((file, status_at)) = &mut mcap {
+                record_frames(file, &new)?;
                 if status_at.elapsed() >= MCAP_STATUS_EVERY {
                     *status_at = Instant::now();
                     record_status(file, &session, &keys, timeout).await?;
                 }
             }
-            if frames.len() > shown && !a.quiet {
-                shown = frames.len();
-                // The latest frame of each site.
-                let mut latest: Vec<_> = Vec::new();
-                for f in frames.iter().rev() {
-                    if !latest
-                        .iter()
-                        .any(|l: &&eagermot::net::wire::TrackFrame| l.site == f.site)
-                    {
-                        latest.push(f);
-                    }
-                }
-                let latest: Vec<_> = latest.into_iter().cloned().collect();
+            let fresh = !new.is_empty();
+            watch.add(new);
+            if fresh && !a.quiet {
+                let latest: Vec<_> = watch.latest.values().cloned().collect();
                 print!("\x1b[2J\x1b[H{}", format_tracks(&latest));
-                println!("{shown} track frames received");
+                println!("{} track frames received", watch.received);
             }
             if a.duration_s
                 .is_some_and(|d| t0.elapsed().as_secs_f64() >= d)
-                || a.frames.is_some_and(|n| frames.len() >= n)
+                || a.frames.is_some_and(|n| watch.received >= n)
             {
                 break;
             }
@@ -210,20 +234,21 @@ async fn main() -> anyhow::Result<()> {
         if let Some(w) = web {
             w.stop().await;
         }
-        let frames = rec.frames();
-        if let Some((mut file, written, _)) = mcap {
-            record_new_frames(&mut file, &frames, written)?;
+        let new = rec.take();
+        if let Some((mut file, _)) = mcap {
+            record_frames(&mut file, &new)?;
             // The status as the recording ends.
             record_status(&mut file, &session, &keys, timeout).await?;
             file.finish()?;
         }
+        watch.add(new);
         println!(
             "{} track frames received, {} steps missing",
-            frames.len(),
-            missing_steps(&frames)
+            watch.received,
+            watch.gaps.missing()
         );
-        if let (Some(dir), Some(out)) = (&a.write_sim, &a.out) {
-            write_sim(dir, out, &frames)?;
+        if let (Some(dir), Some(out), Some(frames)) = (&a.write_sim, &a.out, &watch.kept) {
+            write_sim(dir, out, frames)?;
         }
     }
     session.close().await.map_err(|e| anyhow::anyhow!("{e}"))?;

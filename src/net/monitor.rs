@@ -280,6 +280,15 @@ impl FrameCollector {
         Ok(Self { frames, _sub: sub })
     }
 
+    /// The frames received since the last call (or the start), taken out: a long-running
+    /// monitor keeps nothing it has dealt with.
+    pub fn take(&self) -> Vec<TrackFrame> {
+        self.frames
+            .lock()
+            .map(|mut v| std::mem::take(&mut *v))
+            .unwrap_or_default()
+    }
+
     /// The frames received so far.
     pub fn frames(&self) -> Vec<TrackFrame> {
         self.frames.lock().map(|v| v.clone()).unwrap_or_default()
@@ -297,23 +306,44 @@ impl FrameCollector {
 /// Steps missing from received track frames: per site and tracker run (a run's `step`
 /// counts from 0), the steps between its first and last received frame that never arrived.
 pub fn missing_steps(frames: &[TrackFrame]) -> u64 {
-    let mut runs: std::collections::BTreeMap<&str, (u64, u64, u64)> = Default::default();
-    let mut missing = 0;
+    let mut gaps = StepGaps::default();
     for f in frames {
-        let e = runs.entry(f.site.as_str()).or_insert((f.step, f.step, 0));
-        if f.step < e.1 {
+        gaps.add(&f.site, f.step);
+    }
+    gaps.missing()
+}
+
+/// [`missing_steps`] counted as the frames come, without keeping them: per site its current
+/// run's first and last step and frames received, and the gaps of its earlier runs.
+#[derive(Debug, Default)]
+pub struct StepGaps {
+    runs: std::collections::BTreeMap<String, (u64, u64, u64)>,
+    closed: u64,
+}
+
+impl StepGaps {
+    pub fn add(&mut self, site: &str, step: u64) {
+        let e = match self.runs.get_mut(site) {
+            Some(e) => e,
+            None => self.runs.entry(site.to_string()).or_insert((step, step, 0)),
+        };
+        if step < e.1 {
             // A new run of that site's tracker (restarted): count the old run's gaps.
-            missing += (e.1 - e.0 + 1).saturating_sub(e.2);
-            *e = (f.step, f.step, 0);
+            self.closed += (e.1 - e.0 + 1).saturating_sub(e.2);
+            *e = (step, step, 0);
         }
-        e.1 = e.1.max(f.step);
+        e.1 = e.1.max(step);
         e.2 += 1;
     }
-    missing
-        + runs
-            .values()
-            .map(|(a, b, n)| (b - a + 1).saturating_sub(*n))
-            .sum::<u64>()
+
+    pub fn missing(&self) -> u64 {
+        self.closed
+            + self
+                .runs
+                .values()
+                .map(|(a, b, n)| (b - a + 1).saturating_sub(*n))
+                .sum::<u64>()
+    }
 }
 
 #[cfg(test)]
