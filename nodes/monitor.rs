@@ -4,6 +4,7 @@
 use clap::Parser;
 use eagermot::app::node::init_logging;
 use eagermot::net::ZenohArgs;
+use eagermot::net::foxglove::FoxgloveServer;
 use eagermot::net::mcap::McapRecorder;
 use eagermot::net::monitor::{
     FrameCollector, StepGaps, format_recorder_status, format_status, format_tracks, query_recorded,
@@ -71,6 +72,11 @@ struct Args {
     /// free port, printed): the sites' tracks from above, their status, the recent history.
     #[arg(long, conflicts_with = "once")]
     web: Option<std::net::SocketAddr>,
+    /// Live mode: also serve Foxglove's WebSocket protocol on this address (e.g.
+    /// 127.0.0.1:8765; port 0: any free port, printed): open it in Foxglove as a "Foxglove
+    /// WebSocket" connection; the channels of `--mcap` (docs/wire.md §9.1).
+    #[arg(long, conflicts_with = "once")]
+    foxglove: Option<std::net::SocketAddr>,
 }
 
 /// How often `--mcap` records the status.
@@ -202,6 +208,7 @@ async fn main() -> anyhow::Result<()> {
         let rec = FrameCollector::start_stalling(&session, &keys, stall).await?;
         let t0 = Instant::now();
         let web = WebMonitor::start_if(&session, &keys, a.web).await?;
+        let foxglove = FoxgloveServer::start_if(&session, &keys, a.foxglove).await?;
         let mut mcap = match &a.mcap {
             Some(p) => Some((McapRecorder::create(p)?, t0)),
             None => None,
@@ -234,6 +241,7 @@ async fn main() -> anyhow::Result<()> {
         if let Some(w) = web {
             w.stop().await;
         }
+        drop(foxglove);
         let new = rec.take();
         if let Some((mut file, _)) = mcap {
             record_frames(&mut file, &new)?;

@@ -61,10 +61,11 @@ impl McapRecorder {
             let text = body.to_string();
             writer.add_schema(name, "jsonschema", text.as_bytes())
         };
+        let [a, b, c] = schemas();
         let schemas = [
-            schema(SCENE_UPDATE, scene_update_schema()).map_err(err)?,
-            schema(FRAME_TRANSFORM, frame_transform_schema()).map_err(err)?,
-            schema(STATUS, status_schema()).map_err(err)?,
+            schema(a.0, a.1).map_err(err)?,
+            schema(b.0, b.1).map_err(err)?,
+            schema(c.0, c.1).map_err(err)?,
         ];
         Ok(Self {
             path: path.to_path_buf(),
@@ -87,10 +88,11 @@ impl McapRecorder {
                 .add_channel(schema, &topic, "json", &none)
                 .map_err(|e| mcap_error(&path, e))
         };
+        let [tracks, transforms, status] = topics(site);
         let c = SiteChannels {
-            tracks: add(self.schemas[0], format!("/{site}/tracks"))?,
-            transforms: add(self.schemas[1], format!("/{site}/transforms"))?,
-            status: add(self.schemas[2], format!("/{site}/status"))?,
+            tracks: add(self.schemas[0], tracks)?,
+            transforms: add(self.schemas[1], transforms)?,
+            status: add(self.schemas[2], status)?,
         };
         self.sites.insert(site.to_string(), c);
         Ok(c)
@@ -129,6 +131,24 @@ impl McapRecorder {
         self.writer.finish().map_err(|e| mcap_error(&path, e))?;
         Ok(())
     }
+}
+
+/// The three schemas (name, JSON schema): the scene update, the frame transform, the status.
+pub fn schemas() -> [(&'static str, Value); 3] {
+    [
+        (SCENE_UPDATE, scene_update_schema()),
+        (FRAME_TRANSFORM, frame_transform_schema()),
+        (STATUS, status_schema()),
+    ]
+}
+
+/// A site's topics, in the order of [`schemas`]: `/S/tracks`, `/S/transforms`, `/S/status`.
+pub fn topics(site: &str) -> [String; 3] {
+    [
+        format!("/{site}/tracks"),
+        format!("/{site}/transforms"),
+        format!("/{site}/status"),
+    ]
 }
 
 fn mcap_error(path: &Path, e: mcap::McapError) -> Error {
