@@ -12,39 +12,10 @@ use std::time::{Duration, Instant};
 use tungstenite::client::IntoClientRequest;
 
 fn frame(step: u64, n: usize) -> eagermot::net::wire::TrackFrame {
-    use eagermot::net::wire::{Pose, TrackFrame, TrackMsg, UpdateMsg};
     let tracks = (0..n)
-        .map(|k| TrackMsg {
-            id: 100 + k as u64,
-            class: "car".into(),
-            score: 0.9,
-            confirmed: true,
-            center: [10.0 + 5.0 * k as f64, 2.0, 0.5],
-            size: [4.0, 1.8, 1.5],
-            yaw: 0.0,
-            velocity: [3.0, 0.0, 0.0],
-            hits: 3,
-            age: 3,
-            time_since_update: 0,
-            time_since_2d_update: 0,
-            update: UpdateMsg::ThreeD,
-            camera: None,
-            bbox2d: None,
-            source: None,
-        })
+        .map(|k| track_msg(100 + k as u64, "car", [10.0 + 5.0 * k as f64, 2.0, 0.5]))
         .collect();
-    TrackFrame {
-        version: 1,
-        site: "a".into(),
-        step,
-        capture_ns: 5_000_000_000 + step,
-        lidar_seq: Some(step),
-        cameras: Vec::new(),
-        frame_id: "world".into(),
-        ego_pose: Pose::IDENTITY,
-        tracks,
-        late: Vec::new(),
-    }
+    track_frame("a", step, 5_000_000_000 + step, tracks)
 }
 
 #[test]

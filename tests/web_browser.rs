@@ -510,43 +510,23 @@ fn the_web_monitor_shows_the_demo_tracks_where_they_are() {
 /// A synthetic track frame of `site` with `n` tracks on a 3 m grid ahead of the ego; ids from
 /// 2⁶⁰ (beyond what a JavaScript number holds exactly).
 fn grid_frame(site: &str, step: u64, n: usize) -> eagermot::net::wire::TrackFrame {
-    use eagermot::net::wire::{Pose, TrackFrame, TrackMsg, UpdateMsg};
     let tracks = (0..n)
-        .map(|k| TrackMsg {
+        .map(|k| eagermot::net::wire::TrackMsg {
             id: (1u64 << 60) + k as u64,
-            class: ["car", "pedestrian", "cyclist"][k % 3].into(),
-            score: 0.9,
-            confirmed: true,
-            center: [
-                5.0 + 3.0 * (k / 40) as f64 + 0.1 * step as f64,
-                -58.5 + 3.0 * (k % 40) as f64,
-                0.0,
-            ],
             size: [2.0, 1.0, 1.5],
-            yaw: 0.0,
             velocity: [1.0, 0.0, 0.0],
-            hits: 3,
-            age: step as u32 + 1,
-            time_since_update: 0,
-            time_since_2d_update: 0,
-            update: UpdateMsg::ThreeD,
-            camera: None,
-            bbox2d: None,
-            source: None,
+            ..track_msg(
+                0,
+                ["car", "pedestrian", "cyclist"][k % 3],
+                [
+                    5.0 + 3.0 * (k / 40) as f64 + 0.1 * step as f64,
+                    -58.5 + 3.0 * (k % 40) as f64,
+                    0.0,
+                ],
+            )
         })
         .collect();
-    TrackFrame {
-        version: 1,
-        site: site.into(),
-        step,
-        capture_ns: 1_000_000_000 + step * 100_000_000,
-        lidar_seq: Some(step),
-        cameras: Vec::new(),
-        frame_id: "world".into(),
-        ego_pose: Pose::IDENTITY,
-        tracks,
-        late: Vec::new(),
-    }
+    track_frame(site, step, 1_000_000_000 + step * 100_000_000, tracks)
 }
 
 #[test]

@@ -122,7 +122,7 @@ impl FoxgloveServer {
         let sub = session
             .declare_subscriber(keys.tracks())
             .callback(move |s: zenoh::sample::Sample| {
-                // A frame that does not decode is the web monitor's and the table's to report.
+                // A frame that does not decode is left out (`--web` counts them).
                 if let Ok(f) =
                     wire::decode::<TrackFrame>(&s.payload().to_bytes(), &Limits::default())
                 {

@@ -248,3 +248,47 @@ pub fn tracker_with(site: &str, extra: &[&str], log: &Path) -> (Proc, u16) {
 pub fn lockstep_tracker(site: &str, log: &Path) -> (Proc, u16) {
     tracker_with(site, &["--deadline-ms", "10000"], log)
 }
+
+/// A confirmed, just-updated 3D track at `center` (size 4 × 1.8 × 1.5 m, heading 0, 3 m/s
+/// along x), as a tracker publishes it.
+pub fn track_msg(id: u64, class: &str, center: [f64; 3]) -> eagermot::net::wire::TrackMsg {
+    eagermot::net::wire::TrackMsg {
+        id,
+        class: class.into(),
+        score: 0.9,
+        confirmed: true,
+        center,
+        size: [4.0, 1.8, 1.5],
+        yaw: 0.0,
+        velocity: [3.0, 0.0, 0.0],
+        hits: 3,
+        age: 3,
+        time_since_update: 0,
+        time_since_2d_update: 0,
+        update: eagermot::net::wire::UpdateMsg::ThreeD,
+        camera: None,
+        bbox2d: None,
+        source: None,
+    }
+}
+
+/// A track frame of `site` at `step` (capture time `capture_ns`, world frame, identity pose).
+pub fn track_frame(
+    site: &str,
+    step: u64,
+    capture_ns: u64,
+    tracks: Vec<eagermot::net::wire::TrackMsg>,
+) -> eagermot::net::wire::TrackFrame {
+    eagermot::net::wire::TrackFrame {
+        version: 1,
+        site: site.into(),
+        step,
+        capture_ns,
+        lidar_seq: Some(step),
+        cameras: Vec::new(),
+        frame_id: "world".into(),
+        ego_pose: eagermot::net::wire::Pose::IDENTITY,
+        tracks,
+        late: Vec::new(),
+    }
+}
