@@ -76,3 +76,48 @@ fn ground_truth_boxes_project_onto_ground_truth_2d_boxes() {
         assert!(!car.is_empty() || !ped_vertical.is_empty());
     }
 }
+
+/// KITTI's GPS/IMU in the shared map frame (issue 15): every sequence's IMU trajectory in the
+/// east-north-up frame at its first fix equals the devkit's Mercator one up to the sphere the
+/// Mercator takes (0.1–0.2 % of the distance at KITTI's latitude), with the same attitude.
+#[test]
+fn oxts_trajectories_in_the_enu_frame_match_the_devkits_mercator() {
+    use eagermot::dataset::kitti::oxts::{enu_imu_poses, imu_poses, read_oxts};
+    use eagermot::tracking::geodesy::{EnuFrame, Geodetic};
+    let Some(data) = common::kitti_data() else {
+        return;
+    };
+    let (mut checked, mut worst) = (0, 0.0f64);
+    for k in 0..21 {
+        let oxts = read_oxts(&data.join(format!("oxts/{k:04}.txt"))).unwrap();
+        let o = oxts[0];
+        let map = EnuFrame::new(Geodetic::new(o.lat, o.lon, o.alt));
+        let enu = enu_imu_poses(&oxts, &map);
+        let merc = imu_poses(&oxts);
+        assert_eq!(enu.len(), merc.len());
+        // The first pose sits at the map's origin.
+        assert!(enu[0].fixed_view::<3, 1>(0, 3).norm() < 1e-6);
+        let at = |m: &nalgebra::Matrix4<f64>, z: &nalgebra::Matrix4<f64>| {
+            (m.fixed_view::<3, 1>(0, 3) - z.fixed_view::<3, 1>(0, 3)).into_owned()
+        };
+        for (e, m) in enu.iter().zip(&merc) {
+            let (de, dm) = (at(e, &enu[0]), at(m, &merc[0]));
+            let d = dm.norm();
+            if d > 50.0 {
+                worst = worst.max((de - dm).norm() / d);
+            }
+            assert!(
+                (de - dm).norm() <= 0.003 * d + 0.05,
+                "sequence {k:04}: {d:.1} m from the start, ENU and Mercator {:.3} m apart",
+                (de - dm).norm()
+            );
+            assert_eq!(e.fixed_view::<3, 3>(0, 0), m.fixed_view::<3, 3>(0, 0));
+        }
+        checked += 1;
+    }
+    assert_eq!(checked, 21);
+    eprintln!(
+        "ENU and Mercator differ by at most {:.3} % of the distance",
+        100.0 * worst
+    );
+}

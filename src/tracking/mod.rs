@@ -1,5 +1,6 @@
 //! The tracking core (docs/algorithm.md): boxes and cameras, fusion of 3D and 2D detections, the
-//! two association stages, the Kalman filter, the track lifecycle and its configuration. No
+//! two association stages, the Kalman filter, the track lifecycle and its configuration, and the geodesy of a shared
+//! map frame. No
 //! networking and no dataset formats: the same code runs offline and in the tracker node.
 
 pub mod assignment;
@@ -9,6 +10,7 @@ pub mod confidence;
 pub mod config;
 pub mod detection;
 pub mod fusion;
+pub mod geodesy;
 pub mod geometry;
 pub mod kalman;
 pub mod monocular;

@@ -1,6 +1,7 @@
 //! KITTI oxts (GPS/IMU) → ego poses in a world frame fixed at the first frame.
 
 use crate::error::{ParseError, Result};
+use crate::tracking::geodesy::{EnuFrame, Geodetic};
 use nalgebra::{Matrix3, Matrix4, Rotation3, Vector3};
 use std::path::Path;
 
@@ -81,6 +82,24 @@ pub fn imu_poses(oxts: &[Oxts]) -> Vec<Matrix4<f64>> {
             m.fixed_view_mut::<3, 3>(0, 0).copy_from(&r);
             m.fixed_view_mut::<3, 1>(0, 3)
                 .copy_from(&Vector3::new(tx, ty, o.alt));
+            m
+        })
+        .collect()
+}
+
+/// IMU poses in the east-north-up frame at `map` (docs/algorithm.md §11): the position from
+/// the ellipsoid (the devkit's Mercator above takes a sphere of radius a, 0.1–0.2 % off in
+/// distances at KITTI's latitude), the same `R = Rz(yaw) Ry(pitch) Rx(roll)` (oxts' yaw is the
+/// heading from east, counter-clockwise: ENU's). Within a few km of the origin the turn between
+/// the local east and the map's (the meridians' convergence, about 1e-4 rad per km) is left out.
+pub fn enu_imu_poses(oxts: &[Oxts], map: &EnuFrame) -> Vec<Matrix4<f64>> {
+    oxts.iter()
+        .map(|o| {
+            let p = map.to_enu(&Geodetic::new(o.lat, o.lon, o.alt));
+            let r: Matrix3<f64> = *Rotation3::from_euler_angles(o.roll, o.pitch, o.yaw).matrix();
+            let mut m = Matrix4::identity();
+            m.fixed_view_mut::<3, 3>(0, 0).copy_from(&r);
+            m.fixed_view_mut::<3, 1>(0, 3).copy_from(&p);
             m
         })
         .collect()
