@@ -559,6 +559,13 @@ fn a_fleet_monitor_keeps_up_with_a_thousand_tracks_at_10_hz() {
         let mut tick = tokio::time::interval(Duration::from_millis(100));
         for step in 0..STEPS {
             tick.tick().await;
+            if step == STEPS / 2 {
+                // A frame that does not decode is counted, and changes nothing else.
+                let garbage = s
+                    .put(keys("a").tracks(), vec![0xff_u8, 0x00, 0x13])
+                    .congestion_control(zenoh::qos::CongestionControl::Block);
+                ztimeout!(garbage).expect("put");
+            }
             for (site, n) in [("a", N), ("b", 3)] {
                 let bytes = eagermot::net::wire::encode(&grid_frame(site, step, n));
                 // Blocking, not dropping, when the link is congested: every frame arrives.
@@ -584,6 +591,8 @@ fn a_fleet_monitor_keeps_up_with_a_thousand_tracks_at_10_hz() {
     assert_eq!(options, json!(["a", "b"]));
     let snap = get_json(&addr, "/api/snapshot");
     assert_eq!(snap["lagged_events"], 0, "{}", snap["lagged_events"]);
+    assert_eq!(snap["bad_frames"], 1, "{snap}");
+    b.wait_text("monitor-counts", "1 bad frames, 0 events lost", wait);
     let drawn: u64 = b.text("frames-drawn").parse().expect("frames drawn");
     let times = b.eval("window.eagermot.drawTimes()");
     eprintln!("{STEPS} frames of {N} tracks at 10 Hz: {drawn} drawn; drawing p50 / max {times} ms");

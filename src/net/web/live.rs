@@ -97,6 +97,15 @@ impl Live {
         self.lagged.load(Ordering::Relaxed)
     }
 
+    /// Sends the monitor's own counts to the pages: `{"lagged_events", "bad_frames"}`.
+    pub fn send_counts(&self) {
+        let counts = serde_json::json!({
+            "lagged_events": self.lagged(),
+            "bad_frames": self.bad_frames(),
+        });
+        self.send("monitor", counts.to_string().into());
+    }
+
     /// Counts a track frame that did not decode.
     pub fn add_bad_frame(&self) {
         self.bad_frames.fetch_add(1, Ordering::Relaxed);

@@ -221,7 +221,7 @@ async fn subscribe_frames(
         .map_err(Error::zenoh)
 }
 
-/// Asks the sites' status every `every`.
+/// Asks the sites' status every `every`, and sends the monitor's own counts with it.
 async fn poll_status(app: Arc<App>, every: Duration) {
     let mut tick = tokio::time::interval(every);
     tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
@@ -231,6 +231,7 @@ async fn poll_status(app: Arc<App>, every: Duration) {
             Ok(st) => st.iter().for_each(|s| app.live.set_status(s)),
             Err(e) => tracing::debug!("web monitor: status query: {e}"),
         }
+        app.live.send_counts();
     }
 }
 

@@ -83,6 +83,11 @@ function onStatus(st) {
   if (st.site === ui.site) showStatus(st);
 }
 
+// The monitor's own counts: track frames that did not decode, events this page lost.
+function onCounts(c) {
+  $("monitor-counts").textContent = `${c.bad_frames} bad frames, ${c.lagged_events} events lost`;
+}
+
 function onCameras(c) {
   site(c.site).cameras = c.cameras;
   if (c.site === ui.site) ui.dirty = true;
@@ -429,6 +434,7 @@ function connect() {
   es.addEventListener("frame", parse(onFrame));
   es.addEventListener("status", parse(onStatus));
   es.addEventListener("cameras", parse(onCameras));
+  es.addEventListener("monitor", parse(onCounts));
   es.onopen = () => { $("connection").textContent = "live"; $("connection").className = "ok"; };
   es.onerror = () => { $("connection").textContent = "reconnecting"; $("connection").className = "bad"; };
 }
