@@ -291,6 +291,35 @@ fn lines_of<'a>(path: &'a Path, text: &'a str, ns: &[usize]) -> Result<Vec<Line<
 /// Reads a dataset folder written by [`DatasetWriter`]; every error names the file and line.
 pub fn read_dataset(dir: &Path) -> Result<Dataset> {
     let rig = Rig::from_file(&dir.join("rig.toml"))?;
+    let mut frames = Vec::new();
+    for (k, (ego_pose, time)) in read_poses_and_times(dir)?.into_iter().enumerate() {
+        let name = frame_file(k);
+        let gt = read_gt(dir, &name, k, &rig)?;
+        let (dets3d, dets2d) = read_detections(dir, &name, k, &rig)?;
+        frames.push(SimFrame {
+            index: k,
+            time,
+            ego_pose,
+            dets3d,
+            dets2d,
+            gt,
+        });
+    }
+    let sim_path = dir.join("sim.toml");
+    let config = if sim_path.is_file() {
+        Some(super::SimConfig::from_file(&sim_path)?)
+    } else {
+        None
+    };
+    Ok(Dataset {
+        rig,
+        config,
+        frames,
+    })
+}
+
+/// `poses.txt` and `times.txt`: one ego pose and one time per frame.
+fn read_poses_and_times(dir: &Path) -> Result<Vec<(Matrix4<f64>, f64)>> {
     let pose_path = dir.join("poses.txt");
     let pose_text = crate::error::read_to_string(&pose_path)?;
     let mut poses = Vec::new();
@@ -315,98 +344,91 @@ pub fn read_dataset(dir: &Path) -> Result<Dataset> {
         )
         .into());
     }
+    Ok(poses.into_iter().zip(times).collect())
+}
+
+/// Frame `k`'s ground truth: `gt/<name>` and each camera's `gt2d/<camera>/<name>`.
+fn read_gt(dir: &Path, name: &str, k: usize, rig: &Rig) -> Result<Vec<GtObject>> {
     let n_cams = rig.cameras.len();
-    let mut frames = Vec::with_capacity(poses.len());
-    for (k, (ego_pose, time)) in poses.into_iter().zip(times).enumerate() {
-        let name = frame_file(k);
-        let p = dir.join("gt").join(&name);
-        let text = crate::error::read_to_string(&p)?;
-        let mut gt = Vec::new();
-        for l in lines(&p, &text, 11)? {
-            l.frame(k)?;
-            let id = l.toks[1]
-                .parse::<u64>()
-                .map_err(|_| l.err(format!("id: not an integer: {:?}", l.toks[1])))?;
-            if gt.iter().any(|g: &GtObject| g.id == id) {
-                return Err(l.err(format!("id {id} twice in one frame")).into());
-            }
-            let occluded = l.occ(10)?;
-            gt.push(GtObject {
-                id,
-                class: l.class(2)?,
-                world: l.box3d(3)?,
-                boxes2d: vec![None; n_cams],
-                occluded,
-                // Folders written before the per-camera column keep the LiDAR's.
-                occluded_cam: vec![occluded; n_cams],
-            });
+    let p = dir.join("gt").join(name);
+    let text = crate::error::read_to_string(&p)?;
+    let mut gt = Vec::new();
+    for l in lines(&p, &text, 11)? {
+        l.frame(k)?;
+        let id = l.toks[1]
+            .parse::<u64>()
+            .map_err(|_| l.err(format!("id: not an integer: {:?}", l.toks[1])))?;
+        if gt.iter().any(|g: &GtObject| g.id == id) {
+            return Err(l.err(format!("id {id} twice in one frame")).into());
         }
-        for (c, cam) in rig.cameras.iter().enumerate() {
-            let p = dir.join("gt2d").join(&cam.name).join(&name);
-            let text = crate::error::read_to_string(&p)?;
-            for l in lines_of(&p, &text, &[7, 8])? {
-                l.frame(k)?;
-                let id = l.toks[1].parse::<u64>().ok();
-                let Some(g) = gt.iter_mut().find(|g| Some(g.id) == id) else {
-                    return Err(l
-                        .err(format!("id {:?} not in the frame's gt", l.toks[1]))
-                        .into());
-                };
-                if l.class(2)? != g.class {
-                    return Err(l.err("class differs from the frame's gt").into());
-                }
-                g.boxes2d[c] = Some(l.box2d(3)?);
-                if l.toks.len() == 8 {
-                    g.occluded_cam[c] = l.occ(7)?;
-                }
-            }
-        }
-        let p = dir.join("det3d").join(&name);
-        let text = crate::error::read_to_string(&p)?;
-        let mut dets3d = Vec::new();
-        for l in lines(&p, &text, 10)? {
-            l.frame(k)?;
-            dets3d.push(SimDet3D {
-                class: l.class(1)?,
-                score: l.score(2)?,
-                bbox: l.box3d(3)?,
-                // KITTI's format has no velocity.
-                velocity: [0.0, 0.0],
-            });
-        }
-        let mut dets2d = Vec::with_capacity(n_cams);
-        for cam in &rig.cameras {
-            let p = dir.join("det2d").join(&cam.name).join(&name);
-            let text = crate::error::read_to_string(&p)?;
-            let mut v = Vec::new();
-            for l in lines(&p, &text, 7)? {
-                l.frame(k)?;
-                v.push(SimDet2D {
-                    class: l.class(1)?,
-                    score: l.score(2)?,
-                    bbox: l.box2d(3)?,
-                });
-            }
-            dets2d.push(v);
-        }
-        frames.push(SimFrame {
-            index: k,
-            time,
-            ego_pose,
-            dets3d,
-            dets2d,
-            gt,
+        let occluded = l.occ(10)?;
+        gt.push(GtObject {
+            id,
+            class: l.class(2)?,
+            world: l.box3d(3)?,
+            boxes2d: vec![None; n_cams],
+            occluded,
+            // Folders written before the per-camera column keep the LiDAR's.
+            occluded_cam: vec![occluded; n_cams],
         });
     }
-    let sim_path = dir.join("sim.toml");
-    let config = if sim_path.is_file() {
-        Some(super::SimConfig::from_file(&sim_path)?)
-    } else {
-        None
-    };
-    Ok(Dataset {
-        rig,
-        config,
-        frames,
-    })
+    for (c, cam) in rig.cameras.iter().enumerate() {
+        let p = dir.join("gt2d").join(&cam.name).join(name);
+        let text = crate::error::read_to_string(&p)?;
+        for l in lines_of(&p, &text, &[7, 8])? {
+            l.frame(k)?;
+            let id = l.toks[1].parse::<u64>().ok();
+            let Some(g) = gt.iter_mut().find(|g| Some(g.id) == id) else {
+                return Err(l
+                    .err(format!("id {:?} not in the frame's gt", l.toks[1]))
+                    .into());
+            };
+            if l.class(2)? != g.class {
+                return Err(l.err("class differs from the frame's gt").into());
+            }
+            g.boxes2d[c] = Some(l.box2d(3)?);
+            if l.toks.len() == 8 {
+                g.occluded_cam[c] = l.occ(7)?;
+            }
+        }
+    }
+    Ok(gt)
+}
+
+/// Frame `k`'s detections: `det3d/<name>` and each camera's `det2d/<camera>/<name>`.
+fn read_detections(
+    dir: &Path,
+    name: &str,
+    k: usize,
+    rig: &Rig,
+) -> Result<(Vec<SimDet3D>, Vec<Vec<SimDet2D>>)> {
+    let p = dir.join("det3d").join(name);
+    let text = crate::error::read_to_string(&p)?;
+    let mut dets3d = Vec::new();
+    for l in lines(&p, &text, 10)? {
+        l.frame(k)?;
+        dets3d.push(SimDet3D {
+            class: l.class(1)?,
+            score: l.score(2)?,
+            bbox: l.box3d(3)?,
+            // KITTI's format has no velocity.
+            velocity: [0.0, 0.0],
+        });
+    }
+    let mut dets2d = Vec::with_capacity(rig.cameras.len());
+    for cam in &rig.cameras {
+        let p = dir.join("det2d").join(&cam.name).join(name);
+        let text = crate::error::read_to_string(&p)?;
+        let mut v = Vec::new();
+        for l in lines(&p, &text, 7)? {
+            l.frame(k)?;
+            v.push(SimDet2D {
+                class: l.class(1)?,
+                score: l.score(2)?,
+                bbox: l.box2d(3)?,
+            });
+        }
+        dets2d.push(v);
+    }
+    Ok((dets3d, dets2d))
 }
