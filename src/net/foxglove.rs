@@ -131,18 +131,10 @@ impl FoxgloveServer {
             })
             .await
             .map_err(Error::zenoh)?;
-        let listener = tokio::net::TcpListener::bind(addr)
-            .await
-            .map_err(Error::Socket)?;
-        let addr = listener.local_addr().map_err(Error::Socket)?;
         let router = axum::Router::new()
             .route("/", axum::routing::get(upgrade))
             .with_state(hub.clone());
-        let server = tokio::spawn(async move {
-            if let Err(e) = axum::serve(listener, router).await {
-                tracing::warn!("foxglove server stopped: {e}");
-            }
-        });
+        let (addr, server) = crate::net::web::serve_http(addr, router, "foxglove server").await?;
         let status = tokio::spawn(poll_status(session.clone(), keys.clone(), hub));
         Ok(Self {
             addr,
@@ -161,10 +153,6 @@ impl FoxgloveServer {
         let s = Self::start(session, keys, addr).await?;
         println!("foxglove server: ws://{}/", s.addr);
         Ok(Some(s))
-    }
-
-    pub fn addr(&self) -> SocketAddr {
-        self.addr
     }
 }
 

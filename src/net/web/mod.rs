@@ -75,7 +75,6 @@ struct App {
 /// A running web monitor; [`WebMonitor::stop`] (or dropping it) ends it.
 pub struct WebMonitor {
     addr: SocketAddr,
-    live: Arc<Live>,
     tasks: Vec<tokio::task::JoinHandle<()>>,
     _sub: zenoh::pubsub::Subscriber<()>,
     _tokens: zenoh::pubsub::Subscriber<()>,
@@ -89,12 +88,8 @@ impl WebMonitor {
         let sub = subscribe_frames(session, keys, live.clone()).await?;
         let woken = Arc::new(tokio::sync::Notify::new());
         let tokens = watch_camera_tokens(session, keys, woken.clone()).await?;
-        let listener = tokio::net::TcpListener::bind(o.addr)
-            .await
-            .map_err(Error::Socket)?;
-        let addr = listener.local_addr().map_err(Error::Socket)?;
         let app = Arc::new(App {
-            live: live.clone(),
+            live,
             session: session.clone(),
             keys: keys.clone(),
             query_timeout: o.query_timeout,
@@ -116,16 +111,11 @@ impl WebMonitor {
             .route("/api/snapshot", get(snapshot))
             .route("/api/history", get(history))
             .with_state(app.clone());
-        let server = tokio::spawn(async move {
-            if let Err(e) = axum::serve(listener, router).await {
-                tracing::warn!("web monitor: the server stopped: {e}");
-            }
-        });
+        let (addr, server) = serve_http(o.addr, router, "web monitor").await?;
         let status = tokio::spawn(poll_status(app.clone(), o.status_every));
         let cameras = tokio::spawn(poll_cameras(app, o.cameras_every, woken));
         Ok(Self {
             addr,
-            live,
             tasks: vec![server, status, cameras],
             _sub: sub,
             _tokens: tokens,
@@ -145,19 +135,9 @@ impl WebMonitor {
         Ok(Some(w))
     }
 
-    /// The address it listens on.
-    pub fn addr(&self) -> SocketAddr {
-        self.addr
-    }
-
     /// The page's address.
     pub fn url(&self) -> String {
         format!("http://{}/", self.addr)
-    }
-
-    /// Track frames received so far, all sites.
-    pub fn frames_received(&self) -> u64 {
-        self.live.snapshot().iter().map(|s| s.frames_received).sum()
     }
 
     /// Closes the pages' connections and stops serving.
@@ -175,6 +155,25 @@ impl Drop for WebMonitor {
             t.abort();
         }
     }
+}
+
+/// Binds `addr` (port 0: any free port) and serves `router` on it in a task; the address bound
+/// and the task. `what` names the server in the log line if it stops.
+pub(crate) async fn serve_http(
+    addr: SocketAddr,
+    router: axum::Router,
+    what: &'static str,
+) -> Result<(SocketAddr, tokio::task::JoinHandle<()>)> {
+    let listener = tokio::net::TcpListener::bind(addr)
+        .await
+        .map_err(Error::Socket)?;
+    let addr = listener.local_addr().map_err(Error::Socket)?;
+    let task = tokio::spawn(async move {
+        if let Err(e) = axum::serve(listener, router).await {
+            tracing::warn!("{what}: the server stopped: {e}");
+        }
+    });
+    Ok((addr, task))
 }
 
 fn asset(body: &'static str, content_type: &'static str) -> Response {
