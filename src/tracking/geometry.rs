@@ -221,6 +221,12 @@ pub fn iou_3d(a: &Box3D, b: &Box3D) -> f64 {
     if u <= 0.0 { 0.0 } else { i / u }
 }
 
+/// The yaw of a rotation: the angle of its x axis in the xy plane.
+pub fn yaw_of_rotation(q: &nalgebra::UnitQuaternion<f64>) -> f64 {
+    let x = q * Vector3::x();
+    x.y.atan2(x.x)
+}
+
 /// A vector on the ground plane (x, y) turned by the rotation of the transform `m` (about +z:
 /// its upper-left 2×2 block), e.g. an ego-frame velocity into the world frame.
 pub fn rotate_ground(m: &Matrix4<f64>, v: [f64; 2]) -> [f64; 2] {

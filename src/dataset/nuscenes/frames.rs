@@ -17,9 +17,9 @@ use crate::dataset::Scene;
 use crate::tracking::calibration::calibrate_own;
 use crate::tracking::config::TrackerConfig;
 use crate::tracking::detection::{Detection2D, Detection3D};
-use crate::tracking::geometry::{Box2D, Box3D, Camera};
+use crate::tracking::geometry::{Box2D, Box3D, Camera, yaw_of_rotation};
 use crate::tracking::tracker::{FrameInput, OutputTrack, TrackReport};
-use nalgebra::{Isometry3, Matrix3x4, Point3, UnitQuaternion, Vector3};
+use nalgebra::{Isometry3, Matrix3x4, Point3, UnitQuaternion};
 use std::borrow::Cow;
 
 /// What the detection files gave that the scenes could not use, counted.
@@ -337,12 +337,6 @@ pub fn count_unknown_images(scenes: &[&NuScene], det2d: &Det2dFile) -> usize {
         .sum()
 }
 
-/// The yaw of a rotation: the angle of its x axis in the xy plane.
-fn yaw_of(q: &UnitQuaternion<f64>) -> f64 {
-    let x = q * Vector3::x();
-    x.y.atan2(x.x)
-}
-
 /// A global submission box in an ego frame (size [w, l, h] → [l, w, h]).
 /// A global-frame velocity over the ground in the ego's axes; `None` when it is not finite (a
 /// detector without velocities writes NaN, or nothing).
@@ -360,7 +354,11 @@ fn ego_box(p: &BoxPlace, ego_from_global: &Isometry3<f64>) -> Box3D {
     let in_ego = ego_from_global * box_pose;
     let c = in_ego.translation.vector;
     let [w, l, h] = p.size;
-    Box3D::new([c.x, c.y, c.z], [l, w, h], yaw_of(&in_ego.rotation))
+    Box3D::new(
+        [c.x, c.y, c.z],
+        [l, w, h],
+        yaw_of_rotation(&in_ego.rotation),
+    )
 }
 
 /// A reported track as a tracking-submission box of sample `s` (ego pose `ego`); `None` for a

@@ -8,6 +8,7 @@
 
 use crate::net::convert::camera_from_calib;
 use crate::net::wire::{CameraCalib, Pose, TrackFrame, TrackMsg};
+use crate::tracking::geometry::yaw_of_rotation;
 use crate::tracking::tracker::TrackSource;
 use serde::Serialize;
 
@@ -72,7 +73,8 @@ fn mrad(v: f64) -> f64 {
 /// normalised gives the same angle.
 pub fn yaw_of(p: &Pose) -> f64 {
     let [w, x, y, z] = p.rotation;
-    (2.0 * (w * z + x * y)).atan2(w * w + x * x - y * y - z * z)
+    let q = nalgebra::Quaternion::new(w, x, y, z);
+    yaw_of_rotation(&nalgebra::UnitQuaternion::from_quaternion(q))
 }
 
 impl ViewFrame {
