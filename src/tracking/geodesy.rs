@@ -8,7 +8,7 @@
 //! or an aircraft has). ENU is the tangent plane at the origin: x east, y north, z up (REP-103's
 //! ENU convention); a point 1 km away is 8 cm below the plane, which is the frame, not an error.
 
-use nalgebra::{Matrix3, Vector3};
+use nalgebra::{Matrix3, Matrix4, Vector3};
 
 /// WGS-84 semi-major axis, m.
 pub const WGS84_A: f64 = 6_378_137.0;
@@ -111,6 +111,18 @@ impl EnuFrame {
     pub fn to_geodetic(&self, p: &Vector3<f64>) -> Geodetic {
         Geodetic::from_ecef(&(self.enu_from_ecef.transpose() * p + self.origin_ecef))
     }
+
+    /// The rigid transform (4×4) from `other`'s ENU coordinates to this frame's, through ECEF:
+    /// `p = R (Rₒᵀ pₒ + oₒ − o)`, exact (the turn between the two frames' north, the meridians'
+    /// convergence, included).
+    pub fn from_enu_of(&self, other: &EnuFrame) -> Matrix4<f64> {
+        let r = self.enu_from_ecef * other.enu_from_ecef.transpose();
+        let t = self.enu_from_ecef * (other.origin_ecef - self.origin_ecef);
+        let mut m = Matrix4::identity();
+        m.fixed_view_mut::<3, 3>(0, 0).copy_from(&r);
+        m.fixed_view_mut::<3, 1>(0, 3).copy_from(&t);
+        m
+    }
 }
 
 #[cfg(test)]
@@ -147,6 +159,33 @@ mod tests {
             assert!((back.lon_deg - lon).abs() < 1e-10, "{g:?} {back:?}");
             assert!((back.alt_m - alt).abs() < 1e-3, "{g:?} {back:?}");
         }
+    }
+
+    #[test]
+    fn one_enu_frame_into_another_agrees_with_the_geodetic_round_trip() {
+        let map = EnuFrame::new(Geodetic::new(49.011, 8.4235, 112.9));
+        let site = EnuFrame::new(Geodetic::new(49.0312, 8.4011, 118.0));
+        let m = map.from_enu_of(&site);
+        for p in [
+            Vector3::new(0.0, 0.0, 0.0),
+            Vector3::new(120.0, -40.0, 1.5),
+            Vector3::new(-800.0, 950.0, -3.0),
+        ] {
+            let via_geodetic = map.to_enu(&site.to_geodetic(&p));
+            let via_matrix = (m * p.push(1.0)).xyz();
+            assert!((via_geodetic - via_matrix).norm() < 1e-6, "{p}");
+        }
+        // The site's origin sits about 2.25 km north and 1.64 km west of the map's; the two
+        // frames' north differ by the meridians' convergence, Δλ sin φ ≈ 3.0e-4 rad.
+        let o = (m * Vector3::zeros().push(1.0)).xyz();
+        assert!(
+            (o.y - 2_246.0).abs() < 5.0 && (o.x + 1_637.0).abs() < 5.0,
+            "{o}"
+        );
+        let turn = m[(1, 0)].atan2(m[(0, 0)]);
+        let expected = (8.4011f64 - 8.4235).to_radians() * 49.02f64.to_radians().sin();
+        assert!((turn - expected).abs() < 1e-5, "{turn} {expected}");
+        assert!((m.fixed_view::<3, 3>(0, 0).determinant() - 1.0).abs() < 1e-12);
     }
 
     #[test]
