@@ -18,6 +18,7 @@ fn lidar(n: usize) -> Boxes3DBatch {
         seq: 12_345,
         capture_ns: 1_600_000_000_123_456_789,
         frame_id: "base_link".into(),
+        pose_frame: None,
         ego_pose: Pose::IDENTITY,
         boxes: (0..n)
             .map(|k| Box3DMsg {
@@ -80,6 +81,7 @@ fn tracks(n: usize) -> TrackFrame {
             })
             .collect(),
         late: Vec::new(),
+        map: None,
     }
 }
 

@@ -44,6 +44,7 @@ fn frame(step: u64) -> TrackFrame {
         ego_pose: Pose::IDENTITY,
         tracks: (0..TRACKS).map(track).collect(),
         late: vec![],
+        map: None,
     }
 }
 

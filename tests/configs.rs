@@ -72,3 +72,58 @@ fn shipped_configs_load() {
     assert!(e.contains("deadline"), "{e}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// `[frames]`: the shipped files name base_link and world; a map section is read (its
+/// commented example, uncommented) and a bad one is an error naming the file.
+#[test]
+fn the_frames_section_loads_and_is_checked() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("config");
+    let shipped = std::fs::read_to_string(root.join("tracker.toml")).unwrap();
+    let s = eagermot::net::service::ServiceConfig::from_file(&root.join("tracker.toml")).unwrap();
+    assert_eq!(
+        (s.frames.ego.as_str(), s.frames.world.as_str()),
+        ("base_link", "world")
+    );
+    assert!(s.frames.map.is_none());
+    let dir = std::env::temp_dir().join(format!("eagermot-frames-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::copy(root.join("kitti.toml"), dir.join("kitti.toml")).unwrap();
+    let with_map = shipped
+        .lines()
+        .map(|l| match l.strip_prefix("# ") {
+            Some(rest)
+                if rest.starts_with("[frames.map]")
+                    || rest.starts_with("name =")
+                    || rest.starts_with("origin")
+                    || rest.starts_with("world_") =>
+            {
+                rest
+            }
+            _ => l,
+        })
+        .collect::<Vec<_>>()
+        .join("\n");
+    let good = dir.join("map.toml");
+    std::fs::write(&good, &with_map).unwrap();
+    let m = eagermot::net::service::ServiceConfig::from_file(&good).unwrap();
+    let map = m.frames.map.as_ref().expect("[frames.map]");
+    assert_eq!(map.world_rpy_deg, [0.0, 0.0, 35.0]);
+    let frame = m.frames.map_frame().expect("a map frame");
+    // The example's world origin is 167 m east and 167 m north of the map's (0.0015° each).
+    let t = frame.from_world.translation;
+    assert!(
+        (t[0] - 109.7).abs() < 1.0 && (t[1] - 166.8).abs() < 1.0,
+        "{t:?}"
+    );
+    let bad = dir.join("bad-map.toml");
+    std::fs::write(
+        &bad,
+        with_map.replace("[49.011, 8.4235", "[149.011, 8.4235"),
+    )
+    .unwrap();
+    let e = eagermot::net::service::ServiceConfig::from_file(&bad)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("bad-map.toml") && e.contains("origin"), "{e}");
+    let _ = std::fs::remove_dir_all(&dir);
+}

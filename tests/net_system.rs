@@ -197,6 +197,7 @@ fn batch3(sensor: &str, seq: u64, capture_ns: u64, boxes: Vec<Box3DMsg>) -> Boxe
         seq,
         capture_ns,
         frame_id: "base_link".into(),
+        pose_frame: None,
         ego_pose: Pose::IDENTITY,
         boxes,
     }

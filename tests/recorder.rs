@@ -580,6 +580,7 @@ fn synthetic(step: u64, capture_ns: u64) -> TrackFrame {
             source: None,
         }],
         late: vec![],
+        map: None,
     }
 }
 

@@ -497,6 +497,7 @@ mod tests {
             },
             tracks: vec![track(7, 10.0), track(8, 20.0)],
             late: vec![],
+            map: None,
         }
     }
 

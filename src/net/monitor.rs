@@ -362,6 +362,7 @@ mod tests {
             ego_pose: wire::Pose::IDENTITY,
             tracks: Vec::new(),
             late: Vec::new(),
+            map: None,
         }
     }
 

@@ -116,6 +116,7 @@ impl LidarPublisher {
                 frame_id: "base_link".into(),
                 ego_pose,
                 boxes,
+                pose_frame: None,
             })
             .await
     }

@@ -216,6 +216,7 @@ mod tests {
             ego_pose: Pose::IDENTITY,
             tracks,
             late: vec![],
+            map: None,
         }
     }
 

@@ -138,6 +138,10 @@ pub struct Boxes3DBatch {
     /// Ego pose at capture time: ego → world (identity for a static roadside unit).
     pub ego_pose: Pose,
     pub boxes: Vec<Box3DMsg>,
+    /// The frame `ego_pose` maps into, where the sender names it (e.g. `world`, `map`); the
+    /// tracker rejects a batch whose frame is not its world frame (docs/wire.md §3.7).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub pose_frame: Option<String>,
 }
 
 /// One image's 2D detections: `<prefix>/<site>/camera/<sensor>/boxes2d`.
@@ -252,7 +256,41 @@ pub struct TrackFrame {
     /// this step confirmed, in the earlier steps where they were matched (docs/wire.md §3.4).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub late: Vec<LateTrack>,
+    /// The shared map frame, where the site knows where it is (docs/wire.md §3.7).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub map: Option<MapFrame>,
 }
+
+/// A shared map frame: east-north-up at a geodetic origin, and where the site's world frame
+/// lies in it (`p_map = R·p_world + t`; docs/wire.md §3.7).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MapFrame {
+    /// The map frame's name (e.g. `map`).
+    pub frame_id: String,
+    /// Its origin: latitude (°), longitude (°), height above the WGS-84 ellipsoid (m).
+    pub origin: [f64; 3],
+    /// The site's world frame → the map frame.
+    pub from_world: Pose,
+}
+
+impl MapFrame {
+    /// A finite origin on the Earth and a unit rotation.
+    fn check(&self) -> Result<(), DecodeError> {
+        finite(&self.origin, "map.origin")?;
+        let [lat, lon, alt] = self.origin;
+        if lat.abs() > 90.0 || lon.abs() > 180.0 || alt.abs() > MAX_ALTITUDE_M {
+            return Err(DecodeError::Invalid(format!(
+                "map.origin {:?} is not a latitude, longitude and height",
+                self.origin
+            )));
+        }
+        check_pose(&self.from_world)
+    }
+}
+
+/// The largest height of a geodetic origin above or below the ellipsoid, m.
+pub const MAX_ALTITUDE_M: f64 = 100_000.0;
 
 /// A track as it was reported for an earlier step (see [`TrackFrame::late`]).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -505,6 +543,9 @@ impl Message for TrackFrame {
         for lt in &self.late {
             check_pose(&lt.ego_pose)?;
         }
+        if let Some(m) = &self.map {
+            m.check()?;
+        }
         check_pose(&self.ego_pose)
     }
 }
@@ -656,6 +697,7 @@ mod tests {
             seq: 7,
             capture_ns: 1_000_000_000,
             frame_id: "base_link".into(),
+            pose_frame: None,
             ego_pose: Pose::IDENTITY,
             boxes: vec![Box3DMsg {
                 class: "car".into(),
@@ -666,6 +708,49 @@ mod tests {
                 velocity: None,
             }],
         }
+    }
+
+    /// A track frame's map frame is optional, and checked where present: an origin off the
+    /// Earth or a rotation that is not one is rejected.
+    #[test]
+    fn a_map_frame_is_optional_and_checked() {
+        let l = Limits::default();
+        let frame = |origin: [f64; 3], rotation: [f64; 4]| TrackFrame {
+            version: SCHEMA_VERSION,
+            site: "s".into(),
+            step: 0,
+            capture_ns: 0,
+            lidar_seq: None,
+            cameras: vec![],
+            frame_id: "world".into(),
+            ego_pose: Pose::IDENTITY,
+            tracks: vec![],
+            late: vec![],
+            map: Some(MapFrame {
+                frame_id: "map".into(),
+                origin,
+                from_world: Pose {
+                    translation: [120.0, -35.5, 2.0],
+                    rotation,
+                },
+            }),
+        };
+        let good = frame([49.011, 8.4235, 112.9], [1.0, 0.0, 0.0, 0.0]);
+        assert_eq!(decode::<TrackFrame>(&encode(&good), &l).unwrap(), good);
+        for bad in [
+            frame([91.0, 8.4, 0.0], [1.0, 0.0, 0.0, 0.0]),
+            frame([49.0, -180.5, 0.0], [1.0, 0.0, 0.0, 0.0]),
+            frame([49.0, 8.4, 2e5], [1.0, 0.0, 0.0, 0.0]),
+            frame([49.0, 8.4, 0.0], [0.5, 0.0, 0.0, 0.0]),
+        ] {
+            let e = decode::<TrackFrame>(&encode(&bad), &l).unwrap_err();
+            assert_eq!(e.kind(), "invalid_value", "{bad:?}");
+        }
+        let e = decode::<TrackFrame>(
+            &encode(&frame([f64::NAN, 0.0, 0.0], [1.0, 0.0, 0.0, 0.0])),
+            &l,
+        );
+        assert_eq!(e.unwrap_err().kind(), "non_finite");
     }
 
     #[test]
@@ -771,12 +856,14 @@ mod tests {
                 ego_pose: Pose::IDENTITY,
                 track,
             }],
+            map: None,
         };
         let l = Limits::default();
         assert_eq!(decode::<TrackFrame>(&encode(&frame), &l).unwrap(), frame);
         // A frame without late tracks does not carry the field.
         let plain = TrackFrame {
             late: vec![],
+            map: None,
             ..frame.clone()
         };
         assert!(encode(&plain).len() < encode(&frame).len());
@@ -994,6 +1081,7 @@ mod robustness {
                 seq: 3,
                 capture_ns: 10,
                 frame_id: "base_link".into(),
+                pose_frame: None,
                 ego_pose: Pose::IDENTITY,
                 boxes: vec![
                     Box3DMsg {

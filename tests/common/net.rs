@@ -290,5 +290,6 @@ pub fn track_frame(
         ego_pose: eagermot::net::wire::Pose::IDENTITY,
         tracks,
         late: Vec::new(),
+        map: None,
     }
 }

@@ -66,6 +66,8 @@ class Boxes3DBatch:
     frame_id: str
     ego_pose: Pose
     boxes: List[Box3DMsg]
+    #: The frame ``ego_pose`` maps into (the tracker's world frame), where the sender names it.
+    pose_frame: Optional[str] = None
     version: int = SCHEMA_VERSION
 
 
@@ -122,6 +124,16 @@ class LateTrack:
 
 
 @dataclass
+class MapFrame:
+    """The shared map frame (§3.7): ENU at ``origin`` (latitude °, longitude °, height m), and
+    ``from_world``, the site's world frame → the map frame."""
+
+    frame_id: str
+    origin: List[float]
+    from_world: Pose
+
+
+@dataclass
 class TrackFrame:
     """One tracking step's output, on ``<prefix>/<site>/tracks`` (§3.4)."""
 
@@ -134,6 +146,7 @@ class TrackFrame:
     tracks: List[TrackMsg]
     lidar_seq: Optional[int] = None
     late: List[LateTrack] = field(default_factory=list)
+    map: Optional[MapFrame] = None
     version: int = SCHEMA_VERSION
 
 

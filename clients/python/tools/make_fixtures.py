@@ -23,7 +23,7 @@ TRACK = {
 FIXTURES = {
     "boxes3d": {
         "version": 1, "sensor": "velodyne", "seq": 7, "capture_ns": 1766000000123456789,
-        "frame_id": "base_link", "ego_pose": POSE,
+        "frame_id": "base_link", "ego_pose": POSE, "pose_frame": "world",
         "boxes": [
             {"class": "car", "score": -1.5, "center": [10.0, 2.0, -0.5], "size": [4.25, 1.75, 1.5], "yaw": 0.0},
             {"class": "pedestrian", "score": 3.14159, "center": [5.1, -1.2, -0.8], "size": [0.6, 0.7, 1.7], "yaw": -1.0e-3},
@@ -50,6 +50,9 @@ FIXTURES = {
         "cameras": ["front"], "frame_id": "world", "ego_pose": POSE,
         "tracks": [TRACK, dict(TRACK, id=1048576000000002, **{"class": "cyclist"}, update="2d", source="image")],
         "late": [{"step": 39, "lidar_seq": 39, "ego_pose": POSE, "track": dict(TRACK, confirmed=False)}],
+        "map": {"frame_id": "map", "origin": [49.011, 8.4235, 112.9],
+                "from_world": {"translation": [-1637.25, 2246.5, 5.0],
+                               "rotation": [0.9238795325112867, 0.0, 0.0, 0.3826834323650898]}},
     },
     "tracks-camera-only": {
         "version": 1, "site": "pole-7", "step": 42, "capture_ns": 1766000004150000000,

@@ -17,7 +17,7 @@ use crate::error::{Error, Result};
 use crate::net::convert::{box2d_msg, box3d_msg, calib_from_camera, track_msg};
 use crate::net::query::TrackQuery;
 use crate::net::wire::{
-    self, Boxes2DBatch, Boxes3DBatch, CameraStatus, LatencyStatus, Limits, Message, Pose,
+    self, Boxes2DBatch, Boxes3DBatch, CameraStatus, LatencyStatus, Limits, MapFrame, Message, Pose,
     SCHEMA_VERSION, Status, TrackFrame, TrackHistory,
 };
 use crate::tracking::config::TrackerConfig;
@@ -89,6 +89,7 @@ fn wire_targets() -> Result<Vec<Target>> {
                 .iter()
                 .filter_map(|d| box3d_msg(d, &names))
                 .collect(),
+            pose_frame: Some("world".into()),
         }));
         for (c, dets) in input.dets2d.iter().enumerate() {
             b2.push(wire::encode(&Boxes2DBatch {
@@ -114,6 +115,11 @@ fn wire_targets() -> Result<Vec<Target>> {
             ego_pose,
             tracks,
             late: vec![],
+            map: Some(MapFrame {
+                frame_id: "map".into(),
+                origin: [49.011, 8.4235, 112.9],
+                from_world: ego_pose,
+            }),
         }));
     }
     let calibs = sim

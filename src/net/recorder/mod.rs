@@ -218,6 +218,7 @@ mod tests {
             ego_pose: Pose::IDENTITY,
             tracks: vec![],
             late: vec![],
+            map: None,
         }
     }
 

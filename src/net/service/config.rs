@@ -1,6 +1,7 @@
-//! The tracker node's configuration (`config/tracker.toml`): the tracker parameters, `[sync]`
-//! and `[service]`.
+//! The tracker node's configuration (`config/tracker.toml`): the tracker parameters, `[sync]`,
+//! `[service]` and `[frames]`.
 
+use super::frames::FramesConfig;
 use crate::error::{Error, Result};
 use crate::net::sync::SyncConfig;
 use crate::net::wire::Limits;
@@ -67,6 +68,8 @@ struct NodeFile {
     sync: SyncConfig,
     #[serde(default)]
     service: ServiceParams,
+    #[serde(default)]
+    frames: FramesConfig,
 }
 
 /// Everything the tracker node needs.
@@ -75,6 +78,7 @@ pub struct ServiceConfig {
     pub tracker: TrackerConfig,
     pub sync: SyncConfig,
     pub service: ServiceParams,
+    pub frames: FramesConfig,
 }
 
 impl ServiceConfig {
@@ -84,15 +88,17 @@ impl ServiceConfig {
             tracker: TrackerConfig::kitti(),
             sync: SyncConfig::default(),
             service: ServiceParams::default(),
+            frames: FramesConfig::default(),
         }
     }
 
     /// Reads a node configuration (`config/tracker.toml`): `params = "kitti.toml"`, `[sync]`,
-    /// `[service]`.
+    /// `[service]`, `[frames]`.
     pub fn from_file(path: &Path) -> Result<Self> {
         let text = crate::error::read_to_string(path)?;
         let f: NodeFile =
             toml::from_str(&text).map_err(|e| Error::Config(format!("{}: {e}", path.display())))?;
+        (f.frames.validate()).map_err(|e| Error::Config(format!("{}: {e}", path.display())))?;
         let tracker = match &f.params {
             Some(p) => {
                 let base = path.parent().unwrap_or(Path::new("."));
@@ -104,6 +110,7 @@ impl ServiceConfig {
             tracker,
             sync: f.sync,
             service: f.service,
+            frames: f.frames,
         })
     }
 

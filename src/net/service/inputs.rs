@@ -248,6 +248,11 @@ impl State {
         let Some(b) = self.decode_batch(key, bytes, |b: &Boxes3DBatch| b.sensor.as_str()) else {
             return;
         };
+        if let Some(detail) = self.wrong_frame(&b) {
+            self.rejections
+                .reject("wrong_frame", &format!("{key}: {detail}"));
+            return;
+        }
         let mut dets = Vec::with_capacity(b.boxes.len());
         for m in &b.boxes {
             if let Some(class) = self.class_of(&m.class, key) {
@@ -265,6 +270,19 @@ impl State {
         };
         if let Err(d) = self.sync.push_lidar(&b.sensor, s, wall_ns()) {
             self.rejections.sync_drop(key, d);
+        }
+    }
+
+    /// Why a sweep's frames are not the site's (`[frames]`: its boxes in the ego frame, its
+    /// pose into the world frame where it names one), if they are not.
+    fn wrong_frame(&self, b: &Boxes3DBatch) -> Option<String> {
+        let f = &self.frames;
+        if b.frame_id != f.ego {
+            return Some(format!("boxes in {:?}, expected {:?}", b.frame_id, f.ego));
+        }
+        match &b.pose_frame {
+            Some(p) if *p != f.world => Some(format!("pose into {p:?}, expected {:?}", f.world)),
+            _ => None,
         }
     }
 
@@ -352,5 +370,119 @@ impl State {
             (None, true) => Some(sensor.to_string()),
             (None, false) => None,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::net::service::ServiceConfig;
+    use crate::net::service::frames::{FramesConfig, MapConfig};
+    use crate::net::wire::{Box3DMsg, Pose, SCHEMA_VERSION};
+
+    fn sweep(seq: u64, frame_id: &str, pose_frame: Option<&str>) -> Input {
+        let b = Boxes3DBatch {
+            version: SCHEMA_VERSION,
+            sensor: "velodyne".into(),
+            seq,
+            capture_ns: 1_000_000_000 + seq * 100_000_000,
+            frame_id: frame_id.into(),
+            ego_pose: Pose::IDENTITY,
+            boxes: vec![Box3DMsg {
+                class: "car".into(),
+                score: 5.0,
+                center: [10.0, 2.0, 0.8],
+                size: [4.0, 1.8, 1.5],
+                yaw: 0.0,
+                velocity: None,
+            }],
+            pose_frame: pose_frame.map(String::from),
+        };
+        Input::Lidar {
+            key: "eagermot/t/lidar/velodyne/boxes3d".into(),
+            bytes: wire::encode(&b),
+            arrival: Instant::now(),
+        }
+    }
+
+    fn state(frames: FramesConfig) -> State {
+        let mut cfg = ServiceConfig::kitti();
+        cfg.frames = frames;
+        let keys = Keys::new("eagermot", "t");
+        State::new(&cfg, keys, Arc::new(AtomicU64::new(0)), 1)
+    }
+
+    /// `[frames] ego` and `world`: a sweep whose boxes are in another frame, or whose pose
+    /// maps into another world, is rejected and counted `wrong_frame`; one that names no pose
+    /// frame is taken; the track frames are named after the world.
+    #[test]
+    fn each_frames_setting_takes_effect() {
+        let frames = FramesConfig {
+            ego: "velodyne".into(),
+            world: "odom".into(),
+            map: None,
+        };
+        let mut st = state(frames);
+        for (seq, frame_id, pose_frame) in [
+            (0, "base_link", None),
+            (1, "velodyne", Some("map")),
+            (2, "velodyne", Some("odom")),
+            (3, "velodyne", None),
+        ] {
+            st.on_input(sweep(seq, frame_id, pose_frame));
+        }
+        let rejected = st.status(Instant::now()).rejected;
+        assert_eq!(rejected.get("wrong_frame"), Some(&2), "{rejected:?}");
+        let mut steps = Vec::new();
+        while let Some(f) = st
+            .sync
+            .poll(Instant::now() + std::time::Duration::from_secs(1))
+        {
+            steps.push(st.step(f));
+        }
+        assert_eq!(steps.len(), 2);
+        assert!(
+            steps
+                .iter()
+                .all(|f| f.frame_id == "odom" && f.map.is_none())
+        );
+
+        // The defaults: base_link, world.
+        let mut st = state(FramesConfig::default());
+        st.on_input(sweep(0, "base_link", Some("world")));
+        st.on_input(sweep(1, "velodyne", None));
+        let rejected = st.status(Instant::now()).rejected;
+        assert_eq!(rejected.get("wrong_frame"), Some(&1), "{rejected:?}");
+    }
+
+    /// `[frames.map]`: every track frame carries the map frame, its `from_world` the
+    /// configured placement (a world turned 90° at the map's origin: the world's +x is north).
+    #[test]
+    fn the_map_setting_reaches_every_track_frame() {
+        let frames = FramesConfig {
+            map: Some(MapConfig {
+                name: "utm-free-map".into(),
+                origin: [49.011, 8.4235, 112.9],
+                world_origin: [49.011, 8.4235, 112.9],
+                world_rpy_deg: [0.0, 0.0, 90.0],
+            }),
+            ..FramesConfig::default()
+        };
+        let mut st = state(frames);
+        st.on_input(sweep(0, "base_link", None));
+        let f = st
+            .sync
+            .poll(Instant::now() + std::time::Duration::from_secs(1));
+        let tf = st.step(f.expect("a step"));
+        let map = tf.map.clone().expect("the map frame");
+        assert_eq!(map.frame_id, "utm-free-map");
+        assert_eq!(map.origin, [49.011, 8.4235, 112.9]);
+        let m = map.from_world.to_matrix();
+        let north = m * nalgebra::Vector4::new(1.0, 0.0, 0.0, 1.0);
+        assert!((north.xyz() - nalgebra::Vector3::new(0.0, 1.0, 0.0)).norm() < 1e-9);
+        // And it survives the wire's strict decoding.
+        let back: crate::net::wire::TrackFrame =
+            wire::decode(&wire::encode(&tf), &st.limits).expect("decodes");
+        assert_eq!(back.map.map(|m| m.frame_id), Some("utm-free-map".into()));
     }
 }

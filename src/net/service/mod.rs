@@ -9,6 +9,7 @@
 //! `queries` (the queryables), and here the loop that ties them together.
 
 mod config;
+pub mod frames;
 mod inputs;
 mod queries;
 mod state;

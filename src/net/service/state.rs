@@ -2,6 +2,7 @@
 //! and the stepping of the core's tracker; and what the queryables read.
 
 use super::config::ServiceConfig;
+use super::frames::FramesConfig;
 use super::limits::{CALIB_RETRY, MAX_LATENCIES, MAX_SENSOR_NAMES};
 pub use crate::net::clock::wall_ns;
 use crate::net::convert::track_msg;
@@ -10,8 +11,8 @@ use crate::net::query::History;
 use crate::net::ratelog::RateLimitedLog;
 use crate::net::sync::{DropReason, SyncedFrame, Synchroniser};
 use crate::net::wire::{
-    CameraStatus, DecodeError, LateTrack, LatencyStatus, Limits, Pose, SCHEMA_VERSION, Status,
-    TrackFrame,
+    CameraStatus, DecodeError, LateTrack, LatencyStatus, Limits, MapFrame, Pose, SCHEMA_VERSION,
+    Status, TrackFrame,
 };
 use crate::tracking::detection::{Detection2D, Detection3D};
 use crate::tracking::tracker::{FrameInput, Tracker};
@@ -200,6 +201,10 @@ pub struct Stepper {
     last_pose: Matrix4<f64>,
     /// The last [`RECENT_STEPS`] steps' `(step, lidar_seq, ego pose)`, for late tracks.
     recent: VecDeque<(u64, Option<u64>, Pose)>,
+    /// The site's world frame's name (the track frames' `frame_id` with ego-motion).
+    world_frame: String,
+    /// The shared map frame, if the site has one (every track frame carries it).
+    map: Option<MapFrame>,
 }
 
 /// How many steps back a late (backfilled) track can go: far more than `min_hits · max_age`.
@@ -258,13 +263,18 @@ impl Stepper {
             capture_ns: f.capture_ns,
             lidar_seq,
             cameras: fused,
-            frame_id: if world { "world" } else { "ego" }.into(),
+            frame_id: if world {
+                self.world_frame.clone()
+            } else {
+                "ego".into()
+            },
             ego_pose,
             tracks: reports
                 .iter()
                 .map(|t| track_msg(t, &self.class_names, cameras))
                 .collect(),
             late,
+            map: self.map.clone(),
         }
     }
 
@@ -297,6 +307,8 @@ pub struct State {
     pub rejections: Rejections,
     pub latencies: Latencies,
     pub stepper: Stepper,
+    /// The site's frames (`[frames]`): what a LiDAR batch's frames must be.
+    pub frames: FramesConfig,
     started: Instant,
 }
 
@@ -318,7 +330,10 @@ impl State {
                 t0_ns: None,
                 last_pose: Matrix4::identity(),
                 recent: VecDeque::new(),
+                world_frame: cfg.frames.world.clone(),
+                map: cfg.frames.map_frame(),
             },
+            frames: cfg.frames.clone(),
             started: Instant::now(),
         }
     }
