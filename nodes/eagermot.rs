@@ -676,6 +676,20 @@ struct DemoArgs {
     /// With `--web`: stop serving this many seconds after the replay (or at Ctrl-C).
     #[arg(long, requires = "web")]
     web_hold_s: Option<f64>,
+    /// Geo-reference the KITTI replay: its poses from the oxts on the WGS-84 ellipsoid, and
+    /// the tracker publishes a shared map frame, east-north-up at this origin, in every track
+    /// frame (docs/wire.md §3.7): LAT,LON,ALT (degrees, degrees, metres).
+    #[arg(long, value_parser = parse_lat_lon_alt, conflicts_with = "sim")]
+    map_origin: Option<[f64; 3]>,
+}
+
+/// `LAT,LON,ALT` → `[lat, lon, alt]` (checked further by the tracker's `[frames.map]` rules).
+fn parse_lat_lon_alt(s: &str) -> std::result::Result<[f64; 3], String> {
+    let v: Vec<f64> = s
+        .split(',')
+        .map(|x| x.trim().parse::<f64>().map_err(|e| format!("{x:?}: {e}")))
+        .collect::<std::result::Result<_, _>>()?;
+    <[f64; 3]>::try_from(v).map_err(|v| format!("3 numbers LAT,LON,ALT, got {}", v.len()))
 }
 
 fn demo(a: DemoArgs) -> Result<()> {
@@ -699,6 +713,7 @@ fn demo(a: DemoArgs) -> Result<()> {
         web_hold: a
             .web_hold_s
             .map(|s| std::time::Duration::from_secs_f64(s.clamp(0.0, 1e6))),
+        map_origin: a.map_origin,
     };
     println!(
         "eagermot demo: LiDAR, camera(s), tracker and monitor nodes as Zenoh peers on 127.0.0.1, {}",

@@ -50,6 +50,58 @@ fn kitti_demo_runs_on_its_bundled_sequence_and_matches_offline() {
     assert_eq!(net, off, "{out}");
 }
 
+/// `--map-origin`: the replay's poses come from the oxts on the ellipsoid, every track frame
+/// carries the map frame, and the networked run still equals the offline one (which tracks the
+/// same geo-referenced poses). The world's origin (sequence 0014's first Velodyne pose) is
+/// where the oxts put it, seen from the map's origin.
+#[test]
+fn kitti_demo_publishes_the_map_frame_of_its_oxts() {
+    let data = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("data/demo/kitti");
+    let origin = [49.011, 8.4235, 112.9];
+    let arg = format!("{},{},{}", origin[0], origin[1], origin[2]);
+    let out = run(&["demo", "--lockstep", "--map-origin", &arg], "demo-map");
+    let (net, off) = tables(&out);
+    assert_eq!(net.lines().count(), 5, "{out}");
+    assert_eq!(net, off, "{out}");
+    let line = out
+        .lines()
+        .find(|l| l.starts_with("map frame \"map\""))
+        .unwrap_or_else(|| panic!("no map frame line: {out}"));
+    let num = |after: &str| -> f64 {
+        let rest = line.split(after).nth(1).expect(after).trim_start();
+        rest.split(' ')
+            .next()
+            .and_then(|v| v.parse().ok())
+            .expect(after)
+    };
+    // The first oxts record is the IMU; the Velodyne sits within 2 m of it.
+    use eagermot::dataset::kitti::oxts::read_oxts;
+    use eagermot::tracking::geodesy::{EnuFrame, Geodetic};
+    let o = read_oxts(&data.join("oxts/0014.txt")).unwrap()[0];
+    let imu = EnuFrame::new(Geodetic::new(origin[0], origin[1], origin[2]))
+        .to_enu(&Geodetic::new(o.lat, o.lon, o.alt));
+    let world = [num(" east "), num(" north "), num(" up ")];
+    let d = ((world[0] - imu.x).powi(2) + (world[1] - imu.y).powi(2) + (world[2] - imu.z).powi(2))
+        .sqrt();
+    assert!(
+        d < 2.0 && imu.norm() > 100.0,
+        "world origin {world:?}, IMU {imu}: {line}"
+    );
+    // A simulated scene has no place on the Earth: a clear error.
+    let e = run_fails(&[
+        "demo",
+        "--lockstep",
+        "--map-origin",
+        &arg,
+        "--sim",
+        "highway",
+    ]);
+    assert!(
+        e.contains("map-origin") || e.contains("cannot be used with"),
+        "{e}"
+    );
+}
+
 #[test]
 fn simulated_demo_fuses_six_cameras_and_matches_offline() {
     let out = run(

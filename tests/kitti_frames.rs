@@ -121,3 +121,49 @@ fn oxts_trajectories_in_the_enu_frame_match_the_devkits_mercator() {
         100.0 * worst
     );
 }
+
+/// Geo-referenced poses and the map frame the tracker publishes for them (`demo --map-origin`):
+/// on every training sequence, the IMU carried through the published chain — `map_from_world`
+/// of `[frames.map]` built from the sequence's world anchor, times the world pose, times
+/// IMU → Velodyne — lands on its own oxts fix in the map's ENU frame, to the millimetre.
+#[test]
+fn geo_referenced_poses_put_the_imu_on_its_oxts_fix_in_the_map() {
+    use eagermot::dataset::kitti::oxts::{geo_velo_poses, read_oxts};
+    use eagermot::net::service::frames::MapConfig;
+    use eagermot::tracking::geodesy::{EnuFrame, Geodetic};
+    let Some(data) = common::kitti_data() else {
+        return;
+    };
+    let origin = [49.011, 8.4235, 112.9];
+    let map = EnuFrame::new(Geodetic::new(origin[0], origin[1], origin[2]));
+    let (mut checked, mut worst) = (0, 0.0f64);
+    for k in 0..21 {
+        let seq = format!("{k:04}");
+        let oxts = read_oxts(&data.join(format!("oxts/{seq}.txt"))).unwrap();
+        let calib = Calib::from_file(&data.join(format!("calib/{seq}.txt"))).unwrap();
+        let (poses, anchor) = geo_velo_poses(&oxts, &calib.tr_imu_velo).unwrap();
+        assert_eq!(poses.len(), oxts.len());
+        assert!((poses[0] - nalgebra::Matrix4::identity()).norm() < 1e-9);
+        let cfg = MapConfig {
+            name: "map".into(),
+            origin,
+            world_origin: [
+                anchor.origin.lat_deg,
+                anchor.origin.lon_deg,
+                anchor.origin.alt_m,
+            ],
+            world_rpy_deg: anchor.rpy.map(f64::to_degrees),
+        };
+        let map_from_world = cfg.map_from_world();
+        for (p, o) in poses.iter().zip(&oxts) {
+            let imu = map_from_world * p * calib.tr_imu_velo;
+            let fix = map.to_enu(&Geodetic::new(o.lat, o.lon, o.alt));
+            let d = (imu.fixed_view::<3, 1>(0, 3) - fix).norm();
+            worst = worst.max(d);
+            assert!(d < 1e-3, "sequence {seq}: the IMU {d:.4} m from its fix");
+        }
+        checked += 1;
+    }
+    assert_eq!(checked, 21);
+    eprintln!("the IMU is at most {:.2e} m from its fix", worst);
+}

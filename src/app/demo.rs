@@ -8,11 +8,13 @@
 
 use crate::app::offline::kitti::{received_results, sequence_input, track_and_evaluate_loaded};
 use crate::app::replay::{ReplayOptions, replay_camera, replay_lidar};
+use crate::dataset::kitti::oxts::geo_velo_poses;
 use crate::dataset::kitti::{Sources, load_sequence};
 use crate::error::{Error, Result};
 use crate::eval::{Class, Report, evaluate_sequences};
 use crate::net::args::ZenohArgs;
 use crate::net::monitor::{FrameCollector, format_status, query_status};
+use crate::net::service::frames::MapConfig;
 use crate::net::service::{ServiceConfig, TrackerService};
 use crate::net::web::WebMonitor;
 use crate::net::wire::{Status, TrackFrame};
@@ -83,6 +85,10 @@ pub struct DemoOptions {
     /// Ctrl-C).
     pub web: Option<std::net::SocketAddr>,
     pub web_hold: Option<Duration>,
+    /// A shared map frame's origin (latitude °, longitude °, height m): the KITTI replay's
+    /// poses come from the oxts on the ellipsoid and the tracker publishes the map frame
+    /// (docs/wire.md §3.7).
+    pub map_origin: Option<[f64; 3]>,
 }
 
 /// What the demo replays.
@@ -90,6 +96,8 @@ enum Source {
     Kitti {
         data: PathBuf,
         sequence: Box<crate::dataset::kitti::Sequence>,
+        /// Where the sequence's world is on the Earth, when it is replayed geo-referenced.
+        anchor: Option<crate::dataset::kitti::oxts::WorldAnchor>,
     },
     Sim {
         name: String,
@@ -120,8 +128,34 @@ impl Source {
                 (d, SEQ.to_string())
             }
         };
-        let sequence = Box::new(load_sequence(&Sources::kitti(&data), &seq, cfg)?);
-        Ok(Source::Kitti { data, sequence })
+        let mut sequence = Box::new(load_sequence(&Sources::kitti(&data), &seq, cfg)?);
+        let anchor = match o.map_origin {
+            Some(_) => Some(geo_reference(&mut sequence, &data)?),
+            None => None,
+        };
+        Ok(Source::Kitti {
+            data,
+            sequence,
+            anchor,
+        })
+    }
+
+    /// The shared map frame of `[frames.map]` for this source's world, at `origin`.
+    fn map_config(&self, origin: [f64; 3]) -> Result<MapConfig> {
+        let Source::Kitti {
+            anchor: Some(a), ..
+        } = self
+        else {
+            return Err(Error::Config(
+                "--map-origin: only a KITTI replay (its oxts) has a place on the Earth".into(),
+            ));
+        };
+        Ok(MapConfig {
+            name: "map".into(),
+            origin,
+            world_origin: [a.origin.lat_deg, a.origin.lon_deg, a.origin.alt_m],
+            world_rpy_deg: a.rpy.map(f64::to_degrees),
+        })
     }
 
     fn name(&self) -> String {
@@ -157,7 +191,7 @@ impl Source {
         cfg: &crate::tracking::config::TrackerConfig,
     ) -> Result<(Report, Report)> {
         match self {
-            Source::Kitti { data, sequence } => {
+            Source::Kitti { data, sequence, .. } => {
                 let results = received_results(sequence, frames);
                 let input = sequence_input(sequence, data, results)?;
                 let network = evaluate_sequences(&[input], &Class::ALL)?;
@@ -185,6 +219,26 @@ pub struct DemoReport {
     pub offline: Report,
     pub status: Status,
     pub frames: usize,
+    /// The map frame of the last track frame received (with `map_origin`).
+    pub map: Option<crate::net::wire::MapFrame>,
+}
+
+/// Replaces a KITTI sequence's poses by the geo-referenced ones from its oxts
+/// ([`geo_velo_poses`]; the offline comparison then uses the same) and returns where its world
+/// is on the Earth.
+fn geo_reference(
+    sequence: &mut crate::dataset::kitti::Sequence,
+    data: &Path,
+) -> Result<crate::dataset::kitti::oxts::WorldAnchor> {
+    let path = data.join("oxts").join(format!("{}.txt", sequence.name));
+    let oxts = crate::dataset::kitti::oxts::read_oxts(&path)?;
+    let (poses, anchor) = geo_velo_poses(&oxts, &sequence.calib.tr_imu_velo)
+        .ok_or_else(|| Error::Data(format!("{}: no usable record", path.display())))?;
+    for (k, f) in sequence.frames.iter_mut().enumerate() {
+        f.ego_pose = poses.get(k).or(poses.last()).copied();
+    }
+    sequence.poses = poses;
+    Ok(anchor)
 }
 
 /// Writes the bundled data into `dir` (laid out like `data/kitti`).
@@ -219,6 +273,10 @@ pub async fn run_demo(o: &DemoOptions, work: &Path) -> Result<DemoReport> {
 
     let mut scfg = cfg.clone();
     scfg.service.first_track_id = Some(1);
+    if let Some(origin) = o.map_origin {
+        scfg.frames.map = Some(source.map_config(origin)?);
+        scfg.frames.validate().map_err(Error::Config)?;
+    }
     if o.lockstep {
         scfg.sync.deadline_ms = 10_000.0;
     }
@@ -293,6 +351,7 @@ pub async fn run_demo(o: &DemoOptions, work: &Path) -> Result<DemoReport> {
         offline,
         status,
         frames: frames.len(),
+        map: frames.last().and_then(|f| f.map.clone()),
     };
     if let Some(w) = web {
         print_report(&report);
@@ -425,6 +484,14 @@ pub fn print_report(r: &DemoReport) {
         r.sequence, r.frames
     );
     print!("{}", format_status(std::slice::from_ref(&r.status)));
+    if let Some(m) = &r.map {
+        let t = m.from_world.translation;
+        println!(
+            "map frame {:?} (east-north-up at {:.6}°, {:.6}°, {:.2} m): the world's origin at \
+             east {:.3} m, north {:.3} m, up {:.3} m",
+            m.frame_id, m.origin[0], m.origin[1], m.origin[2], t[0], t[1], t[2]
+        );
+    }
     println!("\n== Networked run (LiDAR, camera(s), tracker, monitor as Zenoh peers on loopback)");
     print!("{}", r.network.table());
     println!("\n== The same tracker offline");

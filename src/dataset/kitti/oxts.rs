@@ -105,6 +105,47 @@ pub fn enu_imu_poses(oxts: &[Oxts], map: &EnuFrame) -> Vec<Matrix4<f64>> {
         .collect()
 }
 
+/// Where a sequence's world frame (the first record's Velodyne frame) lies on the Earth: its
+/// origin, and its attitude (roll, pitch, yaw, rad; `R = Rz Ry Rx`) in the east-north-up frame
+/// at that origin.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct WorldAnchor {
+    pub origin: Geodetic,
+    pub rpy: [f64; 3],
+}
+
+/// Geo-referenced ego poses: the Velodyne's poses from the ellipsoid (the ENU frame at the first
+/// record's IMU position, [`enu_imu_poses`]) in the world frame of the first Velodyne pose, and
+/// that world's [`WorldAnchor`], so that `map_from_world(anchor) · pose(t)` is the Velodyne in
+/// any map frame (docs/wire.md §3.7). (The devkit's Mercator poses of [`velo_poses`] differ from
+/// these by up to 0.19 % of the distance driven; offline tracking keeps the devkit's.)
+pub fn geo_velo_poses(
+    oxts: &[Oxts],
+    tr_imu_velo: &Matrix4<f64>,
+) -> Option<(Vec<Matrix4<f64>>, WorldAnchor)> {
+    let first = oxts.first()?;
+    let at_imu0 = EnuFrame::new(Geodetic::new(first.lat, first.lon, first.alt));
+    let imu_from_velo = tr_imu_velo.try_inverse()?;
+    let velo: Vec<Matrix4<f64>> = (enu_imu_poses(oxts, &at_imu0).iter())
+        .map(|t| t * imu_from_velo)
+        .collect();
+    let t0 = *velo.first()?;
+    let world_from_enu = t0.try_inverse()?;
+    let origin = at_imu0.to_geodetic(&t0.fixed_view::<3, 1>(0, 3).into_owned());
+    // The attitude in the ENU frame at the world's own origin (a hair turned from the IMU's).
+    let turn = EnuFrame::new(origin).from_enu_of(&at_imu0);
+    let attitude: Matrix3<f64> = turn.fixed_view::<3, 3>(0, 0) * t0.fixed_view::<3, 3>(0, 0);
+    let (roll, pitch, yaw) = Rotation3::from_matrix(&attitude).euler_angles();
+    let poses = velo.iter().map(|t| world_from_enu * t).collect();
+    Some((
+        poses,
+        WorldAnchor {
+            origin,
+            rpy: [roll, pitch, yaw],
+        },
+    ))
+}
+
 /// Ego (Velodyne) poses in a world frame equal to the Velodyne frame of the first record:
 /// `world_from_velo(t) = (T_imu(0) · imu_from_velo)⁻¹ · T_imu(t) · imu_from_velo`.
 pub fn velo_poses(oxts: &[Oxts], tr_imu_velo: &Matrix4<f64>) -> Vec<Matrix4<f64>> {
