@@ -124,6 +124,7 @@ pub fn update_msg(u: UpdateKind) -> UpdateMsg {
         UpdateKind::ThreeD => UpdateMsg::ThreeD,
         UpdateKind::TwoD { .. } => UpdateMsg::TwoD,
         UpdateKind::Predicted => UpdateMsg::Predicted,
+        UpdateKind::Remote => UpdateMsg::Remote,
     }
 }
 

@@ -183,6 +183,8 @@ pub enum UpdateMsg {
     #[serde(rename = "2d")]
     TwoD,
     Predicted,
+    /// Another site's track alone (docs/algorithm.md §12).
+    Remote,
 }
 
 impl UpdateMsg {
@@ -193,6 +195,7 @@ impl UpdateMsg {
             UpdateMsg::ThreeD => "3d",
             UpdateMsg::TwoD => "2d",
             UpdateMsg::Predicted => "predicted",
+            UpdateMsg::Remote => "remote",
         }
     }
 }

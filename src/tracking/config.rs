@@ -324,6 +324,9 @@ pub struct TrackerParams {
     /// `confidence`: the weight of a 3D hit, > 0 (default 1).
     #[serde(default = "default_spread")]
     pub confidence_gain: f64,
+    /// How other sites' tracks are used, where the caller gives any (docs/algorithm.md §12).
+    #[serde(default)]
+    pub remote: crate::tracking::remote::RemoteParams,
 }
 
 fn default_spread() -> f64 {
@@ -451,6 +454,9 @@ impl TrackerConfig {
                 "tracker.confidence_gain",
                 format!("must be a positive number, is {}", t.confidence_gain),
             ));
+        }
+        if let Err((name, why)) = t.remote.check() {
+            return Err(ConfigError::invalid(format!("tracker.remote.{name}"), why));
         }
         if t.score_model == ScoreModel::Confidence && !t.score_calibration.fits() {
             return Err(ConfigError::invalid(

@@ -14,5 +14,6 @@ pub mod geodesy;
 pub mod geometry;
 pub mod kalman;
 pub mod monocular;
+pub mod remote;
 pub mod rig;
 pub mod tracker;

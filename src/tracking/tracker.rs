@@ -14,6 +14,7 @@ use crate::tracking::geometry::{
 };
 use crate::tracking::kalman::{KalmanFilter, KalmanModel};
 use crate::tracking::monocular;
+use crate::tracking::remote::{RemoteTrack, SiteTrust, match_nearest, nearest_within};
 use nalgebra::Matrix4;
 use std::time::{Duration, Instant};
 
@@ -34,6 +35,8 @@ pub enum UpdateKind {
     TwoD { camera: usize },
     /// Not matched: state predicted only.
     Predicted,
+    /// Only another site's track (docs/algorithm.md §12).
+    Remote,
 }
 
 /// Where a track's 3D state comes from.
@@ -45,6 +48,8 @@ pub enum TrackSource {
     Lidar,
     /// The image alone so far (docs/algorithm.md §10): a monocular estimate.
     Image,
+    /// Another site's tracks alone so far (docs/algorithm.md §12).
+    Remote,
 }
 
 impl TrackSource {
@@ -53,6 +58,7 @@ impl TrackSource {
         match self {
             TrackSource::Lidar => "lidar",
             TrackSource::Image => "image",
+            TrackSource::Remote => "remote",
         }
     }
 }
@@ -93,6 +99,8 @@ pub struct FrameInput {
     pub dets3d: Vec<Detection3D>,
     /// `dets2d[c]` for camera `c` of the tracker's rig; missing cameras have no detections.
     pub dets2d: Vec<Vec<Detection2D>>,
+    /// Other sites' tracks, in this tracker's world frame (docs/algorithm.md §12).
+    pub remote: Vec<RemoteTrack>,
 }
 
 /// A track as reported after a frame.
@@ -180,6 +188,10 @@ pub struct TrackerStats {
     pub image_tracks_born: u64,
     /// Image tracks a 3D detection continued.
     pub image_handovers: u64,
+    /// Tracks updated by a remote track alone (docs/algorithm.md §12).
+    pub remote_updates: u64,
+    /// Tracks started from a remote track (also counted in `tracks_born`).
+    pub remote_births: u64,
 }
 
 /// Where a tracker's time goes, summed over frames (see [`Tracker::set_profiling`]).
@@ -277,6 +289,8 @@ pub struct Tracker {
     /// `backfill`: earlier frames' reports of tracks confirmed since the last
     /// [`Tracker::take_backfill`].
     backfill: Vec<(u64, TrackReport)>,
+    /// Per remote site (by [`RemoteTrack::site`]), how its tracks compare with ours.
+    remote_trust: Vec<SiteTrust>,
 }
 
 impl Tracker {
@@ -298,7 +312,14 @@ impl Tracker {
             stats: TrackerStats::default(),
             profile: None,
             backfill: Vec::new(),
+            remote_trust: Vec::new(),
         }
+    }
+
+    /// How remote site `site` (a [`RemoteTrack::site`] index) compares with this tracker's
+    /// own sensors; `None` before its first track.
+    pub fn remote_trust(&self, site: usize) -> Option<&SiteTrust> {
+        self.remote_trust.get(site)
     }
 
     /// Measures where the time of [`Tracker::step`] goes (a clock read around each phase), from
@@ -394,6 +415,7 @@ impl Tracker {
             |s| {
                 s.image_handover(&frame, &mut matched);
                 s.second_stage(&frame, &mut matched);
+                s.remote_stage(&input.remote, &mut matched);
             },
         );
         self.timed(
@@ -581,6 +603,8 @@ impl Tracker {
             self.stats.image_handovers += 1;
         } else {
             t.kf.update(model, &frame.world3d[d]);
+            // A track another site started is ours once our sensors see it.
+            t.source = TrackSource::Lidar;
         }
         t.score = frame.dets3d[d].score;
         let tp = &self.cfg.tracker;
@@ -753,6 +777,94 @@ impl Tracker {
             }
         }
         best
+    }
+
+    /// The cooperative stage (docs/algorithm.md §12), after the two stages: per remote site, its
+    /// tracks (predicted over their latency, within `max_age_s`) are compared with the tracks
+    /// our sensors updated in this frame (the site's trust); a usable site's are then matched
+    /// to ours of their class by ground distance: a match with a track our sensors did not
+    /// update is a weak Kalman update, a remote track without a match starts a track when
+    /// `birth` is on.
+    fn remote_stage(&mut self, remote: &[RemoteTrack], matched: &mut Matched) {
+        let p = self.cfg.tracker.remote;
+        let mut sites: Vec<usize> = remote.iter().map(|r| r.site).collect();
+        sites.sort_unstable();
+        sites.dedup();
+        for site in sites {
+            let tracks: Vec<&RemoteTrack> = (remote.iter())
+                .filter(|r| r.site == site && r.age_s.abs() <= p.max_age_s)
+                .filter(|r| r.class.index() < self.params.len() && valid_box3d(&r.bbox))
+                .collect();
+            let boxes: Vec<Box3D> = tracks.iter().map(|r| r.predicted()).collect();
+            let key = |c: ClassId, b: &Box3D| (c, [b.center[0], b.center[1]]);
+            let ours: Vec<(ClassId, [f64; 2])> = (self.tracks.iter())
+                .map(|t| key(t.class, &t.kf.state_box()))
+                .collect();
+            let theirs: Vec<(ClassId, [f64; 2])> = tracks
+                .iter()
+                .zip(&boxes)
+                .map(|(r, b)| key(r.class, b))
+                .collect();
+            if self.remote_trust.len() <= site {
+                self.remote_trust.resize(site + 1, SiteTrust::default());
+            }
+            let updated: Vec<(ClassId, [f64; 2])> = (ours.iter().zip(&matched.tracks))
+                .filter_map(|(o, m)| m.then_some(*o))
+                .collect();
+            for d in nearest_within(&theirs, &updated, p.trust_radius_m)
+                .into_iter()
+                .flatten()
+            {
+                self.remote_trust[site].record(d > p.disagree_m, &p);
+            }
+            if !self.remote_trust[site].usable() {
+                continue;
+            }
+            let mut claimed = vec![false; tracks.len()];
+            for (i, k) in match_nearest(&theirs, &ours, p.gate_m) {
+                claimed[i] = true;
+                if !matched.tracks.get(k).copied().unwrap_or(true) {
+                    self.update_remote(k, tracks[i], &boxes[i]);
+                    matched.tracks[k] = true;
+                }
+            }
+            if p.birth {
+                for (i, r) in tracks.iter().enumerate().filter(|(i, _)| !claimed[*i]) {
+                    self.birth_remote(r, &boxes[i]);
+                    matched.tracks.push(true);
+                }
+            }
+        }
+    }
+
+    /// A track updated by a remote box alone: a Kalman update with the box's latency-grown
+    /// noise; it counts as an update (the track lives on), with update kind `remote`.
+    fn update_remote(&mut self, k: usize, r: &RemoteTrack, b: &Box3D) {
+        let noise = self.cfg.tracker.remote.noise(r.age_s);
+        let t = &mut self.tracks[k];
+        if !t.kf.update_with_noise(b, &noise) {
+            return;
+        }
+        t.time_since_update = 0;
+        t.hits += 1;
+        t.last_update = UpdateKind::Remote;
+        self.stats.remote_updates += 1;
+    }
+
+    /// A track started from a remote track: at its predicted box with its velocity, the
+    /// variances its latency gives (`source: remote`).
+    fn birth_remote(&mut self, r: &RemoteTrack, b: &Box3D) {
+        let model = &self.models[r.class.index()];
+        let noise = self.cfg.tracker.remote.noise(r.age_s);
+        let var = [
+            noise[0], noise[1], noise[2], noise[3], noise[4], noise[5], noise[6],
+        ];
+        let sigma_v = self.cfg.tracker.remote.sigma_m.max(0.5);
+        let kf = KalmanFilter::with_variances(model, b, &var)
+            .with_velocity([r.velocity[0], r.velocity[1]], sigma_v);
+        let t = self.new_track(r.class, kf, TrackSource::Remote, r.score, 0.5);
+        self.tracks.push(t);
+        self.stats.remote_births += 1;
     }
 
     /// State update from a 2D match (docs/algorithm.md §4): the track's 2D box in camera `c` is
@@ -1122,6 +1234,7 @@ mod tests {
             ego_pose: None,
             dets3d: d3,
             dets2d: vec![d2],
+            remote: Vec::new(),
         }
     }
 
@@ -1321,6 +1434,7 @@ mod tests {
                 ego_pose: None,
                 dets3d: vec![],
                 dets2d,
+                remote: Vec::new(),
             };
             for r in t.step(&input) {
                 ids.insert(r.id);

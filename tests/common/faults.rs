@@ -212,6 +212,7 @@ pub fn assert_run_matches(
             ego_pose: Some(pose),
             dets3d,
             dets2d: vec![dets2d],
+            remote: Vec::new(),
         };
         let want: Vec<TrackMsg> = tracker
             .step(&input)

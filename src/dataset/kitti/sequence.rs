@@ -121,6 +121,7 @@ pub fn load_sequence(src: &Sources, seq: &str, cfg: &TrackerConfig) -> Result<Se
                     })
                     .collect()
             })],
+            remote: Vec::new(),
         })
         .collect();
     if cfg.tracker.score_calibration.fits() {

@@ -239,6 +239,7 @@ fn frame_input(
                     .collect()
             })
             .collect(),
+        remote: Vec::new(),
     }
 }
 

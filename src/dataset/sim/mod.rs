@@ -123,6 +123,7 @@ impl SimFrame {
                         .collect()
                 })
                 .collect(),
+            remote: Vec::new(),
         }
     }
 

@@ -243,6 +243,7 @@ impl Stepper {
             ego_pose: Some(pose),
             dets3d,
             dets2d,
+            remote: Vec::new(),
         };
         let reports = self.tracker.step(&input);
         let ego_pose = if world {

@@ -1,0 +1,277 @@
+//! Cooperative tracking (docs/algorithm.md §12; issue 15): the tracks another site reports,
+//! brought into this tracker's world frame by the caller (the tracker node does it through the
+//! shared map frame), as a third source of evidence after the two association stages.
+//!
+//! Per remote site, in the order the sites are given: each remote track is predicted over its
+//! latency (constant velocity), then matched one-to-one to this tracker's tracks of its class by
+//! ground distance within a gate (greedy, nearest first). A match with a track that this frame's
+//! own sensors updated is not used; a match with a track that they did not update is a Kalman
+//! update with the remote box as a weak measurement (its noise grows with the latency); a
+//! remote track without a match starts a track (`source: remote`). Before that, every remote
+//! box is compared with the nearest track of its class that our sensors updated in this frame
+//! (within `trust_radius_m`): farther than `disagree_m` is a disagreement. A site is used once
+//! it has been compared half a window's times, and ignored while most of its recent
+//! comparisons disagree — a wrong pose or a clock off — until they agree again (it is still
+//! compared meanwhile).
+
+use crate::tracking::detection::ClassId;
+use crate::tracking::geometry::Box3D;
+use serde::{Deserialize, Serialize};
+use std::collections::VecDeque;
+
+/// One track of another site, in this tracker's world frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RemoteTrack {
+    /// The reporting site, as an index the caller keeps stable (trust is kept per index).
+    pub site: usize,
+    pub id: u64,
+    pub class: ClassId,
+    /// The box at the remote capture time, world frame.
+    pub bbox: Box3D,
+    /// m/s, world frame.
+    pub velocity: [f64; 3],
+    pub score: f64,
+    /// This frame's time minus the remote capture time, s: the latency it is predicted over.
+    pub age_s: f64,
+}
+
+impl RemoteTrack {
+    /// The box moved over its latency at its velocity.
+    pub fn predicted(&self) -> Box3D {
+        let mut b = self.bbox;
+        for (c, v) in b.center.iter_mut().zip(self.velocity) {
+            *c += v * self.age_s;
+        }
+        b
+    }
+}
+
+/// `[tracker.remote]`: how remote tracks are used.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RemoteParams {
+    /// Association gate: ground distance between the predicted remote box and a track, m.
+    pub gate_m: f64,
+    /// Position standard deviation of a remote box as a measurement, m, at no latency …
+    pub sigma_m: f64,
+    /// … growing by this much per second of latency.
+    pub sigma_per_s: f64,
+    /// Remote tracks older than this (s) are not used; nor those more than this in the future.
+    pub max_age_s: f64,
+    /// Whether a remote track without a local counterpart starts a track.
+    pub birth: bool,
+    /// A remote track farther than this (m) from the nearest track of its class that our own
+    /// sensors updated in this frame disagrees with it …
+    pub disagree_m: f64,
+    /// … when that track lies within this radius (m); farther, there is nothing to compare
+    /// with. A site whose pose is off by more than this is not detected.
+    pub trust_radius_m: f64,
+    /// Comparisons remembered per site.
+    pub trust_window: usize,
+    /// A site is used once it has half a window of comparisons, and ignored while more than
+    /// this share of its remembered comparisons disagree.
+    pub max_disagreement: f64,
+}
+
+impl Default for RemoteParams {
+    fn default() -> Self {
+        Self {
+            gate_m: 3.0,
+            sigma_m: 0.5,
+            sigma_per_s: 2.0,
+            max_age_s: 0.5,
+            birth: true,
+            disagree_m: 1.5,
+            trust_radius_m: 10.0,
+            trust_window: 20,
+            max_disagreement: 0.5,
+        }
+    }
+}
+
+impl RemoteParams {
+    /// The measurement noise (`x, y, z, θ, l, w, h` variances) of a remote box of latency
+    /// `age_s`: the position's grows with the latency, the yaw's and the size's are a box's.
+    pub fn noise(&self, age_s: f64) -> [f64; 7] {
+        let pos = (self.sigma_m + self.sigma_per_s * age_s.abs()).powi(2);
+        [pos, pos, pos, 0.1, 0.25, 0.25, 0.25]
+    }
+
+    /// Numbers finite and positive where they must be; `Err` names the setting.
+    pub fn check(&self) -> Result<(), (&'static str, String)> {
+        for (name, v) in [
+            ("gate_m", self.gate_m),
+            ("sigma_m", self.sigma_m),
+            ("max_age_s", self.max_age_s),
+            ("disagree_m", self.disagree_m),
+            ("trust_radius_m", self.trust_radius_m),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err((name, format!("must be positive and finite, is {v}")));
+            }
+        }
+        if !(self.sigma_per_s.is_finite() && self.sigma_per_s >= 0.0) {
+            return Err(("sigma_per_s", "must be finite and not negative".into()));
+        }
+        if self.trust_window == 0 {
+            return Err(("trust_window", "must be at least 1".into()));
+        }
+        if !(0.0..=1.0).contains(&self.max_disagreement) {
+            return Err(("max_disagreement", "must be in [0, 1]".into()));
+        }
+        Ok(())
+    }
+}
+
+/// How one remote site's tracks compare with this tracker's own sensors.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct SiteTrust {
+    /// The latest comparisons, `true` = disagreed.
+    recent: VecDeque<bool>,
+    /// Its tracks are not used: they disagree too often.
+    pub ignored: bool,
+    /// It has been compared often enough (half a window) to be used.
+    pub vetted: bool,
+    pub compared: u64,
+    pub disagreed: u64,
+    /// Times it came to be ignored.
+    pub times_ignored: u64,
+}
+
+impl SiteTrust {
+    /// Records one comparison and decides whether the site is ignored.
+    pub fn record(&mut self, disagreed: bool, p: &RemoteParams) {
+        self.compared += 1;
+        self.disagreed += u64::from(disagreed);
+        self.recent.push_back(disagreed);
+        while self.recent.len() > p.trust_window {
+            self.recent.pop_front();
+        }
+        let n = self.recent.len();
+        let bad = self.recent.iter().filter(|d| **d).count();
+        self.vetted |= 2 * n >= p.trust_window;
+        let ignored = self.vetted && bad as f64 > p.max_disagreement * n as f64;
+        self.times_ignored += u64::from(ignored && !self.ignored);
+        self.ignored = ignored;
+    }
+
+    /// Its tracks may update and start tracks: vetted and not ignored.
+    pub fn usable(&self) -> bool {
+        self.vetted && !self.ignored
+    }
+}
+
+/// For each remote box, the distance to the nearest of `ours` of its class within `radius`
+/// (`None`: none that near). `ours[k]` is `(class, centre x, y)`.
+pub fn nearest_within(
+    remote: &[(ClassId, [f64; 2])],
+    ours: &[(ClassId, [f64; 2])],
+    radius: f64,
+) -> Vec<Option<f64>> {
+    (remote.iter())
+        .map(|(rc, rp)| {
+            (ours.iter())
+                .filter(|(c, _)| c == rc)
+                .map(|(_, p)| (rp[0] - p[0]).hypot(rp[1] - p[1]))
+                .filter(|d| *d <= radius)
+                .min_by(f64::total_cmp)
+        })
+        .collect()
+}
+
+/// Greedy one-to-one matching of remote boxes to tracks by ground distance within `gate`,
+/// nearest first (ties: lower remote, then lower track index): `(remote, track)` pairs.
+/// `tracks[k]` is `(class, centre x, y)`.
+pub fn match_nearest(
+    remote: &[(ClassId, [f64; 2])],
+    tracks: &[(ClassId, [f64; 2])],
+    gate: f64,
+) -> Vec<(usize, usize)> {
+    let mut pairs: Vec<(f64, usize, usize)> = Vec::new();
+    for (i, (rc, rp)) in remote.iter().enumerate() {
+        for (k, (tc, tp)) in tracks.iter().enumerate() {
+            let d = (rp[0] - tp[0]).hypot(rp[1] - tp[1]);
+            if rc == tc && d <= gate {
+                pairs.push((d, i, k));
+            }
+        }
+    }
+    pairs.sort_by(|a, b| a.0.total_cmp(&b.0).then((a.1, a.2).cmp(&(b.1, b.2))));
+    let (mut used_r, mut used_t) = (vec![false; remote.len()], vec![false; tracks.len()]);
+    let mut out = Vec::new();
+    for (_, i, k) in pairs {
+        if !used_r[i] && !used_t[k] {
+            used_r[i] = true;
+            used_t[k] = true;
+            out.push((i, k));
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_remote_box_is_predicted_over_its_latency() {
+        let r = RemoteTrack {
+            site: 0,
+            id: 7,
+            class: ClassId::from_index(0),
+            bbox: Box3D::new([10.0, 0.0, 0.0], [4.0, 1.8, 1.5], 0.0),
+            velocity: [10.0, -2.0, 0.0],
+            score: 1.0,
+            age_s: 0.3,
+        };
+        let p = r.predicted();
+        assert!((p.center[0] - 13.0).abs() < 1e-12 && (p.center[1] + 0.6).abs() < 1e-12);
+        let n = RemoteParams::default().noise(0.3);
+        assert!((n[0] - (0.5f64 + 0.6).powi(2)).abs() < 1e-12);
+    }
+
+    #[test]
+    fn nearest_first_one_to_one_within_the_gate_and_the_class() {
+        let (car, ped) = (ClassId::from_index(0), ClassId::from_index(1));
+        let remote = [(car, [0.0, 0.0]), (car, [1.0, 0.0]), (ped, [5.0, 0.0])];
+        let tracks = [(car, [0.9, 0.0]), (car, [-0.5, 0.0]), (car, [5.0, 0.0])];
+        let m = match_nearest(&remote, &tracks, 2.0);
+        // remote 1 takes track 0 (0.1 m), remote 0 takes track 1 (0.5 m); the pedestrian does
+        // not take the car at 0 m.
+        assert_eq!(m, vec![(1, 0), (0, 1)]);
+    }
+
+    #[test]
+    fn a_site_that_keeps_disagreeing_is_ignored_until_it_agrees_again() {
+        let p = RemoteParams {
+            trust_window: 10,
+            ..RemoteParams::default()
+        };
+        let mut t = SiteTrust::default();
+        for _ in 0..4 {
+            t.record(true, &p);
+        }
+        assert!(
+            !t.ignored && !t.usable(),
+            "fewer than half a window of comparisons"
+        );
+        t.record(true, &p);
+        assert!(t.ignored && !t.usable());
+        for _ in 0..4 {
+            t.record(false, &p);
+        }
+        assert!(t.ignored, "5 of 9 disagree");
+        t.record(false, &p);
+        assert!(
+            !t.ignored && t.usable(),
+            "5 of 10 disagree: not more than half"
+        );
+        assert_eq!((t.compared, t.disagreed, t.times_ignored), (10, 5, 1));
+        assert!(RemoteParams::default().check().is_ok());
+        let bad = RemoteParams {
+            gate_m: f64::NAN,
+            ..RemoteParams::default()
+        };
+        assert_eq!(bad.check().map_err(|e| e.0), Err("gate_m"));
+    }
+}
