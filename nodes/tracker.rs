@@ -28,6 +28,10 @@ struct Args {
     /// Stop after this many seconds (default: run until interrupted).
     #[arg(long)]
     run_for_s: Option<f64>,
+    /// Take other sites' track frames on this key expression (e.g. 'eagermot/*/tracks';
+    /// overrides [remote] tracks; needs [frames.map]; docs/wire.md §3.8).
+    #[arg(long)]
+    remote_tracks: Option<String>,
 }
 
 #[tokio::main(flavor = "multi_thread", worker_threads = 2)]
@@ -43,6 +47,11 @@ async fn main() -> anyhow::Result<()> {
     }
     if a.first_track_id.is_some() {
         cfg.service.first_track_id = a.first_track_id;
+    }
+    if a.remote_tracks.is_some() {
+        cfg.remote.tracks = a.remote_tracks;
+        cfg.validate()
+            .map_err(|e| anyhow::anyhow!("--remote-tracks: {e}"))?;
     }
     if a.zenoh.lowlatency()? {
         tracing::warn!(

@@ -115,6 +115,25 @@ fn the_frames_section_loads_and_is_checked() {
         (t[0] - 109.7).abs() < 1.0 && (t[1] - 166.8).abs() < 1.0,
         "{t:?}"
     );
+    // [remote] tracks needs [frames.map].
+    let remote = dir.join("remote.toml");
+    let with_remote = shipped.replace("# tracks = \"eagermot", "tracks = \"eagermot");
+    std::fs::write(&remote, &with_remote).unwrap();
+    let e = eagermot::net::service::ServiceConfig::from_file(&remote)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("remote.toml") && e.contains("[frames.map]"),
+        "{e}"
+    );
+    let both = dir.join("both.toml");
+    std::fs::write(
+        &both,
+        with_map.replace("# tracks = \"eagermot", "tracks = \"eagermot"),
+    )
+    .unwrap();
+    let b = eagermot::net::service::ServiceConfig::from_file(&both).unwrap();
+    assert_eq!(b.remote.tracks.as_deref(), Some("eagermot/*/tracks"));
     let bad = dir.join("bad-map.toml");
     std::fs::write(
         &bad,

@@ -328,3 +328,169 @@ fn each_remote_setting_takes_effect() {
     assert_eq!(wide.remote_births, 0, "{wide:?}");
     assert!(wide.remote_updates >= 15, "{wide:?}");
 }
+
+/// Over Zenoh: a roadside unit's tracker and a vehicle's, each with its own world frame placed
+/// in one shared map (`[frames.map]`), the vehicle's taking the unit's track frames
+/// (`[remote] tracks`). The vehicle's LiDAR sees objects 0 and 1; the unit's sees 0, 1 and 2.
+/// The vehicle reports object 2 (`source: remote`) where it is in the vehicle's world, without
+/// duplicating 0 and 1, its status shows the unit used; when the unit goes silent the vehicle
+/// steps on, on its own, and object 2 fades out.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_vehicle_tracks_what_the_roadside_unit_sees_over_zenoh() {
+    use eagermot::net::args::{ZenohArgs, free_loopback_port};
+    use eagermot::net::monitor::{FrameCollector, query_status};
+    use eagermot::net::publish::LidarPublisher;
+    use eagermot::net::service::frames::MapConfig;
+    use eagermot::net::service::{ServiceConfig, TrackerService};
+    use eagermot::net::wire::{Box3DMsg, Pose};
+    use nalgebra::Vector4;
+    use std::time::Duration;
+
+    let map = |world_origin: [f64; 3], yaw_deg: f64| MapConfig {
+        name: "map".into(),
+        origin: [49.0, 8.4, 110.0],
+        world_origin,
+        world_rpy_deg: [0.0, 0.0, yaw_deg],
+    };
+    // The unit's world: 33 m north of the map's origin, turned 90°; the vehicle's: at the origin.
+    let (rsu_map, car_map) = (
+        map([49.0003, 8.4, 110.0], 90.0),
+        map([49.0, 8.4, 110.0], 0.0),
+    );
+    let in_world = |m: &MapConfig, p: [f64; 3]| {
+        let w =
+            m.map_from_world().try_inverse().expect("rigid") * Vector4::new(p[0], p[1], p[2], 1.0);
+        [w.x, w.y, w.z]
+    };
+    let port = free_loopback_port().expect("a port");
+    let ep = format!("tcp/127.0.0.1:{port}");
+    let args = |site: &str, listen: bool| {
+        if listen {
+            ZenohArgs::loopback(site, vec![ep.clone()], vec![])
+        } else {
+            ZenohArgs::loopback(site, vec![], vec![ep.clone()])
+        }
+    };
+    let (rsu_args, car_args) = (args("rsu", true), args("car", false));
+    let mut rsu_cfg = ServiceConfig::kitti();
+    rsu_cfg.service.first_track_id = Some(1);
+    rsu_cfg.frames.map = Some(rsu_map.clone());
+    let mut car_cfg = ServiceConfig::kitti();
+    car_cfg.service.first_track_id = Some(1_000_000);
+    car_cfg.frames.map = Some(car_map.clone());
+    car_cfg.remote.tracks = Some("eagermot/*/tracks".into());
+    car_cfg.validate().expect("a valid configuration");
+    let rsu_session = rsu_args.open().await.expect("rsu session");
+    let rsu = TrackerService::start(rsu_session.clone(), rsu_args.keys(), rsu_cfg)
+        .await
+        .expect("rsu");
+    let car_session = car_args.open().await.expect("car session");
+    let car = TrackerService::start(car_session.clone(), car_args.keys(), car_cfg)
+        .await
+        .expect("car");
+    let monitor = args("car", false).open().await.expect("monitor");
+    let frames = FrameCollector::start(&monitor, &car_args.keys())
+        .await
+        .expect("collector");
+    let rsu_lidar_session = args("rsu", false).open().await.expect("session");
+    let car_lidar_session = args("car", false).open().await.expect("session");
+    let mut rsu_lidar = LidarPublisher::new(&rsu_lidar_session, &rsu_args.keys(), "velodyne")
+        .await
+        .unwrap();
+    let mut car_lidar = LidarPublisher::new(&car_lidar_session, &car_args.keys(), "velodyne")
+        .await
+        .unwrap();
+    tokio::time::sleep(Duration::from_millis(300)).await;
+
+    let boxes = |m: &MapConfig, objects: &[usize], t: f64| -> Vec<Box3DMsg> {
+        let yaw = -m.world_rpy_deg[2].to_radians();
+        (objects.iter())
+            .map(|&k| Box3DMsg {
+                class: "car".into(),
+                score: 5.0,
+                center: in_world(m, centre(k, t)),
+                size: [4.2, 1.8, 1.5],
+                yaw,
+                velocity: None,
+            })
+            .collect()
+    };
+    let t0 = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .expect("after 1970")
+        .as_nanos() as u64;
+    let (steps, silent_from) = (60, 35);
+    for k in 0..steps {
+        let t = k as f64 * DT;
+        let capture = t0 + k as u64 * 100_000_000;
+        if k < silent_from {
+            rsu_lidar
+                .publish(capture, Pose::IDENTITY, boxes(&rsu_map, &[0, 1, 2], t))
+                .await
+                .unwrap();
+        }
+        tokio::time::sleep(Duration::from_millis(20)).await;
+        car_lidar
+            .publish(capture, Pose::IDENTITY, boxes(&car_map, &[0, 1], t))
+            .await
+            .unwrap();
+        tokio::time::sleep(Duration::from_millis(30)).await;
+        if k == silent_from - 1 {
+            let status = query_status(&monitor, &car_args.keys(), Duration::from_secs(2))
+                .await
+                .unwrap();
+            let remote = &status[0].remote;
+            assert!(
+                remote.get("rsu").is_some_and(|r| r.used && r.frames >= 20),
+                "{remote:?}"
+            );
+            assert!(!remote.contains_key("car"), "its own frames are not remote");
+        }
+    }
+    tokio::time::sleep(Duration::from_millis(300)).await;
+    let got = frames.frames();
+    assert_eq!(got.len(), steps, "the vehicle stepped every sweep");
+    let at = |step: usize| {
+        got.iter()
+            .find(|f| f.step == step as u64)
+            .expect("the step")
+    };
+    // While the unit speaks: object 2 in the vehicle's world, from the unit; 0 and 1 ours.
+    for step in 15..silent_from {
+        let f = at(step);
+        let c = in_world(&car_map, centre(2, step as f64 * DT));
+        let remote: Vec<_> = f
+            .tracks
+            .iter()
+            .filter(|t| t.source == Some(TrackSource::Remote))
+            .collect();
+        assert_eq!(remote.len(), 1, "step {step}: {:?}", f.tracks);
+        let d = (remote[0].center[0] - c[0]).hypot(remote[0].center[1] - c[1]);
+        assert!(d < 0.5, "step {step}: object 2 {d:.2} m off");
+        assert_eq!(
+            f.tracks.iter().filter(|t| t.source.is_none()).count(),
+            2,
+            "step {step}"
+        );
+        assert!(f.map.is_some());
+    }
+    // Silent: on its own, object 2 gone within the track's max_age.
+    let last = at(steps - 1);
+    assert!(
+        last.tracks.iter().all(|t| t.source.is_none()),
+        "{:?}",
+        last.tracks
+    );
+    assert_eq!(last.tracks.len(), 2);
+    car.stop().await.unwrap();
+    rsu.stop().await.unwrap();
+    for s in [
+        &monitor,
+        &car_session,
+        &rsu_session,
+        &rsu_lidar_session,
+        &car_lidar_session,
+    ] {
+        let _ = s.close().await;
+    }
+}

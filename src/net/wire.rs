@@ -378,6 +378,24 @@ pub struct Status {
     /// Every rejected or dropped input, by kind (decode errors, sync drops, unknown classes).
     pub rejected: BTreeMap<String, u64>,
     pub latency: LatencyStatus,
+    /// Per remote site whose track frames this tracker takes (`[remote] tracks`; §3.8).
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub remote: BTreeMap<String, RemoteSiteStatus>,
+}
+
+/// How a tracker uses one remote site's track frames (docs/algorithm.md §12).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RemoteSiteStatus {
+    /// Frames taken (in the same map frame).
+    pub frames: u64,
+    /// Its tracks update and start tracks: compared often enough and not ignored.
+    pub used: bool,
+    /// Its tracks disagree with ours too often: not used.
+    pub ignored: bool,
+    /// Its tracks compared with ours, and how many of those disagreed.
+    pub compared: u64,
+    pub disagreed: u64,
 }
 
 /// The recorder's status: answered on `<prefix>/@recorder/<name>/status` (docs/wire.md §8).

@@ -181,6 +181,17 @@ class LatencyStatus:
 
 
 @dataclass
+class RemoteSiteStatus:
+    """How the tracker uses one remote site's track frames (§3.8)."""
+
+    frames: int
+    used: bool
+    ignored: bool
+    compared: int
+    disagreed: int
+
+
+@dataclass
 class Status:
     """The tracker's status, the reply on ``<prefix>/<site>/status`` (§5)."""
 
@@ -196,6 +207,7 @@ class Status:
     latency: LatencyStatus
     lidar_gone: int = 0
     lidar_missed: int = 0
+    remote: Dict[str, RemoteSiteStatus] = field(default_factory=dict)
     version: int = SCHEMA_VERSION
 
 
@@ -304,7 +316,7 @@ def _to_value(v: Any, tp: Any = None) -> Any:
         out = {}
         for f in dataclasses.fields(v):
             x = getattr(v, f.name)
-            if x is None or (f.name == "late" and not x):
+            if x is None or (f.name in ("late", "remote") and not x):
                 continue
             out[_WIRE_NAME.get(f.name, f.name)] = _to_value(x, hints[f.name])
         return out

@@ -18,7 +18,7 @@ use crate::net::convert::{box2d_msg, box3d_msg, calib_from_camera, track_msg};
 use crate::net::query::TrackQuery;
 use crate::net::wire::{
     self, Boxes2DBatch, Boxes3DBatch, CameraStatus, LatencyStatus, Limits, MapFrame, Message, Pose,
-    SCHEMA_VERSION, Status, TrackFrame, TrackHistory,
+    RemoteSiteStatus, SCHEMA_VERSION, Status, TrackFrame, TrackHistory,
 };
 use crate::tracking::config::TrackerConfig;
 use crate::tracking::rig::Rig;
@@ -189,6 +189,17 @@ fn status_seed() -> Status {
             p99_ms: 0.9,
             max_ms: 1.4,
         },
+        remote: [(
+            "rsu-1".to_string(),
+            RemoteSiteStatus {
+                frames: 100,
+                used: true,
+                ignored: false,
+                compared: 80,
+                disagreed: 3,
+            },
+        )]
+        .into(),
     }
 }
 

@@ -2,6 +2,7 @@
 //! `[service]` and `[frames]`.
 
 use super::frames::FramesConfig;
+use super::remote::RemoteConfig;
 use crate::error::{Error, Result};
 use crate::net::sync::SyncConfig;
 use crate::net::wire::Limits;
@@ -70,6 +71,8 @@ struct NodeFile {
     service: ServiceParams,
     #[serde(default)]
     frames: FramesConfig,
+    #[serde(default)]
+    remote: RemoteConfig,
 }
 
 /// Everything the tracker node needs.
@@ -79,6 +82,7 @@ pub struct ServiceConfig {
     pub sync: SyncConfig,
     pub service: ServiceParams,
     pub frames: FramesConfig,
+    pub remote: RemoteConfig,
 }
 
 impl ServiceConfig {
@@ -89,7 +93,18 @@ impl ServiceConfig {
             sync: SyncConfig::default(),
             service: ServiceParams::default(),
             frames: FramesConfig::default(),
+            remote: RemoteConfig::default(),
         }
+    }
+
+    /// The settings that depend on each other: `[remote] tracks` needs `[frames.map]` (remote
+    /// tracks come into this site's world through the shared map frame).
+    pub fn validate(&self) -> std::result::Result<(), String> {
+        self.frames.validate()?;
+        if self.remote.tracks.is_some() && self.frames.map.is_none() {
+            return Err("[remote] tracks needs [frames.map] (docs/wire.md §3.8)".into());
+        }
+        Ok(())
     }
 
     /// Reads a node configuration (`config/tracker.toml`): `params = "kitti.toml"`, `[sync]`,
@@ -98,7 +113,6 @@ impl ServiceConfig {
         let text = crate::error::read_to_string(path)?;
         let f: NodeFile =
             toml::from_str(&text).map_err(|e| Error::Config(format!("{}: {e}", path.display())))?;
-        (f.frames.validate()).map_err(|e| Error::Config(format!("{}: {e}", path.display())))?;
         let tracker = match &f.params {
             Some(p) => {
                 let base = path.parent().unwrap_or(Path::new("."));
@@ -106,12 +120,21 @@ impl ServiceConfig {
             }
             None => TrackerConfig::kitti(),
         };
-        Ok(Self {
+        Self {
             tracker,
             sync: f.sync,
             service: f.service,
             frames: f.frames,
-        })
+            remote: f.remote,
+        }
+        .checked(path)
+    }
+
+    /// Itself when [`ServiceConfig::validate`] passes; else an error naming `path`.
+    fn checked(self, path: &Path) -> Result<Self> {
+        (self.validate())
+            .map(|()| self)
+            .map_err(|e| Error::Config(format!("{}: {e}", path.display())))
     }
 
     /// The decoder's limits of the `[service]` settings.

@@ -7,7 +7,7 @@ use crate::error::{Error, Result};
 use crate::net::convert::{camera_from_calib, detection2d, detection3d};
 use crate::net::keys::Keys;
 use crate::net::sync::{DropReason, Stamped};
-use crate::net::wire::{self, Boxes2DBatch, Boxes3DBatch, CameraCalib};
+use crate::net::wire::{self, Boxes2DBatch, Boxes3DBatch, CameraCalib, TrackFrame};
 use crate::tracking::detection::ClassId;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -27,6 +27,8 @@ pub enum Input {
         bytes: Vec<u8>,
         arrival: Instant,
     },
+    /// Another site's track frame (`[remote] tracks`).
+    Remote { key: String, bytes: Vec<u8> },
     /// A message over the size limit, not copied.
     Oversize { len: usize },
 }
@@ -52,23 +54,27 @@ pub struct Inputs {
 }
 
 impl Inputs {
-    /// Subscribes to the site's `lidar/*/boxes3d`, `camera/*/boxes2d` and the cameras' and
-    /// LiDARs' liveliness tokens. Batches go through a queue of `queue` messages (fuller:
-    /// dropped and counted); messages over `max_bytes` are not copied.
+    /// Subscribes to the site's `lidar/*/boxes3d`, `camera/*/boxes2d`, the cameras' and
+    /// LiDARs' liveliness tokens and, with `remote`, other sites' track frames on that key
+    /// expression. Batches go through a queue of `queue` messages (fuller: dropped and
+    /// counted); messages over `max_bytes` are not copied.
     pub async fn declare(
         session: &zenoh::Session,
         keys: &Keys,
         queue: usize,
         max_bytes: usize,
+        remote: Option<&str>,
     ) -> Result<Inputs> {
         let (tx, data) = mpsc::channel::<Input>(queue.max(MIN_QUEUE));
         let overflow = Arc::new(AtomicU64::new(0));
         let mut subscribers = Vec::new();
-        for (camera, key) in [
-            (false, keys.lidar_boxes("*")),
-            (true, keys.camera_boxes("*")),
-        ] {
-            let callback = batch_callback(tx.clone(), overflow.clone(), camera, max_bytes);
+        let mut feeds = vec![
+            (Feed::Lidar, keys.lidar_boxes("*")),
+            (Feed::Camera, keys.camera_boxes("*")),
+        ];
+        feeds.extend(remote.map(|k| (Feed::Remote, k.to_string())));
+        for (feed, key) in feeds {
+            let callback = batch_callback(tx.clone(), overflow.clone(), feed, max_bytes);
             let sub = session
                 .declare_subscriber(key)
                 .callback(callback)
@@ -107,12 +113,20 @@ impl Inputs {
     }
 }
 
+/// What a data subscription carries.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Feed {
+    Lidar,
+    Camera,
+    Remote,
+}
+
 /// The callback of a batch subscription: the sample into the data queue, or counted when the
 /// queue is full.
 fn batch_callback(
     tx: mpsc::Sender<Input>,
     overflow: Arc<AtomicU64>,
-    camera: bool,
+    feed: Feed,
     max_bytes: usize,
 ) -> impl Fn(zenoh::sample::Sample) + Send + Sync + 'static {
     move |sample: zenoh::sample::Sample| {
@@ -123,18 +137,18 @@ fn batch_callback(
             let key = sample.key_expr().as_str().to_string();
             let bytes = sample.payload().to_bytes().into_owned();
             let arrival = Instant::now();
-            if camera {
-                Input::Camera {
+            match feed {
+                Feed::Camera => Input::Camera {
                     key,
                     bytes,
                     arrival,
-                }
-            } else {
-                Input::Lidar {
+                },
+                Feed::Lidar => Input::Lidar {
                     key,
                     bytes,
                     arrival,
-                }
+                },
+                Feed::Remote => Input::Remote { key, bytes },
             }
         };
         if tx.try_send(input).is_err() {
@@ -187,6 +201,10 @@ impl State {
                 bytes,
                 arrival,
             } => self.on_camera(&key, &bytes, arrival),
+            Input::Remote { key, bytes } => {
+                self.on_remote(&key, &bytes);
+                None
+            }
             Input::Oversize { len } => {
                 self.rejections.reject("too_large", &format!("{len} bytes"));
                 None
@@ -312,6 +330,26 @@ impl State {
             self.rejections.sync_drop(key, d);
         }
         None
+    }
+
+    /// Another site's track frame: decoded strictly, this site's own skipped, its tracks into
+    /// our world through the shared map frame (docs/algorithm.md §12); refusals counted.
+    fn on_remote(&mut self, key: &str, bytes: &[u8]) {
+        let f: TrackFrame = match wire::decode(bytes, &self.limits) {
+            Ok(f) => f,
+            Err(e) => return self.rejections.decode_error(key, &e),
+        };
+        if f.site == self.keys.site {
+            return;
+        }
+        let Some(ours) = self.frames.map_frame() else {
+            return;
+        };
+        let cfg = self.stepper.tracker.config();
+        let taken = self.remote.take(&f, &ours, |c| cfg.class_id(c));
+        if let Err(r) = taken {
+            self.rejections.reject(r.kind(), key);
+        }
     }
 
     /// A camera's calibration: a new camera joins the tracker's rig and the synchroniser (at

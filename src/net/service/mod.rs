@@ -12,6 +12,7 @@ mod config;
 pub mod frames;
 mod inputs;
 mod queries;
+pub mod remote;
 mod state;
 
 pub use config::{ServiceConfig, ServiceParams};
@@ -84,7 +85,8 @@ async fn run(
     stop: tokio::sync::watch::Receiver<bool>,
 ) -> Result<()> {
     let max_bytes = cfg.limits().max_bytes;
-    let inputs = Inputs::declare(&session, &keys, cfg.service.queue, max_bytes).await?;
+    let remote = cfg.remote.tracks.as_deref();
+    let inputs = Inputs::declare(&session, &keys, cfg.service.queue, max_bytes, remote).await?;
     // Drop, never Block: a subscriber that stops reading (a stuck monitor) must not stall the
     // tracker. With Block a put waits while that subscriber's link queue is full (up to
     // Zenoh's `wait_before_close`, 5 s, then the link is closed); with Drop it waits at most

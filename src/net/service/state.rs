@@ -4,6 +4,7 @@
 use super::config::ServiceConfig;
 use super::frames::FramesConfig;
 use super::limits::{CALIB_RETRY, MAX_LATENCIES, MAX_SENSOR_NAMES};
+use super::remote::RemoteSites;
 pub use crate::net::clock::wall_ns;
 use crate::net::convert::track_msg;
 use crate::net::keys::Keys;
@@ -15,6 +16,7 @@ use crate::net::wire::{
     Status, TrackFrame,
 };
 use crate::tracking::detection::{Detection2D, Detection3D};
+use crate::tracking::remote::RemoteTrack;
 use crate::tracking::tracker::{FrameInput, Tracker};
 use nalgebra::Matrix4;
 use std::collections::{BTreeMap, HashMap, HashSet, VecDeque};
@@ -54,6 +56,7 @@ impl Shared {
                 cameras: Vec::new(),
                 rejected: BTreeMap::new(),
                 latency: LatencyStatus::default(),
+                remote: BTreeMap::new(),
             },
         }
     }
@@ -215,6 +218,7 @@ impl Stepper {
     pub fn step(
         &mut self,
         f: SyncedFrame<LidarFrame, Vec<Detection2D>>,
+        remote: Vec<RemoteTrack>,
         cameras: &[String],
         site: &str,
     ) -> TrackFrame {
@@ -243,7 +247,7 @@ impl Stepper {
             ego_pose: Some(pose),
             dets3d,
             dets2d,
-            remote: Vec::new(),
+            remote,
         };
         let reports = self.tracker.step(&input);
         let ego_pose = if world {
@@ -310,6 +314,8 @@ pub struct State {
     pub stepper: Stepper,
     /// The site's frames (`[frames]`): what a LiDAR batch's frames must be.
     pub frames: FramesConfig,
+    /// Other sites' latest track frames (`[remote] tracks`).
+    pub remote: RemoteSites,
     started: Instant,
 }
 
@@ -335,13 +341,16 @@ impl State {
                 map: cfg.frames.map_frame(),
             },
             frames: cfg.frames.clone(),
+            remote: RemoteSites::default(),
             started: Instant::now(),
         }
     }
 
     /// Steps the tracker on a synchronised frame.
     pub fn step(&mut self, f: SyncedFrame<LidarFrame, Vec<Detection2D>>) -> TrackFrame {
-        self.stepper.step(f, &self.cameras.names, &self.keys.site)
+        let remote = self.remote.tracks_at(f.capture_ns);
+        self.stepper
+            .step(f, remote, &self.cameras.names, &self.keys.site)
     }
 
     /// The status as the `status` queryable answers it.
@@ -379,6 +388,7 @@ impl State {
             cameras,
             rejected: self.rejections.by_kind(&self.sync.drops),
             latency: self.latencies.status(),
+            remote: (self.remote).status(|i| self.stepper.tracker.remote_trust(i).cloned()),
         }
     }
 }
