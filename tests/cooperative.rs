@@ -48,6 +48,18 @@ fn remote(
         .collect()
 }
 
+/// Our LiDAR's boxes of objects `objects` at time `t`.
+fn dets(car: ClassId, objects: &[usize], t: f64) -> Vec<Detection3D> {
+    (objects.iter())
+        .map(|&k| Detection3D {
+            bbox: car_box(centre(k, t)),
+            class: car,
+            score: 5.0,
+            velocity: None,
+        })
+        .collect()
+}
+
 struct Run {
     tracker: Tracker,
     car: ClassId,
@@ -70,18 +82,10 @@ impl Run {
         remote: Vec<RemoteTrack>,
     ) -> Vec<eagermot::tracking::tracker::TrackReport> {
         let t = f as f64 * DT;
-        let dets3d = (0..2)
-            .map(|k| Detection3D {
-                bbox: car_box(centre(k, t)),
-                class: self.car,
-                score: 5.0,
-                velocity: None,
-            })
-            .collect();
         self.tracker.step(&FrameInput {
             time: t,
             ego_pose: None,
-            dets3d,
+            dets3d: dets(self.car, &[0, 1], t),
             dets2d: Vec::new(),
             remote,
         })
@@ -154,19 +158,10 @@ fn remote_updates_keep_a_track_we_lose_sight_of() {
     for f in 0..40 {
         let t = f as f64 * DT;
         let seen: &[usize] = if f < 10 { &[0, 1] } else { &[1] };
-        let dets3d = seen
-            .iter()
-            .map(|&k| Detection3D {
-                bbox: car_box(centre(k, t)),
-                class: car,
-                score: 5.0,
-                velocity: None,
-            })
-            .collect();
         let out = tracker.step(&FrameInput {
             time: t,
             ego_pose: None,
-            dets3d,
+            dets3d: dets(car, seen, t),
             dets2d: Vec::new(),
             remote: remote(0, car, &[0, 1], t, 0.05, 0.0),
         });
@@ -303,20 +298,12 @@ fn each_remote_setting_takes_effect() {
         for f in 0..30 {
             let t = f as f64 * DT;
             let seen: &[usize] = if f < 10 { &[0, 1, 2] } else { &[0, 1] };
-            let dets3d = (seen.iter())
-                .map(|&k| Detection3D {
-                    bbox: car_box(centre(k, t)),
-                    class: car,
-                    score: 5.0,
-                    velocity: None,
-                })
-                .collect();
             let mut rem = remote(0, car, &[0, 1, 2], t, 0.0, 0.0);
             rem[2].bbox.center[1] += 4.0;
             tracker.step(&FrameInput {
                 time: t,
                 ego_pose: None,
-                dets3d,
+                dets3d: dets(car, seen, t),
                 dets2d: Vec::new(),
                 remote: rem,
             });

@@ -707,6 +707,30 @@ impl<'de> Deserialize<'de> for VersionProbe {
     }
 }
 
+/// A car track just born at (1, 2, 0.5) moving +x at 1 m/s, id 3 (unit tests of the messages
+/// that carry tracks).
+#[cfg(test)]
+pub(crate) fn test_track() -> TrackMsg {
+    TrackMsg {
+        id: 3,
+        class: "car".into(),
+        score: 0.9,
+        confirmed: false,
+        center: [1.0, 2.0, 0.5],
+        size: [4.0, 1.8, 1.5],
+        yaw: 0.2,
+        velocity: [1.0, 0.0, 0.0],
+        hits: 1,
+        age: 1,
+        time_since_update: 0,
+        time_since_2d_update: 10,
+        update: UpdateMsg::Born,
+        camera: None,
+        bbox2d: None,
+        source: None,
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -840,24 +864,7 @@ mod tests {
 
     #[test]
     fn late_tracks_round_trip_and_are_checked() {
-        let track = TrackMsg {
-            id: 3,
-            class: "car".into(),
-            score: 0.9,
-            confirmed: false,
-            center: [1.0, 2.0, 0.5],
-            size: [4.0, 1.8, 1.5],
-            yaw: 0.2,
-            velocity: [1.0, 0.0, 0.0],
-            hits: 1,
-            age: 1,
-            time_since_update: 0,
-            time_since_2d_update: 10,
-            update: UpdateMsg::Born,
-            camera: None,
-            bbox2d: None,
-            source: None,
-        };
+        let track = test_track();
         let frame = TrackFrame {
             version: SCHEMA_VERSION,
             site: "s".into(),

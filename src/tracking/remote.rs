@@ -14,6 +14,7 @@
 //! comparisons disagree — a wrong pose or a clock off — until they agree again (it is still
 //! compared meanwhile).
 
+use crate::tracking::association::{Affinity, greedy};
 use crate::tracking::detection::ClassId;
 use crate::tracking::geometry::Box3D;
 use serde::{Deserialize, Serialize};
@@ -187,26 +188,13 @@ pub fn match_nearest(
     tracks: &[(ClassId, [f64; 2])],
     gate: f64,
 ) -> Vec<(usize, usize)> {
-    let mut pairs: Vec<(f64, usize, usize)> = Vec::new();
-    for (i, (rc, rp)) in remote.iter().enumerate() {
-        for (k, (tc, tp)) in tracks.iter().enumerate() {
-            let d = (rp[0] - tp[0]).hypot(rp[1] - tp[1]);
-            if rc == tc && d <= gate {
-                pairs.push((d, i, k));
-            }
-        }
-    }
-    pairs.sort_by(|a, b| a.0.total_cmp(&b.0).then((a.1, a.2).cmp(&(b.1, b.2))));
-    let (mut used_r, mut used_t) = (vec![false; remote.len()], vec![false; tracks.len()]);
-    let mut out = Vec::new();
-    for (_, i, k) in pairs {
-        if !used_r[i] && !used_t[k] {
-            used_r[i] = true;
-            used_t[k] = true;
-            out.push((i, k));
-        }
-    }
-    out
+    // The greedy matching of the association stages, on negated distances.
+    let a = Affinity::build(remote.len(), tracks.len(), |i, k| {
+        let ((rc, rp), (tc, tp)) = (remote[i], tracks[k]);
+        let d = (rp[0] - tp[0]).hypot(rp[1] - tp[1]);
+        (rc == tc && d <= gate).then_some(-d)
+    });
+    greedy(&a)
 }
 
 #[cfg(test)]

@@ -157,7 +157,7 @@ fn world_from_world(ours: &MapFrame, theirs: &MapFrame) -> Matrix4<f64> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::net::wire::{Pose, SCHEMA_VERSION, TrackMsg, UpdateMsg};
+    use crate::net::wire::{Pose, SCHEMA_VERSION, TrackMsg, test_track};
 
     fn map(translation: [f64; 3], yaw: f64) -> MapFrame {
         let h = yaw / 2.0;
@@ -183,21 +183,13 @@ mod tests {
             ego_pose: Pose::IDENTITY,
             tracks: vec![TrackMsg {
                 id: 5,
-                class: "car".into(),
                 score: 2.0,
                 confirmed,
                 center,
                 size: [4.0, 1.8, 1.5],
                 yaw: 0.0,
                 velocity: [3.0, 0.0, 0.0],
-                hits: 5,
-                age: 5,
-                time_since_update: 0,
-                time_since_2d_update: 0,
-                update: UpdateMsg::ThreeD,
-                camera: None,
-                bbox2d: None,
-                source: None,
+                ..test_track()
             }],
             late: vec![],
             map,
