@@ -481,3 +481,59 @@ async fn a_vehicle_tracks_what_the_roadside_unit_sees_over_zenoh() {
         let _ = s.close().await;
     }
 }
+
+/// The simulator's `cooperative-intersection` (a vehicle and a roadside unit in one world,
+/// each with its own sensors): with the unit's tracks the vehicle, scored against every object
+/// within 60 m of it, gains over 10 car MOTA and finds many of the objects its own sensors
+/// cannot see at the moment (train seed 1, the first 80 frames).
+#[test]
+fn the_roadside_unit_lifts_the_vehicles_mota_on_the_cooperative_preset() {
+    use eagermot::app::offline::cooperative::{
+        Link, RemoteFeed, evaluate, live_reports, region_scene, track_vehicle, unseen_recall,
+    };
+    use eagermot::app::offline::sim::SimScene;
+    use eagermot::dataset::sim::Sim;
+    use eagermot::eval::Class;
+    let cfg = TrackerConfig::from_file(
+        &std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("config/sim.toml"),
+    )
+    .unwrap();
+    let v = Sim::from_preset("cooperative-intersection", None, 1).unwrap();
+    let u = v.roadside().unwrap().expect("the preset's roadside unit");
+    assert_eq!(u.objects, v.objects, "one world");
+    assert_eq!(u.ego_pose(3.0), u.ego_pose(0.0), "static");
+    let (vd, ud) = (v.dataset(80), u.dataset(80));
+    let own = SimScene::new("vehicle", &vd).unwrap();
+    let region = region_scene("vehicle", &vd, 60.0).unwrap();
+    let unit = live_reports(&SimScene::new("unit", &ud).unwrap(), &cfg);
+    let shift = v.world_from_roadside(&u);
+    let alone = track_vehicle(&own, &cfg, None);
+    let link = Link::default();
+    let feed = RemoteFeed {
+        reports: &unit,
+        world_from_unit: &shift,
+        link: &link,
+    };
+    let with = track_vehicle(&own, &cfg, Some(feed));
+    let mota = |reports: &Vec<Vec<_>>| {
+        let r = evaluate(
+            std::slice::from_ref(&region),
+            std::slice::from_ref(reports),
+            &cfg,
+        )
+        .unwrap();
+        r.class(Class::Car)
+            .and_then(|c| c.kitti3d.as_ref())
+            .expect("car")
+            .mota
+    };
+    let (a, w) = (mota(&alone), mota(&with));
+    assert!(w > a + 0.10, "car MOTA alone {a:.3}, with the unit {w:.3}");
+    let (fa, n) = unseen_recall(&own, 60.0, &alone, &cfg);
+    let (fw, n2) = unseen_recall(&own, 60.0, &with, &cfg);
+    assert_eq!(n, n2);
+    assert!(
+        n > 100 && fw > 3 * fa.max(1),
+        "unseen recall {fa}/{n} alone, {fw}/{n} with"
+    );
+}

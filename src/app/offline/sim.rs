@@ -97,12 +97,12 @@ impl<'a> SimScene<'a> {
             .is_none_or(|m| self.lidar_distance(ego.center[0], ego.center[1]) <= m)
     }
 
-    fn lidar_sees(&self, ego: &Box3D, g: &GtObject) -> bool {
+    pub(crate) fn lidar_sees(&self, ego: &Box3D, g: &GtObject) -> bool {
         self.lidar_distance(ego.center[0], ego.center[1]) <= self.vis.lidar_range
             && g.occluded <= self.vis.lidar_max_occlusion
     }
 
-    fn camera_sees(&self, c: usize, ego: &Box3D, g: &GtObject) -> bool {
+    pub(crate) fn camera_sees(&self, c: usize, ego: &Box3D, g: &GtObject) -> bool {
         let Some(b) = g.boxes2d.get(c).copied().flatten() else {
             return false;
         };
@@ -498,10 +498,20 @@ pub fn track_and_evaluate_scenes(
     let mut sums = Vec::with_capacity(scenes.len());
     for scene in scenes {
         let (frames, sum) = track_scene(scene, cfg, min_score);
-        let cams = camera_names(scene);
-        let results = scene.results(output_tracks(&frames, &names, &cams));
-        inputs.push(scene_inputs(scene, &results)?);
+        inputs.push(reports_input(scene, &frames, &names)?);
         sums.push(sum);
     }
     Ok((evaluate_scenes(inputs, &Class::ALL)?, sums))
+}
+
+/// A scene's reported tracks (per frame) as the evaluator's inputs; `names` the tracker's
+/// class names.
+pub fn reports_input(
+    scene: &SimScene,
+    frames: &[Vec<TrackReport>],
+    names: &[String],
+) -> Result<(SequenceInput, Vec<SequenceInput>)> {
+    let cams = camera_names(scene);
+    let results = scene.results(output_tracks(frames, names, &cams));
+    scene_inputs(scene, &results)
 }

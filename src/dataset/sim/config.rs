@@ -75,7 +75,8 @@ pub enum Motion {
     Crossing,
 }
 
-/// How the platform (the ego vehicle or roadside unit) moves. It starts at the world origin.
+/// How the platform (the ego vehicle or roadside unit) moves. It starts at `start` (default:
+/// the world origin, heading along +x).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct EgoConfig {
@@ -85,6 +86,20 @@ pub struct EgoConfig {
     /// rad/s (0: straight).
     #[serde(default)]
     pub yaw_rate: f64,
+    /// Where it starts: x, y (m, world frame) and heading (°, counter-clockwise from +x).
+    #[serde(default)]
+    pub start: [f64; 3],
+}
+
+/// A second platform in the same world (issue 15): a roadside unit with its own rig and
+/// sensors, static at `start`, seeing the scene's objects from there.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RoadsideConfig {
+    /// The shipped rig of the unit (e.g. `pole`).
+    pub rig: String,
+    /// Its position: x, y (m, world frame) and heading (°).
+    pub start: [f64; 3],
 }
 
 /// A population of objects.
@@ -223,10 +238,13 @@ pub struct SimConfig {
     pub camera: CameraModel,
     #[serde(default)]
     pub groups: Vec<GroupConfig>,
+    /// A roadside unit seeing the same world (`cooperative-intersection`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub roadside: Option<RoadsideConfig>,
 }
 
 /// The shipped presets: (name, TOML text).
-pub const PRESETS: [(&str, &str); 4] = [
+pub const PRESETS: [(&str, &str); 5] = [
     ("highway", include_str!("../../../config/sim/highway.toml")),
     (
         "urban-intersection",
@@ -237,6 +255,10 @@ pub const PRESETS: [(&str, &str); 4] = [
         include_str!("../../../config/sim/roadside.toml"),
     ),
     ("crowd", include_str!("../../../config/sim/crowd.toml")),
+    (
+        "cooperative-intersection",
+        include_str!("../../../config/sim/cooperative-intersection.toml"),
+    ),
 ];
 
 /// At most this many simulated objects in a scene (the crowd preset has 1000).

@@ -284,6 +284,39 @@ impl Sim {
         }
     }
 
+    /// The scene's roadside unit (`[roadside]`), if it has one: the same objects seen by the
+    /// unit's rig from its static position, with its own random streams (seed + 1 000 003).
+    /// Objects stand on each rig's ground, so its world frame is this one shifted by the two
+    /// grounds' heights ([`Sim::world_from_roadside`]).
+    pub fn roadside(&self) -> Result<Option<Sim>> {
+        let Some(r) = &self.config.roadside else {
+            return Ok(None);
+        };
+        let rig = crate::tracking::rig::Rig::named(&r.rig)?;
+        let mut config = self.config.clone();
+        config.roadside = None;
+        config.rig = Some(r.rig.clone());
+        config.ego = EgoConfig {
+            speed: 0.0,
+            yaw_rate: 0.0,
+            start: r.start,
+        };
+        let seed = self.seed.wrapping_add(1_000_003);
+        Ok(Some(Sim::from_objects(
+            config,
+            rig,
+            seed,
+            self.objects.clone(),
+        )))
+    }
+
+    /// The world of `other` (a platform of the same scene, e.g. [`Sim::roadside`]) → this
+    /// one's: the shift between the two rigs' grounds.
+    pub fn world_from_roadside(&self, other: &Sim) -> Matrix4<f64> {
+        let dz = self.rig.ground_z - other.rig.ground_z;
+        Matrix4::new_translation(&nalgebra::Vector3::new(0.0, 0.0, dz))
+    }
+
     /// The rig's cameras (the tracker's camera indices).
     pub fn cameras(&self) -> &[Camera] {
         &self.cameras
@@ -300,12 +333,13 @@ impl Sim {
         }
     }
 
-    /// The ego pose at time `t`: the platform starts at the world origin.
+    /// The ego pose at time `t`: the platform starts at its `start` (default: the origin).
     pub fn ego_pose(&self, t: f64) -> Matrix4<f64> {
+        let [x0, y0, yaw0] = self.config.ego.start;
         let (x, y, yaw) = arc(
-            0.0,
-            0.0,
-            0.0,
+            x0,
+            y0,
+            yaw0.to_radians(),
             self.config.ego.speed,
             self.config.ego.yaw_rate,
             t,
