@@ -3,8 +3,9 @@
 //! delayed by 100 and 300 ms, and with the link cut for 3 s mid-scene. The vehicle is scored
 //! against every object within 60 m of it, whether its own sensors saw it or not.
 //!
-//! `cargo run --release --example cooperative -- [val|train] [FRAMES]` (default: val seeds
-//! 101–103, the preset's 200 frames; train: seeds 1–3).
+//! `cargo run --release --example cooperative -- [val|train] [FRAMES] [KEY=VALUE ...]`
+//! (default: val seeds 101–103, the preset's 200 frames; train: seeds 1–3; `KEY=VALUE`: a
+//! `[tracker.remote]` setting over config/sim.toml's, e.g. `gate_m=4`; FRAMES may be `-`).
 
 use eagermot::app::offline::cooperative::{
     Link, RemoteFeed, evaluate, live_reports, region_scene, track_vehicle, unseen_recall,
@@ -24,8 +25,17 @@ fn main() -> anyhow::Result<()> {
         Some("train") => &[1, 2, 3],
         _ => &[101, 102, 103],
     };
-    let cfg =
+    let mut cfg =
         TrackerConfig::from_file(&Path::new(env!("CARGO_MANIFEST_DIR")).join("config/sim.toml"))?;
+    let settings: Vec<&str> = (args.iter().skip(2))
+        .filter(|a| a.contains('='))
+        .map(String::as_str)
+        .collect();
+    if !settings.is_empty() {
+        cfg.tracker.remote = toml::from_str(&settings.join("\n"))?;
+        cfg.validate()?;
+        println!("[tracker.remote] {settings:?}");
+    }
     let mut vehicles = Vec::new();
     let mut units = Vec::new();
     let mut shifts = Vec::new();

@@ -77,15 +77,15 @@ pub struct RemoteParams {
 impl Default for RemoteParams {
     fn default() -> Self {
         Self {
-            gate_m: 3.0,
-            sigma_m: 0.5,
+            gate_m: 4.0,
+            sigma_m: 1.0,
             sigma_per_s: 2.0,
             max_age_s: 0.5,
             birth: true,
             disagree_m: 1.5,
             trust_radius_m: 10.0,
             trust_window: 20,
-            max_disagreement: 0.5,
+            max_disagreement: 0.8,
         }
     }
 }
@@ -214,8 +214,9 @@ mod tests {
         };
         let p = r.predicted();
         assert!((p.center[0] - 13.0).abs() < 1e-12 && (p.center[1] + 0.6).abs() < 1e-12);
-        let n = RemoteParams::default().noise(0.3);
-        assert!((n[0] - (0.5f64 + 0.6).powi(2)).abs() < 1e-12);
+        let p = RemoteParams::default();
+        let n = p.noise(0.3);
+        assert!((n[0] - (p.sigma_m + 0.3 * p.sigma_per_s).powi(2)).abs() < 1e-12);
     }
 
     #[test]
@@ -233,6 +234,7 @@ mod tests {
     fn a_site_that_keeps_disagreeing_is_ignored_until_it_agrees_again() {
         let p = RemoteParams {
             trust_window: 10,
+            max_disagreement: 0.5,
             ..RemoteParams::default()
         };
         let mut t = SiteTrust::default();
