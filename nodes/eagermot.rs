@@ -564,7 +564,7 @@ fn sim(a: SimArgs) -> Result<()> {
 
 /// `eagermot sim --format kitti`: one scene in the simulator's own folder layout.
 fn sim_kitti(a: SimArgs) -> Result<()> {
-    use eagermot::dataset::sim::{DatasetWriter, Sim, SimSummary};
+    use eagermot::dataset::sim::Sim;
     let (preset, seed) = match (a.preset.as_slice(), a.seed.as_slice()) {
         ([p], [s]) => (p, *s),
         _ => bail!(
@@ -576,13 +576,36 @@ fn sim_kitti(a: SimArgs) -> Result<()> {
         bail!("--split and --version are for --format nuscenes");
     }
     let sim = Sim::from_preset(preset, a.rig.as_deref(), seed)?;
-    let config = &sim.config;
-    let frames = a.frames.unwrap_or(config.frames);
+    let frames = a.frames.unwrap_or(sim.config.frames);
+    let record = format!("# eagermot sim --preset {preset} --seed {seed} --frames {frames}");
+    write_sim_folder(&sim, frames, &a.out, &record)?;
+    // A scene with a roadside unit: the unit's platform beside it (same world, own sensors).
+    if let Some(unit) = sim.roadside()? {
+        let out = a.out.join("roadside");
+        write_sim_folder(
+            &unit,
+            frames,
+            &out,
+            &format!("{record} (its roadside unit)"),
+        )?;
+    }
+    Ok(())
+}
+
+/// One platform's frames in the simulator's folder layout, with its configuration recorded
+/// under `record` (a comment line), and its summary printed.
+fn write_sim_folder(
+    sim: &eagermot::dataset::sim::Sim,
+    frames: usize,
+    out: &std::path::Path,
+    record: &str,
+) -> Result<()> {
+    use eagermot::dataset::sim::{DatasetWriter, SimSummary};
     let record = format!(
-        "# eagermot sim --preset {preset} --seed {seed} --frames {frames}\n{}",
-        toml::to_string(&config).unwrap_or_default()
+        "{record}\n{}",
+        toml::to_string(&sim.config).unwrap_or_default()
     );
-    let mut w = DatasetWriter::create(&a.out, &sim.rig, Some(&record))?;
+    let mut w = DatasetWriter::create(out, &sim.rig, Some(&record))?;
     let mut summary = SimSummary::new(&sim.rig, sim.objects.len());
     for f in sim.frames(frames) {
         summary.add(&f, sim.config.lidar.range);
@@ -590,11 +613,11 @@ fn sim_kitti(a: SimArgs) -> Result<()> {
     }
     w.finish()?;
     println!(
-        "preset {} on rig {}, seed {seed}",
-        sim.config.name, sim.rig.name
+        "preset {} on rig {}, seed {}",
+        sim.config.name, sim.rig.name, sim.seed
     );
     print!("{summary}");
-    println!("written to {}", a.out.display());
+    println!("written to {}", out.display());
     Ok(())
 }
 

@@ -537,3 +537,52 @@ fn the_roadside_unit_lifts_the_vehicles_mota_on_the_cooperative_preset() {
         "unseen recall {fa}/{n} alone, {fw}/{n} with"
     );
 }
+
+/// `eagermot sim --preset cooperative-intersection` writes the roadside unit's platform beside
+/// the vehicle's (`OUT/roadside`): its own rig, static, the same objects in its ground truth.
+#[test]
+fn the_sim_command_writes_both_platforms() {
+    use eagermot::dataset::sim::read_dataset;
+    let out = std::env::temp_dir().join(format!("eagermot-coop-sim-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&out);
+    let status = std::process::Command::new(env!("CARGO_BIN_EXE_eagermot"))
+        .args([
+            "sim",
+            "--preset",
+            "cooperative-intersection",
+            "--seed",
+            "1",
+            "--frames",
+            "10",
+        ])
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .expect("run eagermot sim");
+    assert!(
+        status.status.success(),
+        "{}",
+        String::from_utf8_lossy(&status.stderr)
+    );
+    let vehicle = read_dataset(&out).expect("the vehicle's folder");
+    let unit = read_dataset(&out.join("roadside")).expect("the unit's folder");
+    assert_eq!(
+        (vehicle.rig.name.as_str(), unit.rig.name.as_str()),
+        ("surround", "pole")
+    );
+    assert_eq!(unit.frames.len(), 10);
+    assert!(
+        unit.frames
+            .iter()
+            .all(|f| f.ego_pose == unit.frames[0].ego_pose),
+        "static"
+    );
+    assert!((unit.frames[0].ego_pose[(0, 3)] - 48.0).abs() < 1e-9);
+    let ids = |d: &eagermot::dataset::sim::Dataset| {
+        let mut v: Vec<u64> = d.frames[0].gt.iter().map(|g| g.id).collect();
+        v.sort_unstable();
+        v
+    };
+    assert_eq!(ids(&vehicle), ids(&unit), "one world: the same objects");
+    let _ = std::fs::remove_dir_all(&out);
+}
