@@ -586,3 +586,31 @@ fn the_sim_command_writes_both_platforms() {
     assert_eq!(ids(&vehicle), ids(&unit), "one world: the same objects");
     let _ = std::fs::remove_dir_all(&out);
 }
+
+/// A site whose clock runs 0.45 s ahead: its boxes are right, but their stamps say they are
+/// 0.45 s younger than they are, so predicted over that "latency" they land 2.25 m behind the
+/// moving objects. Its tracks disagree with ours, it is ignored, and its object 2 starts no
+/// track; the same site with a right clock is used.
+#[test]
+fn a_site_whose_clock_is_off_is_ignored() {
+    let run = |clock_ahead_s: f64| {
+        let mut run = Run::new();
+        let car = run.car;
+        for f in 0..30 {
+            let t = f as f64 * DT;
+            let mut rem = remote(2, car, &[0, 1, 2], t, 0.0, 0.0);
+            for r in &mut rem {
+                r.age_s = -clock_ahead_s;
+            }
+            run.step(f, rem);
+        }
+        run.tracker
+    };
+    let wrong = run(0.45);
+    let trust = wrong.remote_trust(2).expect("compared");
+    assert!(trust.ignored, "{trust:?}");
+    assert_eq!(wrong.stats().remote_births, 0);
+    let right = run(0.0);
+    assert!(right.remote_trust(2).is_some_and(|t| t.usable()));
+    assert!(right.stats().remote_births > 0);
+}
