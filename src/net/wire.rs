@@ -282,7 +282,7 @@ impl MapFrame {
     fn check(&self) -> Result<(), DecodeError> {
         finite(&self.origin, "map.origin")?;
         let [lat, lon, alt] = self.origin;
-        if lat.abs() > 90.0 || lon.abs() > 180.0 || alt.abs() > MAX_ALTITUDE_M {
+        if !crate::tracking::geodesy::Geodetic::new(lat, lon, alt).is_plausible() {
             return Err(DecodeError::Invalid(format!(
                 "map.origin {:?} is not a latitude, longitude and height",
                 self.origin
@@ -291,9 +291,6 @@ impl MapFrame {
         check_pose(&self.from_world)
     }
 }
-
-/// The largest height of a geodetic origin above or below the ellipsoid, m.
-pub const MAX_ALTITUDE_M: f64 = 100_000.0;
 
 /// A track as it was reported for an earlier step (see [`TrackFrame::late`]).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

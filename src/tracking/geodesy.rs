@@ -17,6 +17,9 @@ pub const WGS84_F: f64 = 1.0 / 298.257_223_563;
 /// First eccentricity squared.
 const E2: f64 = WGS84_F * (2.0 - WGS84_F);
 
+/// The largest height above or below the ellipsoid a site's origin may have, m.
+pub const MAX_HEIGHT_M: f64 = 100_000.0;
+
 /// A point given by latitude and longitude (degrees) and height above the ellipsoid (m).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Geodetic {
@@ -40,6 +43,14 @@ impl Geodetic {
     }
 
     /// ECEF coordinates, m.
+    /// A latitude within ±90°, a longitude within ±180° and a height within ±[`MAX_HEIGHT_M`]
+    /// (false for any NaN): a place a site can be.
+    pub fn is_plausible(&self) -> bool {
+        self.lat_deg.abs() <= 90.0
+            && self.lon_deg.abs() <= 180.0
+            && self.alt_m.abs() <= MAX_HEIGHT_M
+    }
+
     pub fn to_ecef(&self) -> Vector3<f64> {
         let (lat, lon) = (self.lat_deg.to_radians(), self.lon_deg.to_radians());
         let n = prime_vertical(lat);

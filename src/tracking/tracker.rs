@@ -855,10 +855,7 @@ impl Tracker {
     /// variances its latency gives (`source: remote`).
     fn birth_remote(&mut self, r: &RemoteTrack, b: &Box3D) {
         let model = &self.models[r.class.index()];
-        let noise = self.cfg.tracker.remote.noise(r.age_s);
-        let var = [
-            noise[0], noise[1], noise[2], noise[3], noise[4], noise[5], noise[6],
-        ];
+        let var = self.cfg.tracker.remote.noise(r.age_s);
         let sigma_v = self.cfg.tracker.remote.sigma_m.max(0.5);
         let kf = KalmanFilter::with_variances(model, b, &var)
             .with_velocity([r.velocity[0], r.velocity[1]], sigma_v);

@@ -3,7 +3,7 @@
 //! knows where it is, a shared map frame — east-north-up at a geodetic origin that every site
 //! of a deployment is given — with the site's world placed in it.
 
-use crate::net::wire::{MAX_ALTITUDE_M, MapFrame, Pose};
+use crate::net::wire::{MapFrame, Pose};
 use crate::tracking::geodesy::{EnuFrame, Geodetic};
 use nalgebra::{Matrix4, Rotation3};
 use serde::Deserialize;
@@ -100,11 +100,9 @@ impl FramesConfig {
     }
 }
 
-/// A latitude in ±90°, a longitude in ±180°, a height within ±[`MAX_ALTITUDE_M`].
+/// A place a site can be ([`Geodetic::is_plausible`]).
 fn check_geodetic(what: &str, [lat, lon, alt]: [f64; 3]) -> Result<(), String> {
-    let ok = lat.abs() <= 90.0 && lon.abs() <= 180.0 && alt.abs() <= MAX_ALTITUDE_M;
-    if !ok {
-        // (NaN fails every comparison above.)
+    if !Geodetic::new(lat, lon, alt).is_plausible() {
         return Err(format!(
             "[frames.map] {what} [{lat}, {lon}, {alt}] is not a latitude, longitude and height"
         ));

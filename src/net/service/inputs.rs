@@ -342,11 +342,11 @@ impl State {
         if f.site == self.keys.site {
             return;
         }
-        let Some(ours) = self.frames.map_frame() else {
+        let Some(ours) = &self.stepper.map else {
             return;
         };
         let cfg = self.stepper.tracker.config();
-        let taken = self.remote.take(&f, &ours, |c| cfg.class_id(c));
+        let taken = self.remote.take(&f, ours, |c| cfg.class_id(c));
         if let Err(r) = taken {
             self.rejections.reject(r.kind(), key);
         }

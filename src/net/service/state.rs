@@ -206,8 +206,9 @@ pub struct Stepper {
     recent: VecDeque<(u64, Option<u64>, Pose)>,
     /// The site's world frame's name (the track frames' `frame_id` with ego-motion).
     world_frame: String,
-    /// The shared map frame, if the site has one (every track frame carries it).
-    map: Option<MapFrame>,
+    /// The shared map frame, if the site has one (every track frame carries it; remote
+    /// frames come in through it).
+    pub(super) map: Option<MapFrame>,
 }
 
 /// How many steps back a late (backfilled) track can go: far more than `min_hits · max_age`.
