@@ -39,7 +39,7 @@ impl Affinity {
         mut candidates: impl FnMut(usize, &mut Vec<usize>),
         mut f: impl FnMut(usize, usize) -> Option<f64>,
     ) -> Self {
-        let mut pairs = Vec::new();
+        let mut pairs = Vec::with_capacity(rows);
         let mut cand = Vec::new();
         for i in 0..rows {
             cand.clear();
@@ -111,11 +111,10 @@ pub struct RectIndex {
 impl RectIndex {
     /// Indexes `(id, rectangle)`; rectangles with non-finite or reversed bounds are left out.
     pub fn new(rects: impl IntoIterator<Item = (usize, Rect)>) -> Self {
-        let valid: Vec<(Rect, usize)> = rects
-            .into_iter()
-            .filter(|(_, r)| r.is_valid())
-            .map(|(id, r)| (r, id))
-            .collect();
+        let rects = rects.into_iter();
+        let (low, high) = rects.size_hint();
+        let mut valid: Vec<(Rect, usize)> = Vec::with_capacity(high.unwrap_or(low));
+        valid.extend(rects.filter(|(_, r)| r.is_valid()).map(|(id, r)| (r, id)));
         // Sorted as integers: the left edge's bits in total order, then the position (a
         // query's ids come out in any order, so how ties fall does not matter).
         let mut keys: Vec<u128> = (valid.iter().enumerate())
@@ -141,8 +140,12 @@ impl RectIndex {
             return;
         }
         let start = self.left.partition_point(|&x| x < q.min[0] - self.widest);
-        let end = start + self.left[start..].partition_point(|&x| x <= q.max[0]);
-        for (r, id) in &self.rects[start..end] {
+        // The run ends at the first left edge beyond the query (a scan of a few rectangles:
+        // cheaper than a second binary search).
+        for (r, id) in &self.rects[start..] {
+            if r.min[0] > q.max[0] {
+                break;
+            }
             if r.touches(q) {
                 out.push(*id);
             }
@@ -172,7 +175,7 @@ pub fn greedy(a: &Affinity) -> Vec<(usize, usize)> {
     pairs.sort_unstable_by(|x, y| y.0.total_cmp(&x.0).then((x.1, x.2).cmp(&(y.1, y.2))));
     let mut row_used = vec![false; a.rows];
     let mut col_used = vec![false; a.cols];
-    let mut out = Vec::new();
+    let mut out = Vec::with_capacity(a.rows.min(a.cols));
     for (_, i, j) in pairs {
         if !row_used[i] && !col_used[j] {
             row_used[i] = true;

@@ -44,38 +44,22 @@ pub fn fuse(
     // The candidate fusions: (3D index, camera, 2D index, projected area), cameras in order.
     let mut fused: Vec<(usize, usize, usize, f64)> = Vec::new();
     let mut used2d: Vec<Vec<bool>> = dets2d.iter().map(|d| vec![false; d.len()]).collect();
+    let mut by_class: Vec<Vec<usize>> = vec![Vec::new(); params.len()];
+    for (i, d) in dets3d.iter().enumerate() {
+        if let Some(v) = by_class.get_mut(d.class.index()) {
+            v.push(i);
+        }
+    }
     for (c, cam) in cameras.iter().enumerate() {
         let Some(d2) = dets2d.get(c) else { continue };
-        if d2.is_empty() || dets3d.is_empty() {
-            continue;
-        }
-        let projected: Vec<Option<Box2D>> =
-            dets3d.iter().map(|d| cam.project_box(&d.bbox)).collect();
-        // Boxes with a positive IoU overlap.
-        let aff = Affinity::gated(
-            dets3d.len(),
-            d2.len(),
-            d2.iter().enumerate().map(|(j, d)| (j, d.bbox.rect())),
-            |i| projected[i].map(|b| b.rect()),
-            |i, j| {
-                let d3 = &dets3d[i];
-                let b = projected[i]?;
-                if d3.class != d2[j].class {
-                    return None;
-                }
-                let iou = b.iou(&d2[j].bbox);
-                let theta = d3.class.of(params)?.fusion_iou;
-                (iou >= theta && iou > 0.0).then_some(iou)
-            },
-        );
-        for (i, j) in match_pairs(matching, &aff) {
-            let area = projected[i].map_or(0.0, |b| b.area());
+        for (i, j, area) in camera_matches(dets3d, &by_class, d2, cam, params, matching) {
             fused.push((i, c, j, area));
             used2d[c][j] = true;
         }
     }
     // Per 3D detection, its candidates are a run of `fused` (cameras in order).
-    fused.sort_by_key(|f| f.0);
+    // (3D index, camera) is unique: the unstable sort keeps the cameras in order.
+    fused.sort_unstable_by_key(|f| (f.0, f.1));
     let mut best: Vec<Option<(usize, usize)>> = vec![None; dets3d.len()];
     for run in fused.chunk_by(|a, b| a.0 == b.0) {
         // Largest projected area wins; on a tie the lower camera index.
@@ -113,6 +97,57 @@ pub fn fuse(
                 });
             }
         }
+    }
+    out
+}
+
+/// One camera's fusion matches `(3D index, 2D index, projected area)`, class by class
+/// (`by_class[c]`: the 3D detections of class `c`): the 3D boxes of a class that has 2D
+/// detections in this image, projected into it, against those detections, pairs with
+/// IoU ≥ θ_fusion, matched as configured. Classes share no pair, so matching each class alone
+/// gives what one matching of all would; a class without 2D boxes here needs no projection.
+fn camera_matches(
+    dets3d: &[Detection3D],
+    by_class: &[Vec<usize>],
+    d2: &[Detection2D],
+    cam: &Camera,
+    params: &[ClassParams],
+    matching: Matching,
+) -> Vec<(usize, usize, f64)> {
+    let mut out = Vec::new();
+    let mut cols = Vec::new();
+    let mut rows: Vec<(usize, Box2D)> = Vec::new();
+    for (c, (p, of_class)) in params.iter().zip(by_class).enumerate() {
+        let class = ClassId::from_index(c);
+        cols.clear();
+        cols.extend((0..d2.len()).filter(|&j| d2[j].class == class));
+        if cols.is_empty() {
+            continue;
+        }
+        rows.clear();
+        rows.extend(
+            (of_class.iter()).filter_map(|&i| cam.project_box(&dets3d[i].bbox).map(|b| (i, b))),
+        );
+        if rows.is_empty() {
+            continue;
+        }
+        // Boxes with a positive IoU overlap.
+        let aff = Affinity::gated(
+            rows.len(),
+            cols.len(),
+            cols.iter()
+                .enumerate()
+                .map(|(l, &j)| (l, d2[j].bbox.rect())),
+            |k| Some(rows[k].1.rect()),
+            |k, l| {
+                let iou = rows[k].1.iou(&d2[cols[l]].bbox);
+                (iou >= p.fusion_iou && iou > 0.0).then_some(iou)
+            },
+        );
+        out.extend(
+            (match_pairs(matching, &aff).into_iter())
+                .map(|(k, l)| (rows[k].0, cols[l], rows[k].1.area())),
+        );
     }
     out
 }

@@ -142,6 +142,45 @@ impl Box3D {
     }
 }
 
+/// A rigid transform for many boxes: [`Box3D::transformed`], with the rotation's heading
+/// computed once when the rotation is about z alone (its third row and column are exactly
+/// `(0, 0, 1)`; planar poses, as the simulator's and nuScenes' ego poses), so that a box's yaw
+/// is its yaw plus that heading — the same angle up to rounding, without a sine, a cosine and
+/// an arctangent per box. Other rotations take [`Box3D::transformed`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BoxMap {
+    m: Matrix4<f64>,
+    /// The heading of an upright rotation.
+    heading: Option<f64>,
+}
+
+impl BoxMap {
+    pub fn new(m: Matrix4<f64>) -> Self {
+        let upright = m[(2, 0)] == 0.0 && m[(2, 1)] == 0.0 && m[(0, 2)] == 0.0 && m[(1, 2)] == 0.0;
+        Self {
+            m,
+            heading: upright.then(|| m[(1, 0)].atan2(m[(0, 0)])),
+        }
+    }
+
+    pub fn matrix(&self) -> &Matrix4<f64> {
+        &self.m
+    }
+
+    /// The box moved by the transform.
+    pub fn apply(&self, b: &Box3D) -> Box3D {
+        let Some(h) = self.heading else {
+            return b.transformed(&self.m);
+        };
+        let c = self.m * Vector4::new(b.center[0], b.center[1], b.center[2], 1.0);
+        Box3D {
+            center: [c[0], c[1], c[2]],
+            size: b.size,
+            yaw: wrap_angle(b.yaw + h),
+        }
+    }
+}
+
 /// Signed area of a polygon (positive when counter-clockwise).
 pub fn polygon_signed_area(p: &[[f64; 2]]) -> f64 {
     let n = p.len();
@@ -293,7 +332,8 @@ pub struct Camera {
     pub ground_z: Option<f64>,
     /// projection · cam_from_ego, precomputed.
     full: Matrix3x4<f64>,
-    /// The frustum planes of [`Camera::may_see`] and their normals' lengths, precomputed.
+    /// The frustum planes of [`Camera::may_see`] and their normals' squared lengths,
+    /// precomputed.
     planes: [(Vector4<f64>, f64); 5],
 }
 
@@ -309,7 +349,7 @@ impl Camera {
         let row = |k: usize| full.row(k).transpose();
         let (q0, q1, q2) = (row(0), row(1), row(2));
         let planes = [q2, q0, q2 * width - q0, q1, q2 * height - q1]
-            .map(|p| (p, (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt()));
+            .map(|p| (p, p[0] * p[0] + p[1] * p[1] + p[2] * p[2]));
         Self {
             name: name.into(),
             projection,
@@ -345,16 +385,19 @@ impl Camera {
     /// certainly `None`, i.e. the box's bounding sphere lies wholly behind the camera or beyond
     /// one image edge. Each test is a plane of the 3×4 matrix: depth `q₂ > 0`, `u ≥ 0` as
     /// `q₀ ≥ 0`, `u ≤ W` as `W q₂ − q₀ ≥ 0`, and the same for v; a sphere on the wrong side
-    /// of one of them has every corner either behind the camera or outside that edge.
+    /// of one of them has every corner either behind the camera or outside that edge. The
+    /// centre's signed distance `a = p·c / |n|` is compared with the radius `r` squared
+    /// (`a < 0` and `a² |n|² > r² |n|²`), with a margin that only ever lets more boxes through.
     pub fn may_see(&self, b: &Box3D) -> bool {
         let c = Vector4::new(b.center[0], b.center[1], b.center[2], 1.0);
-        let r = 0.5 * (b.size[0].powi(2) + b.size[1].powi(2) + b.size[2].powi(2)).sqrt();
-        if !r.is_finite() {
+        let r2 = 0.25 * (b.size[0].powi(2) + b.size[1].powi(2) + b.size[2].powi(2));
+        if !r2.is_finite() {
             return true;
         }
-        self.planes
-            .iter()
-            .all(|(p, n)| p.dot(&c) >= -r * n * (1.0 + 1e-9) - 1e-9)
+        self.planes.iter().all(|(p, n2)| {
+            let a = p.dot(&c);
+            a >= 0.0 || a * a <= r2 * n2 * (1.0 + 1e-6) + 1e-9
+        })
     }
 
     /// The camera-frame point on the ray through pixel `uv` at depth `z` (its camera-frame z).
@@ -564,6 +607,46 @@ mod tests {
         // Far to the side: outside the image.
         let side = Box3D::new([10.0, 100.0, 0.0], [2.0, 2.0, 2.0], 0.0);
         assert!(cam.project_box(&side).is_none());
+    }
+
+    /// A box map equals `Box3D::transformed` (up to rounding, yaw modulo 2π) for upright
+    /// rotations, which take the heading shortcut, and for tilted ones, which do not.
+    #[test]
+    fn box_map_equals_transformed() {
+        let mut rnd = test_uniform(0x6a09e667f3bcc909);
+        let (mut upright, mut tilted) = (0, 0);
+        for k in 0..400 {
+            let tilt = if k % 2 == 0 {
+                0.0
+            } else {
+                0.05 * (rnd() - 0.5)
+            };
+            let r = nalgebra::Rotation3::from_euler_angles(tilt, -tilt, (rnd() - 0.5) * 8.0);
+            let t = nalgebra::Translation3::new(rnd() * 100.0, rnd() * 100.0, rnd());
+            let m = nalgebra::Isometry3::from_parts(t, r.into()).to_homogeneous();
+            let map = BoxMap::new(m);
+            if map.heading.is_some() {
+                upright += 1;
+            } else {
+                tilted += 1;
+            }
+            let b = Box3D::new(
+                [rnd() * 50.0, rnd() * 50.0, rnd()],
+                [4.0, 2.0, 1.5],
+                (rnd() - 0.5) * 9.0,
+            );
+            let (a, e) = (map.apply(&b), b.transformed(&m));
+            for i in 0..3 {
+                assert!(close(a.center[i], e.center[i], 1e-9), "{a:?} {e:?}");
+            }
+            assert_eq!(a.size, e.size);
+            assert!(wrap_angle(a.yaw - e.yaw).abs() < 1e-12, "{a:?} {e:?}");
+            assert!(a.yaw > -PI - 1e-12 && a.yaw <= PI);
+        }
+        assert!(
+            upright == 200 && tilted == 200,
+            "{upright} upright, {tilted} tilted"
+        );
     }
 
     /// The frustum test never hides a box that projects, and does hide most that do not.

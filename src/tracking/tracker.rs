@@ -10,7 +10,7 @@ use crate::tracking::config::{
 use crate::tracking::detection::{ClassId, Detection2D, Detection3D};
 use crate::tracking::fusion::{Instance, fuse};
 use crate::tracking::geometry::{
-    Box2D, Box3D, Camera, Rect, ground_distance, iou_3d, rotate_ground, scaled_distance,
+    Box2D, Box3D, BoxMap, Camera, Rect, ground_distance, iou_3d, rotate_ground, scaled_distance,
 };
 use crate::tracking::kalman::{KalmanFilter, KalmanModel};
 use crate::tracking::monocular;
@@ -253,8 +253,9 @@ type Phase = fn(&mut PhaseTimes) -> &mut Duration;
 struct Frame {
     /// Seconds since the previous frame (0 for the first, or a time that did not advance).
     dt: f64,
-    ego_from_world: Matrix4<f64>,
-    world_from_ego: Matrix4<f64>,
+    /// The ego pose's inverse and the pose, for boxes and as matrices.
+    ego_from_world: BoxMap,
+    world_from_ego: BoxMap,
     /// Kept 3D detections, ego frame.
     dets3d: Vec<Detection3D>,
     /// Their boxes in the tracking (world) frame.
@@ -459,14 +460,15 @@ impl Tracker {
             Matrix4::identity()
         };
         let (dets3d, dets2d) = self.checked_detections(input);
+        let world_from_ego = BoxMap::new(ego_pose);
         let world3d = dets3d
             .iter()
-            .map(|d| d.bbox.transformed(&ego_pose))
+            .map(|d| world_from_ego.apply(&d.bbox))
             .collect();
         Frame {
             dt,
-            ego_from_world: ego_pose.try_inverse().unwrap_or_else(Matrix4::identity),
-            world_from_ego: ego_pose,
+            ego_from_world: BoxMap::new(ego_pose.try_inverse().unwrap_or_else(Matrix4::identity)),
+            world_from_ego,
             dets3d,
             world3d,
             dets2d,
@@ -485,16 +487,12 @@ impl Tracker {
         let n_classes = self.params.len();
         let known = |class: ClassId| class.index() < n_classes;
         let mut rejected = 0u64;
-        let mut dets3d: Vec<Detection3D> = input
-            .dets3d
-            .iter()
-            .filter(|d| {
-                let ok = known(d.class) && valid_box3d(&d.bbox) && !d.score.is_nan();
-                rejected += u64::from(!ok);
-                ok
-            })
-            .copied()
-            .collect();
+        let mut dets3d: Vec<Detection3D> = Vec::with_capacity(input.dets3d.len());
+        dets3d.extend(input.dets3d.iter().filter(|d| {
+            let ok = known(d.class) && valid_box3d(&d.bbox) && !d.score.is_nan();
+            rejected += u64::from(!ok);
+            ok
+        }));
         let cameras = if self.cfg.tracker.use_2d {
             self.cameras.len()
         } else {
@@ -704,7 +702,7 @@ impl Tracker {
         let world_cams: Vec<Camera> = self
             .cameras
             .iter()
-            .map(|c| c.seen_from(&frame.ego_from_world))
+            .map(|c| c.seen_from(frame.ego_from_world.matrix()))
             .collect();
         for (c, (left, inst2d)) in left_by_class.iter().zip(&inst2d_by_class).enumerate() {
             if left.is_empty() || inst2d.iter().all(Vec::is_empty) {
@@ -909,7 +907,7 @@ impl Tracker {
                 frame.dets3d[d].velocity,
                 self.cfg.kalman.detection_velocity_sigma,
             ) {
-                kf = kf.with_velocity(rotate_ground(&frame.world_from_ego, v), sigma);
+                kf = kf.with_velocity(rotate_ground(frame.world_from_ego.matrix(), v), sigma);
             }
             let mut t = self.new_track(inst.class, kf, TrackSource::Lidar, score, p);
             if let Some((c, j2)) = inst.det2d {
@@ -969,7 +967,7 @@ impl Tracker {
             };
             let det = &frame.dets2d[c][j];
             let cam = world_cams[c]
-                .get_or_insert_with(|| self.cameras[c].seen_from(&frame.ego_from_world));
+                .get_or_insert_with(|| self.cameras[c].seen_from(frame.ego_from_world.matrix()));
             let theta = self.params[inst.class.index()].second_stage_iou;
             let covered = (self.tracks.iter())
                 .filter(|t| t.class == inst.class)
@@ -983,7 +981,7 @@ impl Tracker {
             else {
                 continue;
             };
-            let world = est.ego.transformed(&frame.world_from_ego);
+            let world = frame.world_from_ego.apply(&est.ego);
             let model = &self.models[inst.class.index()];
             let kf = KalmanFilter::with_variances(model, &world, &est.variance);
             let mut t = self.new_track(inst.class, kf, TrackSource::Image, det.score, 0.5);
@@ -1006,7 +1004,7 @@ impl Tracker {
         let Some(est) = monocular::estimate(&self.cameras[c], &det.bbox, &prior) else {
             return;
         };
-        let mut world = est.ego.transformed(&frame.world_from_ego);
+        let mut world = frame.world_from_ego.apply(&est.ego);
         let mut noise = est.variance;
         let [vx, vy, _] = t.kf.velocity();
         if vx.hypot(vy) >= MOVING_SPEED {
@@ -1083,7 +1081,7 @@ fn track_report(t: &Track, frame: &Frame, score: f64, confirmed: bool) -> TrackR
         id: t.id,
         class: t.class,
         world,
-        ego: world.transformed(&frame.ego_from_world),
+        ego: frame.ego_from_world.apply(&world),
         velocity: t.kf.velocity(),
         score,
         confirmed,
