@@ -174,6 +174,65 @@ fn simulated_demo_with_image_tracks_matches_offline() {
     assert_ne!(img, base, "the image tables changed nothing");
 }
 
+/// The first (3D protocol) row of `class` in a table section: its MOTA (the fifth column).
+fn mota_3d(section: &str, class: &str) -> f64 {
+    section
+        .lines()
+        .find(|l| l.starts_with(&format!("{class} ")))
+        .and_then(|l| l.split_whitespace().nth(4))
+        .and_then(|v| v.parse().ok())
+        .unwrap_or_else(|| panic!("no {class} row: {section}"))
+}
+
+/// `--sim cooperative-intersection`: two platforms on one peer mesh, the roadside unit's
+/// tracker and sensors and the vehicle's, in one map frame; the vehicle's tracker takes the
+/// unit's track frames. In lock-step the vehicle, scored against every object within 60 m of
+/// it, gets what the offline cooperative run gets (within 0.5 MOTA: the map frames' rounding)
+/// and over 10 MOTA more than alone.
+#[test]
+fn cooperative_demo_runs_the_vehicle_and_the_roadside_unit_over_zenoh() {
+    let args = [
+        "demo",
+        "--sim",
+        "cooperative-intersection",
+        "--frames",
+        "60",
+        "--lockstep",
+    ];
+    let out = run(&args, "demo-cooperative");
+    assert!(out.contains("60 track frames"), "{out}");
+    assert!(
+        out.contains("remote site roadside: 60 frames, used"),
+        "{out}"
+    );
+    let section = |from: &str, to: Option<&str>| {
+        let rest = out
+            .split(from)
+            .nth(1)
+            .unwrap_or_else(|| panic!("{from}: {out}"));
+        to.map_or(rest, |t| rest.split(t).next().unwrap_or(rest))
+            .to_string()
+    };
+    let net = section("== Networked run", Some("== The same tracker offline"));
+    let off = section("== The same tracker offline", Some("== The vehicle alone"));
+    let alone = section("== The vehicle alone", None);
+    for class in ["car", "pedestrian"] {
+        let (n, o, a) = (
+            mota_3d(&net, class),
+            mota_3d(&off, class),
+            mota_3d(&alone, class),
+        );
+        assert!(
+            (n - o).abs() <= 0.5,
+            "{class}: networked {n}, offline {o}: {out}"
+        );
+        assert!(
+            n >= a + 10.0,
+            "{class}: with the unit {n}, alone {a}: {out}"
+        );
+    }
+}
+
 /// Runs eagermot expecting failure; returns its stderr.
 fn run_fails(args: &[&str]) -> String {
     let out = std::process::Command::new(EAGERMOT)

@@ -102,7 +102,31 @@ enum Source {
     Sim {
         name: String,
         ds: Box<crate::dataset::sim::Dataset>,
+        /// A cooperative scene's roadside unit (`[roadside]`), with its own sensors.
+        unit: Option<Unit>,
     },
+}
+
+/// A simulated roadside unit: its platform's frames and where its world lies in the vehicle's.
+struct Unit {
+    ds: Box<crate::dataset::sim::Dataset>,
+    world_from_unit: nalgebra::Matrix4<f64>,
+}
+
+/// Where a cooperative simulated scene is put on the Earth (any place would do: the
+/// simulator's world is flat and its own).
+const SIM_MAP_ORIGIN: [f64; 3] = [48.137, 11.575, 520.0];
+/// The roadside unit's site in a cooperative demo (the vehicle's is `demo`).
+const UNIT_SITE: &str = "roadside";
+/// The cooperative demo scores the vehicle against every object within this distance
+/// (docs/results.md, "Cooperative tracking").
+const REGION_M: f64 = 60.0;
+
+/// What one platform replays: its frames, its cameras (in `dets2d` order), its LiDAR's name.
+struct PlatformReplay {
+    frames: std::sync::Arc<Vec<crate::tracking::tracker::FrameInput>>,
+    cameras: Vec<crate::tracking::geometry::Camera>,
+    lidar: String,
 }
 
 impl Source {
@@ -115,9 +139,14 @@ impl Source {
             let sim = crate::dataset::sim::Sim::from_preset(preset, None, *seed)?;
             let n = frames.unwrap_or(sim.config.frames);
             let ds = Box::new(sim.dataset(n));
+            let unit = sim.roadside()?.map(|u| Unit {
+                world_from_unit: sim.world_from_roadside(&u),
+                ds: Box::new(u.dataset(n)),
+            });
             return Ok(Source::Sim {
                 name: format!("{preset}-{seed}"),
                 ds,
+                unit,
             });
         }
         let (data, seq) = match &o.data {
@@ -161,35 +190,45 @@ impl Source {
     fn name(&self) -> String {
         match self {
             Source::Kitti { sequence, .. } => format!("KITTI sequence {}", sequence.name),
+            Source::Sim {
+                name,
+                unit: Some(_),
+                ..
+            } => format!(
+                "simulated scene {name} (the vehicle, site demo, and a roadside unit, site \
+                 {UNIT_SITE}; the vehicle scored against every object within {REGION_M} m)"
+            ),
             Source::Sim { name, .. } => format!("simulated scene {name}"),
         }
     }
 
-    /// The frames, the cameras (in `dets2d` order) and the LiDAR's name.
-    fn replay(
-        &self,
-        cfg: &crate::tracking::config::TrackerConfig,
-    ) -> (
-        Vec<crate::tracking::tracker::FrameInput>,
-        Vec<crate::tracking::geometry::Camera>,
-        String,
-    ) {
+    /// The (vehicle's) platform's replay.
+    fn replay(&self, cfg: &crate::tracking::config::TrackerConfig) -> PlatformReplay {
         match self {
-            Source::Kitti { sequence, .. } => (
-                sequence.frames.clone(),
-                vec![sequence.camera.clone()],
-                "velodyne".into(),
-            ),
-            Source::Sim { ds, .. } => (ds.inputs(cfg), ds.rig.cameras(), ds.rig.lidar.name.clone()),
+            Source::Kitti { sequence, .. } => PlatformReplay {
+                frames: std::sync::Arc::new(sequence.frames.clone()),
+                cameras: vec![sequence.camera.clone()],
+                lidar: "velodyne".into(),
+            },
+            Source::Sim { ds, .. } => sim_replay(ds, cfg),
         }
     }
 
-    /// The networked run's and the offline run's evaluations.
+    /// A cooperative scene's roadside unit.
+    fn unit(&self) -> Option<&Unit> {
+        match self {
+            Source::Sim { unit, .. } => unit.as_ref(),
+            Source::Kitti { .. } => None,
+        }
+    }
+
+    /// The networked run's and the offline run's evaluations (and, for a cooperative scene, the
+    /// vehicle's offline alone).
     fn evaluate(
         &self,
         frames: &[crate::net::wire::TrackFrame],
         cfg: &crate::tracking::config::TrackerConfig,
-    ) -> Result<(Report, Report)> {
+    ) -> Result<(Report, Report, Option<Report>)> {
         match self {
             Source::Kitti { data, sequence, .. } => {
                 let results = received_results(sequence, frames);
@@ -197,19 +236,83 @@ impl Source {
                 let network = evaluate_sequences(&[input], &Class::ALL)?;
                 let loaded = std::slice::from_ref(sequence.as_ref());
                 let (offline, _) = track_and_evaluate_loaded(loaded, data, cfg, &[])?;
-                Ok((network, offline))
+                Ok((network, offline, None))
             }
-            Source::Sim { name, ds } => {
+            Source::Sim {
+                name,
+                ds,
+                unit: Some(u),
+            } => evaluate_cooperative(name, ds, u, frames, cfg),
+            Source::Sim { name, ds, .. } => {
                 use crate::app::offline::sim as se;
                 let scene = se::SimScene::new(name.clone(), ds)?;
                 let results = se::received_results(&scene, frames);
                 let network =
                     se::evaluate_scenes(vec![se::scene_inputs(&scene, &results)?], &Class::ALL)?;
                 let (offline, _) = se::track_and_evaluate_scene(&scene, cfg, &[])?;
-                Ok((network, offline))
+                Ok((network, offline, None))
             }
         }
     }
+}
+
+/// A simulated platform's replay.
+fn sim_replay(
+    ds: &crate::dataset::sim::Dataset,
+    cfg: &crate::tracking::config::TrackerConfig,
+) -> PlatformReplay {
+    PlatformReplay {
+        frames: std::sync::Arc::new(ds.inputs(cfg)),
+        cameras: ds.rig.cameras(),
+        lidar: ds.rig.lidar.name.clone(),
+    }
+}
+
+/// A cooperative scene's evaluations (docs/algorithm.md §12): the vehicle scored against every
+/// object within [`REGION_M`] of it, networked (with the unit's track frames over Zenoh), offline
+/// with the unit's reports of the same step, and offline alone.
+fn evaluate_cooperative(
+    name: &str,
+    ds: &crate::dataset::sim::Dataset,
+    unit: &Unit,
+    frames: &[TrackFrame],
+    cfg: &crate::tracking::config::TrackerConfig,
+) -> Result<(Report, Report, Option<Report>)> {
+    use crate::app::offline::cooperative as co;
+    use crate::app::offline::sim as se;
+    let region = co::region_scene(name, ds, REGION_M)?;
+    let results = se::received_results(&region, frames);
+    let network = se::evaluate_scenes(vec![se::scene_inputs(&region, &results)?], &Class::ALL)?;
+    let own = se::SimScene::new(name, ds)?;
+    let unit_reports = co::live_reports(&se::SimScene::new(UNIT_SITE, &unit.ds)?, cfg);
+    let link = co::Link::default();
+    let feed = co::RemoteFeed {
+        reports: &unit_reports,
+        world_from_unit: &unit.world_from_unit,
+        link: &link,
+    };
+    let with_unit = co::track_vehicle(&own, cfg, Some(feed));
+    let offline = co::evaluate(std::slice::from_ref(&region), &[with_unit], cfg)?;
+    let alone = co::track_vehicle(&own, cfg, None);
+    let alone = co::evaluate(std::slice::from_ref(&region), &[alone], cfg)?;
+    Ok((network, offline, Some(alone)))
+}
+
+/// The shared map frames of a cooperative scene: the vehicle's world at [`SIM_MAP_ORIGIN`],
+/// the unit's where `world_from_unit` puts it (its translation; the simulator's worlds are
+/// not turned against each other).
+fn sim_maps(world_from_unit: &nalgebra::Matrix4<f64>) -> (MapConfig, MapConfig) {
+    use crate::tracking::geodesy::{EnuFrame, Geodetic};
+    let [lat, lon, alt] = SIM_MAP_ORIGIN;
+    let t = world_from_unit.fixed_view::<3, 1>(0, 3).into_owned();
+    let g = EnuFrame::new(Geodetic::new(lat, lon, alt)).to_geodetic(&t);
+    let map = |world_origin: [f64; 3]| MapConfig {
+        name: "map".into(),
+        origin: SIM_MAP_ORIGIN,
+        world_origin,
+        world_rpy_deg: [0.0; 3],
+    };
+    (map(SIM_MAP_ORIGIN), map([g.lat_deg, g.lon_deg, g.alt_m]))
 }
 
 /// What the demo measured.
@@ -221,6 +324,8 @@ pub struct DemoReport {
     pub frames: usize,
     /// The map frame of the last track frame received (with `map_origin`).
     pub map: Option<crate::net::wire::MapFrame>,
+    /// A cooperative scene's vehicle tracked offline without the roadside unit.
+    pub alone: Option<Report>,
 }
 
 /// Replaces a KITTI sequence's poses by the geo-referenced ones from its oxts
@@ -253,76 +358,93 @@ pub fn write_bundled_data(dir: &Path) -> Result<()> {
     Ok(())
 }
 
-/// Runs the demo; `work` is a scratch folder (the data copy and the results).
+/// Runs the demo; `work` is a scratch folder (the data copy and the results). A cooperative
+/// simulated scene (a preset with `[roadside]`) runs two platforms on the one peer mesh: the
+/// roadside unit (site `roadside`) and the vehicle (site `demo`), each with its tracker and
+/// sensors, both in one map frame, the vehicle's tracker taking the unit's track frames
+/// (`[remote] tracks`); the monitor records the vehicle.
 pub async fn run_demo(o: &DemoOptions, work: &Path) -> Result<DemoReport> {
     let mut cfg = ServiceConfig::kitti();
     if let Some(t) = &o.tracker {
         cfg.tracker = t.clone();
     }
     let source = Source::load(o, work, &cfg.tracker)?;
-    let (frames_in, cameras, lidar_name) = source.replay(&cfg.tracker);
-    let n = frames_in.len();
-    let names = cfg.tracker.class_names();
+    let vehicle = source.replay(&cfg.tracker);
+    let n = vehicle.frames.len();
+    let names = std::sync::Arc::new(cfg.tracker.class_names());
 
     let port = crate::net::args::free_loopback_port()?;
     let ep = format!("tcp/127.0.0.1:{port}");
     let site = "demo";
     let tracker_args = ZenohArgs::loopback(site, vec![ep.clone()], vec![]);
-    let peer = || ZenohArgs::loopback(site, vec![], vec![ep.clone()]);
+    let peer = |site: &str| ZenohArgs::loopback(site, vec![], vec![ep.clone()]);
     let keys = tracker_args.keys();
 
     let mut scfg = cfg.clone();
     scfg.service.first_track_id = Some(1);
-    if let Some(origin) = o.map_origin {
-        scfg.frames.map = Some(source.map_config(origin)?);
-        scfg.frames.validate().map_err(Error::Config)?;
-    }
     if o.lockstep {
         scfg.sync.deadline_ms = 10_000.0;
     }
+    let mut unit_cfg = scfg.clone();
+    if let Some(origin) = o.map_origin {
+        scfg.frames.map = Some(source.map_config(origin)?);
+    }
+    if let Some(u) = source.unit() {
+        let (vehicle_map, unit_map) = sim_maps(&u.world_from_unit);
+        scfg.frames.map = Some(vehicle_map);
+        scfg.remote.tracks = Some(peer(UNIT_SITE).keys().tracks());
+        unit_cfg.frames.map = Some(unit_map);
+    }
+    scfg.validate().map_err(Error::Config)?;
     let tracker_session = tracker_args.open().await?;
     let tracker = TrackerService::start(tracker_session.clone(), keys.clone(), scfg).await?;
-    let monitor = peer().open().await?;
+    let unit = match source.unit() {
+        Some(u) => {
+            let args = peer(UNIT_SITE);
+            let session = args.open().await?;
+            let service = TrackerService::start(session.clone(), args.keys(), unit_cfg).await?;
+            Some((u, args, session, service))
+        }
+        None => None,
+    };
+    let monitor = peer(site).open().await?;
     let recorder = FrameCollector::start(&monitor, &keys).await?;
     let web = WebMonitor::start_if(&monitor, &keys, o.web).await?;
-    let mut camera_sessions = Vec::with_capacity(cameras.len());
-    for _ in &cameras {
-        camera_sessions.push(peer().open().await?);
-    }
-    let lidar_session = peer().open().await?;
 
     let ro = replay_options(o);
-    let frames_in = std::sync::Arc::new(frames_in);
-    let names = std::sync::Arc::new(names);
-    let replay = CameraReplays {
-        keys: &keys,
-        frames: &frames_in,
-        names: &names,
-        options: &ro,
-        kitti: matches!(source, Source::Kitti { .. }),
-    };
-    let cam_tasks = replay.spawn(&cameras, camera_sessions);
-    let lidar_opts = ReplayOptions {
-        sensor: lidar_name,
-        wait_cameras: cameras.len(),
-        ..ro
-    };
-    let (k2, f2, n2) = (keys.clone(), frames_in.clone(), names.clone());
-    let lidar_task =
-        tokio::spawn(async move { replay_lidar(&lidar_session, &k2, &f2, &n2, &lidar_opts).await });
+    let kitti = matches!(source, Source::Kitti { .. });
+    let mut tasks = Vec::new();
+    if let Some((u, args, ..)) = &unit {
+        // In lock-step the two platforms step in turn: the unit's sweep N after the vehicle's
+        // step N − 1, the vehicle's after its tracker took the unit's frame N.
+        let replay = sim_replay(&u.ds, &cfg.tracker);
+        let unit_ro = ReplayOptions {
+            pace_by: Some(keys.clone()),
+            ..ro.clone()
+        };
+        let unit_keys = args.keys();
+        let peer = || peer(UNIT_SITE);
+        tasks.extend(spawn_replays(&peer, &unit_keys, &replay, &names, &unit_ro, kitti).await?);
+    }
+    let wait_remote = unit.as_ref().map(|_| UNIT_SITE.to_string());
+    let vehicle_ro = ReplayOptions { wait_remote, ..ro };
+    let mut vehicle_tasks =
+        spawn_replays(&|| peer(site), &keys, &vehicle, &names, &vehicle_ro, kitti).await?;
+    let lidar_task = vehicle_tasks.remove(0);
 
     let bar = progress_bar(o.progress, n);
     while !lidar_task.is_finished() {
         bar.set_position(recorder.len() as u64);
         tokio::time::sleep(Duration::from_millis(100)).await;
     }
-    lidar_task.await.map_err(|e| Error::Task {
-        task: "lidar",
-        msg: e.to_string(),
-    })??;
-    for t in cam_tasks {
+    for (what, t) in std::iter::once(("lidar", lidar_task)).chain(
+        vehicle_tasks
+            .into_iter()
+            .chain(tasks)
+            .map(|t| ("sensor", t)),
+    ) {
         t.await.map_err(|e| Error::Task {
-            task: "camera",
+            task: what,
             msg: e.to_string(),
         })??;
     }
@@ -344,7 +466,7 @@ pub async fn run_demo(o: &DemoOptions, work: &Path) -> Result<DemoReport> {
     if let Some(path) = &o.mcap {
         record_mcap(path, &frames, &status)?;
     }
-    let (network, offline) = source.evaluate(&frames, &cfg.tracker)?;
+    let (network, offline, alone) = source.evaluate(&frames, &cfg.tracker)?;
     let report = DemoReport {
         sequence: source.name(),
         network,
@@ -352,6 +474,7 @@ pub async fn run_demo(o: &DemoOptions, work: &Path) -> Result<DemoReport> {
         status,
         frames: frames.len(),
         map: frames.last().and_then(|f| f.map.clone()),
+        alone,
     };
     if let Some(w) = web {
         print_report(&report);
@@ -359,10 +482,53 @@ pub async fn run_demo(o: &DemoOptions, work: &Path) -> Result<DemoReport> {
         w.stop().await;
     }
     tracker.stop().await?;
+    if let Some((_, _, session, service)) = unit {
+        service.stop().await?;
+        let _ = session.close().await;
+    }
     for s in [&monitor, &tracker_session] {
         let _ = s.close().await;
     }
     Ok(report)
+}
+
+/// Starts one platform's sensor replays, each on its own session: the LiDAR (the first task)
+/// and one per camera.
+async fn spawn_replays(
+    peer: &dyn Fn() -> ZenohArgs,
+    keys: &crate::net::keys::Keys,
+    p: &PlatformReplay,
+    names: &std::sync::Arc<Vec<String>>,
+    ro: &ReplayOptions,
+    kitti: bool,
+) -> Result<Vec<tokio::task::JoinHandle<Result<crate::app::replay::ReplayStats>>>> {
+    let mut camera_sessions = Vec::with_capacity(p.cameras.len());
+    for _ in &p.cameras {
+        camera_sessions.push(peer().open().await?);
+    }
+    let lidar_session = peer().open().await?;
+    let replay = CameraReplays {
+        keys,
+        frames: &p.frames,
+        names,
+        options: ro,
+        kitti,
+    };
+    let cam_tasks = replay.spawn(&p.cameras, camera_sessions);
+    let lidar_opts = ReplayOptions {
+        sensor: p.lidar.clone(),
+        wait_cameras: p.cameras.len(),
+        ..ro.clone()
+    };
+    let (k2, f2, n2) = (keys.clone(), p.frames.clone(), names.clone());
+    let lidar = tokio::spawn(async move {
+        let r = replay_lidar(&lidar_session, &k2, &f2, &n2, &lidar_opts).await;
+        let _ = lidar_session.close().await;
+        r
+    });
+    let mut tasks = vec![lidar];
+    tasks.extend(cam_tasks);
+    Ok(tasks)
 }
 
 /// Keeps the web monitor serving after the replay: until Ctrl-C, or for `hold` at most.
@@ -496,4 +662,8 @@ pub fn print_report(r: &DemoReport) {
     print!("{}", r.network.table());
     println!("\n== The same tracker offline");
     print!("{}", r.offline.table());
+    if let Some(a) = &r.alone {
+        println!("\n== The vehicle alone, offline (without the roadside unit's tracks)");
+        print!("{}", a.table());
+    }
 }

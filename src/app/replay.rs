@@ -52,6 +52,13 @@ pub struct ReplayOptions {
     pub clock_drift_ms_per_min: f64,
     /// Camera only: a burst of its rate (fault injection), see [`Burst`].
     pub burst: Option<Burst>,
+    /// LiDAR only, lock-step: before sweep N, wait until the tracker has taken N + 1 track
+    /// frames of this remote site (`[remote] tracks`), so that each step uses the other
+    /// site's frame of the same time, as an offline run does.
+    pub wait_remote: Option<String>,
+    /// LiDAR only, lock-step: sweep N only once the track frame of sweep N − 1 of this other
+    /// site is out too (another platform's tracker that takes this one's frames).
+    pub pace_by: Option<Keys>,
 }
 
 /// A camera's burst: frames `from .. from + frames` are sent `factor` times each, evenly over
@@ -108,6 +115,8 @@ impl Default for ReplayOptions {
             liveliness: true,
             clock_drift_ms_per_min: 0.0,
             burst: None,
+            wait_remote: None,
+            pace_by: None,
         }
     }
 }
@@ -210,6 +219,29 @@ pub(crate) async fn wait_for_status(
             )));
         }
         tokio::time::sleep(Duration::from_millis(50)).await;
+    }
+}
+
+/// Polls the tracker's status until it has taken `n` track frames of remote site `site`.
+async fn wait_remote_frames(
+    session: &zenoh::Session,
+    keys: &Keys,
+    site: &str,
+    n: u64,
+    timeout: Duration,
+) -> Result<()> {
+    let t0 = Instant::now();
+    loop {
+        let st = query_status(session, keys, Duration::from_millis(500)).await?;
+        if (st.iter()).any(|s| s.remote.get(site).is_some_and(|r| r.frames >= n)) {
+            return Ok(());
+        }
+        if t0.elapsed() > timeout {
+            return Err(Error::Timeout(format!(
+                "the tracker did not take frame {n} of remote site {site} within {timeout:?}"
+            )));
+        }
+        tokio::time::sleep(Duration::from_millis(2)).await;
     }
 }
 
@@ -324,6 +356,10 @@ pub async fn replay_lidar(
         LidarPublisher::without_token(session, keys, &o.sensor).await?
     };
     let (_sub, mut tracks) = track_seqs(session, keys).await?;
+    let mut paced = match &o.pace_by {
+        Some(k) if o.lockstep => Some(track_seqs(session, k).await?),
+        _ => None,
+    };
     wait_for_tracker(session, keys, o.timeout).await?;
     if o.wait_cameras > 0 {
         let n = o.wait_cameras;
@@ -349,6 +385,12 @@ pub async fn replay_lidar(
         if o.publish_delay_ms > 0.0 {
             let d = (rng.symmetric() + 1.0) / 2.0 * o.publish_delay_ms;
             tokio::time::sleep(Duration::from_secs_f64(d / 1000.0)).await;
+        }
+        if let (Some((_, other)), true) = (&mut paced, f > 0) {
+            wait_track(other, f as u64 - 1, o.timeout).await?;
+        }
+        if let (true, Some(site)) = (o.lockstep, &o.wait_remote) {
+            wait_remote_frames(session, keys, site, f as u64 + 1, o.timeout).await?;
         }
         let (pose, boxes) = sweep_msgs(frame, class_names);
         stats.boxes += boxes.len() as u64;

@@ -230,6 +230,20 @@ pub fn format_status(st: &[Status]) -> String {
                 c.gone
             );
         }
+        for (site, r) in &x.remote {
+            let _ = writeln!(
+                s,
+                "  remote site {site}: {} frames, {}, {} of {} comparisons disagreed",
+                r.frames,
+                match (r.used, r.ignored) {
+                    (_, true) => "ignored",
+                    (true, false) => "used",
+                    (false, false) => "not yet vetted",
+                },
+                r.disagreed,
+                r.compared
+            );
+        }
         if !x.rejected.is_empty() {
             let _ = writeln!(s, "  rejected: {:?}", x.rejected);
         }
