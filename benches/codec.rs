@@ -78,6 +78,7 @@ fn tracks(n: usize) -> TrackFrame {
                 camera: Some("cam_front".into()),
                 bbox2d: Some([10.0, 20.0, 110.0, 90.0]),
                 source: None,
+                position_sigma: None,
             })
             .collect(),
         late: Vec::new(),

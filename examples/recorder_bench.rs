@@ -32,6 +32,7 @@ fn frame(step: u64) -> TrackFrame {
         camera: Some("image_02".into()),
         bbox2d: Some([100.0, 120.0, 260.0, 210.0]),
         source: None,
+        position_sigma: None,
     };
     TrackFrame {
         version: wire::SCHEMA_VERSION,

@@ -43,6 +43,7 @@ fn remote(
                 velocity: [SPEED, 0.0, 0.0],
                 score: 5.0,
                 age_s: latency,
+                sigma_m: None,
             }
         })
         .collect()
@@ -314,6 +315,46 @@ fn each_remote_setting_takes_effect() {
     assert!(narrow.remote_births >= 1, "{narrow:?}");
     assert_eq!(wide.remote_births, 0, "{wide:?}");
     assert!(wide.remote_updates >= 15, "{wide:?}");
+}
+
+/// `own_sigma`: a remote track's own position σ (its site's filter) adds to its measurement
+/// noise in quadrature, so a track born from it starts with that variance; with `own_sigma` off
+/// only `sigma_m` and the latency count.
+#[test]
+fn a_remote_tracks_own_uncertainty_weighs_it_when_own_sigma_is_on() {
+    use eagermot::tracking::remote::RemoteParams;
+    let born_variance = |own_sigma: bool| {
+        let mut cfg = TrackerConfig::kitti();
+        cfg.tracker.remote = RemoteParams {
+            own_sigma,
+            ..RemoteParams::default()
+        };
+        let car = cfg.class_id("car").expect("car");
+        let mut r = Run {
+            tracker: Tracker::new(cfg, Vec::new()),
+            car,
+        };
+        for f in 0..30 {
+            let mut rem = remote(0, car, &[0, 1, 2], f as f64 * DT, 0.1, 0.0);
+            for t in &mut rem {
+                t.sigma_m = Some(3.0);
+            }
+            r.step(f, rem);
+            if let Some(t) = (r.tracker.tracks().iter()).find(|t| t.source == TrackSource::Remote) {
+                return t.kf.covariance()[(0, 0)];
+            }
+        }
+        panic!("no remote birth (own_sigma {own_sigma})");
+    };
+    let p = RemoteParams::default();
+    let with = (p.sigma_m.hypot(3.0) + p.sigma_per_s * 0.1).powi(2);
+    let without = (p.sigma_m + p.sigma_per_s * 0.1).powi(2);
+    assert!(
+        (born_variance(true) - with).abs() < 1e-9,
+        "{} vs {with}",
+        born_variance(true)
+    );
+    assert!((born_variance(false) - without).abs() < 1e-9);
 }
 
 /// Over Zenoh: a roadside unit's tracker and a vehicle's, each with its own world frame placed

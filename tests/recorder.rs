@@ -578,6 +578,7 @@ fn synthetic(step: u64, capture_ns: u64) -> TrackFrame {
             camera: None,
             bbox2d: None,
             source: None,
+            position_sigma: None,
         }],
         late: vec![],
         map: None,

@@ -151,6 +151,7 @@ pub fn track_msg(t: &TrackReport, class_names: &[String], camera_names: &[String
         camera: t.matched2d.and_then(|(c, _)| camera_names.get(c).cloned()),
         bbox2d: t.matched2d.map(|(_, b)| [b.x1, b.y1, b.x2, b.y2]),
         source: (t.source != TrackSource::Lidar).then_some(t.source),
+        position_sigma: Some(t.position_sigma),
     }
 }
 

@@ -482,6 +482,7 @@ mod tests {
             camera: None,
             bbox2d: None,
             source: None,
+            position_sigma: None,
         };
         TrackFrame {
             version: SCHEMA_VERSION,

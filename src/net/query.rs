@@ -201,6 +201,7 @@ mod tests {
             camera: None,
             bbox2d: None,
             source: None,
+            position_sigma: None,
         }
     }
 

@@ -229,6 +229,11 @@ pub struct TrackMsg {
     /// (docs/algorithm.md §10); omitted (or `lidar`) for a track of 3D detections.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub source: Option<TrackSource>,
+    /// The standard deviations of the box centre's position (x, y, z; m, world frame), from the
+    /// tracker's filter: how well the site knows where the object is (a coasting track's grow
+    /// each step). Another site weighs this track by it (docs/algorithm.md §12).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub position_sigma: Option<[f64; 3]>,
 }
 
 /// One tracking step's output: `<prefix>/<site>/tracks`. It holds the tracks reported in this
@@ -725,6 +730,7 @@ pub(crate) fn test_track() -> TrackMsg {
         camera: None,
         bbox2d: None,
         source: None,
+        position_sigma: None,
     }
 }
 

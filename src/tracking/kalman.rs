@@ -123,6 +123,11 @@ impl KalmanFilter {
         Box3D::new([x[0], x[1], x[2]], [x[4], x[5], x[6]], x[3])
     }
 
+    /// The variances of the position (x, y, z; m²).
+    pub fn position_variance(&self) -> [f64; 3] {
+        [self.axes[0].xx, self.axes[1].xx, self.axes[2].xx]
+    }
+
     /// Velocity, m/s.
     pub fn velocity(&self) -> [f64; 3] {
         [self.x[7], self.x[8], self.x[9]]

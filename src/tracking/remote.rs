@@ -34,6 +34,9 @@ pub struct RemoteTrack {
     pub score: f64,
     /// This frame's time minus the remote capture time, s: the latency it is predicted over.
     pub age_s: f64,
+    /// The remote filter's own standard deviation of the ground position (m; the root mean
+    /// square of its x and y ones), when the site sends it (`position_sigma`).
+    pub sigma_m: Option<f64>,
 }
 
 impl RemoteTrack {
@@ -46,6 +49,15 @@ impl RemoteTrack {
         b
     }
 }
+
+/// A track's ground-position σ from its x, y, z ones (m): the root mean square of x and y,
+/// which a turn between two sites' worlds does not change.
+pub fn ground_sigma(position_sigma: [f64; 3]) -> f64 {
+    (0.5 * (position_sigma[0].powi(2) + position_sigma[1].powi(2))).sqrt()
+}
+
+/// A remote track's own position σ is taken up to this (m): beyond, it carries no position.
+const MAX_OWN_SIGMA_M: f64 = 100.0;
 
 /// `[tracker.remote]`: how remote tracks are used.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -61,6 +73,9 @@ pub struct RemoteParams {
     pub max_age_s: f64,
     /// Whether a remote track without a local counterpart starts a track.
     pub birth: bool,
+    /// Whether a remote track's own position uncertainty (its `sigma_m`, from the site's
+    /// filter) adds to its measurement noise: σ = √(sigma_m² + own²) + sigma_per_s · latency.
+    pub own_sigma: bool,
     /// A remote track farther than this (m) from the nearest track of its class that our own
     /// sensors updated in this frame disagrees with it …
     pub disagree_m: f64,
@@ -78,10 +93,11 @@ impl Default for RemoteParams {
     fn default() -> Self {
         Self {
             gate_m: 4.0,
-            sigma_m: 1.0,
+            sigma_m: 0.85,
             sigma_per_s: 2.0,
             max_age_s: 0.5,
             birth: true,
+            own_sigma: true,
             disagree_m: 1.5,
             trust_radius_m: 10.0,
             trust_window: 20,
@@ -91,10 +107,15 @@ impl Default for RemoteParams {
 }
 
 impl RemoteParams {
-    /// The measurement noise (`x, y, z, θ, l, w, h` variances) of a remote box of latency
-    /// `age_s`: the position's grows with the latency, the yaw's and the size's are a box's.
-    pub fn noise(&self, age_s: f64) -> [f64; 7] {
-        let pos = (self.sigma_m + self.sigma_per_s * age_s.abs()).powi(2);
+    /// The measurement noise (`x, y, z, θ, l, w, h` variances) of a remote track: the
+    /// position's is `sigma_m`, with the track's own uncertainty (`own_sigma`) added in
+    /// quadrature, growing with the latency; the yaw's and the size's are a box's.
+    pub fn noise(&self, r: &RemoteTrack) -> [f64; 7] {
+        let own = match r.sigma_m {
+            Some(s) if self.own_sigma && s.is_finite() => s.min(MAX_OWN_SIGMA_M),
+            _ => 0.0,
+        };
+        let pos = (self.sigma_m.hypot(own) + self.sigma_per_s * r.age_s.abs()).powi(2);
         [pos, pos, pos, 0.1, 0.25, 0.25, 0.25]
     }
 
@@ -211,12 +232,26 @@ mod tests {
             velocity: [10.0, -2.0, 0.0],
             score: 1.0,
             age_s: 0.3,
+            sigma_m: None,
         };
         let p = r.predicted();
         assert!((p.center[0] - 13.0).abs() < 1e-12 && (p.center[1] + 0.6).abs() < 1e-12);
         let p = RemoteParams::default();
-        let n = p.noise(0.3);
+        let n = p.noise(&r);
         assert!((n[0] - (p.sigma_m + 0.3 * p.sigma_per_s).powi(2)).abs() < 1e-12);
+        // Its own uncertainty adds in quadrature, unless `own_sigma` is off.
+        let unsure = RemoteTrack {
+            sigma_m: Some(2.0),
+            ..r
+        };
+        let n = p.noise(&unsure);
+        let want = ((p.sigma_m.powi(2) + 4.0).sqrt() + 0.3 * p.sigma_per_s).powi(2);
+        assert!((n[0] - want).abs() < 1e-12, "{n:?}");
+        let off = RemoteParams {
+            own_sigma: false,
+            ..p
+        };
+        assert_eq!(off.noise(&unsure), off.noise(&r));
     }
 
     #[test]

@@ -112,6 +112,9 @@ pub struct TrackReport {
     pub world: Box3D,
     /// In this frame's ego frame.
     pub ego: Box3D,
+    /// The standard deviations of the centre's position (x, y, z; m, tracking frame), from
+    /// the filter's covariance.
+    pub position_sigma: [f64; 3],
     /// m/s, tracking frame.
     pub velocity: [f64; 3],
     /// The reported score (after the score rule).
@@ -838,7 +841,7 @@ impl Tracker {
     /// A track updated by a remote box alone: a Kalman update with the box's latency-grown
     /// noise; it counts as an update (the track lives on), with update kind `remote`.
     fn update_remote(&mut self, k: usize, r: &RemoteTrack, b: &Box3D) {
-        let noise = self.cfg.tracker.remote.noise(r.age_s);
+        let noise = self.cfg.tracker.remote.noise(r);
         let t = &mut self.tracks[k];
         if !t.kf.update_with_noise(b, &noise) {
             return;
@@ -853,7 +856,7 @@ impl Tracker {
     /// variances its latency gives (`source: remote`).
     fn birth_remote(&mut self, r: &RemoteTrack, b: &Box3D) {
         let model = &self.models[r.class.index()];
-        let var = self.cfg.tracker.remote.noise(r.age_s);
+        let var = self.cfg.tracker.remote.noise(r);
         let sigma_v = self.cfg.tracker.remote.sigma_m.max(0.5);
         let kf = KalmanFilter::with_variances(model, b, &var)
             .with_velocity([r.velocity[0], r.velocity[1]], sigma_v);
@@ -1083,6 +1086,7 @@ fn track_report(t: &Track, frame: &Frame, score: f64, confirmed: bool) -> TrackR
         world,
         ego: frame.ego_from_world.apply(&world),
         velocity: t.kf.velocity(),
+        position_sigma: t.kf.position_variance().map(f64::sqrt),
         score,
         confirmed,
         hits: t.hits,

@@ -269,6 +269,7 @@ pub fn track_msg(id: u64, class: &str, center: [f64; 3]) -> eagermot::net::wire:
         camera: None,
         bbox2d: None,
         source: None,
+        position_sigma: None,
     }
 }
 

@@ -113,6 +113,7 @@ class TrackMsg:
     camera: Optional[str] = None
     bbox2d: Optional[List[float]] = None
     source: Optional[str] = None
+    position_sigma: Optional[List[float]] = None
 
 
 @dataclass

@@ -18,7 +18,7 @@ TRACK = {
     "id": 1048576000000001, "class": "car", "score": 0.5, "confirmed": True,
     "center": [12.5, -3.0, 0.75], "size": [4.0, 1.75, 1.5], "yaw": 0.1, "velocity": [2.5, 0.0, 0.0],
     "hits": 3, "age": 4, "time_since_update": 0, "time_since_2d_update": 0, "update": "3d",
-    "camera": "front", "bbox2d": [100.0, 120.5, 260.0, 210.0],
+    "camera": "front", "bbox2d": [100.0, 120.5, 260.0, 210.0], "position_sigma": [0.25, 0.25, 0.5],
 }
 FIXTURES = {
     "boxes3d": {

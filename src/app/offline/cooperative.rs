@@ -10,7 +10,7 @@ use crate::dataset::sim::Dataset;
 use crate::error::Result;
 use crate::eval::{Class, Report, evaluate_protocols};
 use crate::tracking::config::TrackerConfig;
-use crate::tracking::remote::RemoteTrack;
+use crate::tracking::remote::{RemoteTrack, ground_sigma};
 use crate::tracking::tracker::{TrackReport, Tracker};
 use nalgebra::Matrix4;
 use std::ops::Range;
@@ -81,6 +81,7 @@ fn remote_tracks(r: &[TrackReport], world_from_rsu: &Matrix4<f64>, age_s: f64) -
             velocity: t.velocity,
             score: t.score,
             age_s,
+            sigma_m: Some(ground_sigma(t.position_sigma)),
         })
         .collect()
 }

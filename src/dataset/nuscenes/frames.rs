@@ -434,6 +434,7 @@ mod tests {
             world: bbox,
             ego: bbox,
             velocity: [1.5, -0.5, 0.0],
+            position_sigma: [0.1; 3],
             score: 0.75,
             confirmed: true,
             hits: 3,

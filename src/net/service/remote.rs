@@ -6,7 +6,7 @@
 use crate::net::wire::{MapFrame, RemoteSiteStatus, TrackFrame};
 use crate::tracking::detection::ClassId;
 use crate::tracking::geometry::Box3D;
-use crate::tracking::remote::{RemoteTrack, SiteTrust};
+use crate::tracking::remote::{RemoteTrack, SiteTrust, ground_sigma};
 use nalgebra::{Matrix3, Matrix4, Vector3};
 use serde::Deserialize;
 use std::collections::BTreeMap;
@@ -99,6 +99,7 @@ impl RemoteSites {
                     velocity: [v.x, v.y, v.z],
                     score: t.score,
                     age_s: 0.0,
+                    sigma_m: t.position_sigma.map(ground_sigma),
                 })
             })
             .collect();
@@ -189,6 +190,7 @@ mod tests {
                 size: [4.0, 1.8, 1.5],
                 yaw: 0.0,
                 velocity: [3.0, 0.0, 0.0],
+                position_sigma: Some([0.3, 0.4, 1.0]),
                 ..test_track()
             }],
             late: vec![],
@@ -218,6 +220,9 @@ mod tests {
         assert!((b.yaw - std::f64::consts::FRAC_PI_2).abs() < 1e-9);
         assert!(t[0].velocity[0].abs() < 1e-9 && (t[0].velocity[1] - 3.0).abs() < 1e-9);
         assert!((t[0].age_s - 0.25).abs() < 1e-12);
+        // Its own ground σ: the root mean square of x's and y's (a turn does not change it).
+        let own = t[0].sigma_m.expect("the site's position_sigma");
+        assert!((own - (0.125f64).sqrt()).abs() < 1e-12, "{own}");
         // Unconfirmed tracks and unknown classes are left out; frames of another map or none
         // are refused.
         let f = frame(

@@ -197,6 +197,7 @@ mod tests {
             camera: None,
             bbox2d: None,
             source: Some(TrackSource::Image),
+            position_sigma: None,
         };
         let v = ViewTrack::from_track(&t);
         assert_eq!(v.id, "1152921504606846979");
