@@ -187,8 +187,7 @@ fn mota_3d(section: &str, class: &str) -> f64 {
 /// `--sim cooperative-intersection`: two platforms on one peer mesh, the roadside unit's
 /// tracker and sensors and the vehicle's, in one map frame; the vehicle's tracker takes the
 /// unit's track frames. In lock-step the vehicle, scored against every object within 60 m of
-/// it, gets what the offline cooperative run gets (within 0.5 MOTA: the map frames' rounding)
-/// and over 10 MOTA more than alone.
+/// it, gets exactly what the offline cooperative run gets, and over 10 MOTA more than alone.
 #[test]
 fn cooperative_demo_runs_the_vehicle_and_the_roadside_unit_over_zenoh() {
     let args = [
@@ -216,16 +215,16 @@ fn cooperative_demo_runs_the_vehicle_and_the_roadside_unit_over_zenoh() {
     let net = section("== Networked run", Some("== The same tracker offline"));
     let off = section("== The same tracker offline", Some("== The vehicle alone"));
     let alone = section("== The vehicle alone", None);
+    let rows = |s: &str| {
+        (s.lines())
+            .filter(|l| l.starts_with("car ") || l.starts_with("pedestrian "))
+            .collect::<Vec<_>>()
+            .join("\n")
+    };
+    assert_eq!(rows(&net).lines().count(), 4, "{out}");
+    assert_eq!(rows(&net), rows(&off), "{out}");
     for class in ["car", "pedestrian"] {
-        let (n, o, a) = (
-            mota_3d(&net, class),
-            mota_3d(&off, class),
-            mota_3d(&alone, class),
-        );
-        assert!(
-            (n - o).abs() <= 0.5,
-            "{class}: networked {n}, offline {o}: {out}"
-        );
+        let (n, a) = (mota_3d(&net, class), mota_3d(&alone, class));
         assert!(
             n >= a + 10.0,
             "{class}: with the unit {n}, alone {a}: {out}"

@@ -224,10 +224,13 @@ impl Source {
 
     /// The networked run's and the offline run's evaluations (and, for a cooperative scene, the
     /// vehicle's offline alone).
+    /// `world_from_unit`: the unit's world → the vehicle's as the vehicle's tracker computes it
+    /// from the two map frames (the offline run uses the same numbers).
     fn evaluate(
         &self,
         frames: &[crate::net::wire::TrackFrame],
         cfg: &crate::tracking::config::TrackerConfig,
+        world_from_unit: &nalgebra::Matrix4<f64>,
     ) -> Result<(Report, Report, Option<Report>)> {
         match self {
             Source::Kitti { data, sequence, .. } => {
@@ -242,7 +245,7 @@ impl Source {
                 name,
                 ds,
                 unit: Some(u),
-            } => evaluate_cooperative(name, ds, u, frames, cfg),
+            } => evaluate_cooperative(name, ds, (u, world_from_unit), frames, cfg),
             Source::Sim { name, ds, .. } => {
                 use crate::app::offline::sim as se;
                 let scene = se::SimScene::new(name.clone(), ds)?;
@@ -274,7 +277,7 @@ fn sim_replay(
 fn evaluate_cooperative(
     name: &str,
     ds: &crate::dataset::sim::Dataset,
-    unit: &Unit,
+    (unit, world_from_unit): (&Unit, &nalgebra::Matrix4<f64>),
     frames: &[TrackFrame],
     cfg: &crate::tracking::config::TrackerConfig,
 ) -> Result<(Report, Report, Option<Report>)> {
@@ -288,7 +291,7 @@ fn evaluate_cooperative(
     let link = co::Link::default();
     let feed = co::RemoteFeed {
         reports: &unit_reports,
-        world_from_unit: &unit.world_from_unit,
+        world_from_unit,
         link: &link,
     };
     let with_unit = co::track_vehicle(&own, cfg, Some(feed));
@@ -326,6 +329,8 @@ pub struct DemoReport {
     pub map: Option<crate::net::wire::MapFrame>,
     /// A cooperative scene's vehicle tracked offline without the roadside unit.
     pub alone: Option<Report>,
+    /// A cooperative scene's roadside unit's tracker status.
+    pub unit_status: Option<Status>,
 }
 
 /// Replaces a KITTI sequence's poses by the geo-referenced ones from its oxts
@@ -389,11 +394,15 @@ pub async fn run_demo(o: &DemoOptions, work: &Path) -> Result<DemoReport> {
     if let Some(origin) = o.map_origin {
         scfg.frames.map = Some(source.map_config(origin)?);
     }
+    let mut world_from_unit = nalgebra::Matrix4::identity();
     if let Some(u) = source.unit() {
         let (vehicle_map, unit_map) = sim_maps(&u.world_from_unit);
         scfg.frames.map = Some(vehicle_map);
         scfg.remote.tracks = Some(peer(UNIT_SITE).keys().tracks());
         unit_cfg.frames.map = Some(unit_map);
+        if let (Some(ours), Some(theirs)) = (scfg.frames.map_frame(), unit_cfg.frames.map_frame()) {
+            world_from_unit = crate::net::service::remote::world_from_world(&ours, &theirs);
+        }
     }
     scfg.validate().map_err(Error::Config)?;
     let tracker_session = tracker_args.open().await?;
@@ -462,11 +471,18 @@ pub async fn run_demo(o: &DemoOptions, work: &Path) -> Result<DemoReport> {
         .into_iter()
         .next()
         .ok_or_else(|| Error::Timeout("the tracker did not answer the status query".into()))?;
+    let unit_status = match &unit {
+        Some((_, args, ..)) => query_status(&monitor, &args.keys(), Duration::from_secs(2))
+            .await?
+            .into_iter()
+            .next(),
+        None => None,
+    };
     let frames = recorder.frames();
     if let Some(path) = &o.mcap {
         record_mcap(path, &frames, &status)?;
     }
-    let (network, offline, alone) = source.evaluate(&frames, &cfg.tracker)?;
+    let (network, offline, alone) = source.evaluate(&frames, &cfg.tracker, &world_from_unit)?;
     let report = DemoReport {
         sequence: source.name(),
         network,
@@ -475,6 +491,7 @@ pub async fn run_demo(o: &DemoOptions, work: &Path) -> Result<DemoReport> {
         frames: frames.len(),
         map: frames.last().and_then(|f| f.map.clone()),
         alone,
+        unit_status,
     };
     if let Some(w) = web {
         print_report(&report);
@@ -514,7 +531,9 @@ async fn spawn_replays(
         options: ro,
         kitti,
     };
-    let cam_tasks = replay.spawn(&p.cameras, camera_sessions);
+    let cam_tasks = replay
+        .spawn(&p.cameras, camera_sessions, &lidar_session)
+        .await?;
     let lidar_opts = ReplayOptions {
         sensor: p.lidar.clone(),
         wait_cameras: p.cameras.len(),
@@ -598,14 +617,29 @@ struct CameraReplays<'a> {
 impl CameraReplays<'_> {
     /// One replay task per camera, each on its own session (closed when it ends). In real
     /// time the KITTI camera comes 30 ms ± 10 ms after the sweep, the simulated rig's cameras
-    /// 10–30 ms ± 5 ms: within the 50 ms tolerance of config/tracker.toml.
-    fn spawn(
+    /// 10–30 ms ± 5 ms: within the 50 ms tolerance of config/tracker.toml. In lock-step each
+    /// camera starts once the tracker has the one before (`watch`: a session to ask it), so
+    /// that the tracker numbers its cameras in the rig's order, as the offline run does (its
+    /// ties between cameras go to the lower number).
+    async fn spawn(
         &self,
         cameras: &[crate::tracking::geometry::Camera],
         sessions: Vec<zenoh::Session>,
-    ) -> Vec<tokio::task::JoinHandle<Result<crate::app::replay::ReplayStats>>> {
+        watch: &zenoh::Session,
+    ) -> Result<Vec<tokio::task::JoinHandle<Result<crate::app::replay::ReplayStats>>>> {
         let mut tasks = Vec::with_capacity(cameras.len());
         for (c, (cam, session)) in cameras.iter().zip(sessions).enumerate() {
+            if self.options.lockstep && c > 0 {
+                let before = cameras[c - 1].name.clone();
+                crate::app::replay::wait_for_status(
+                    watch,
+                    self.keys,
+                    self.options.timeout,
+                    &format!("camera {before} registered"),
+                    |s| s.cameras.iter().any(|x| x.sensor == before),
+                )
+                .await?;
+            }
             let (offset_ms, jitter_ms) = match (self.options.lockstep, self.kitti) {
                 (true, _) => (0.0, 0.0),
                 (false, true) => (30.0, 10.0),
@@ -626,7 +660,7 @@ impl CameraReplays<'_> {
                 r
             }));
         }
-        tasks
+        Ok(tasks)
     }
 }
 
@@ -650,6 +684,9 @@ pub fn print_report(r: &DemoReport) {
         r.sequence, r.frames
     );
     print!("{}", format_status(std::slice::from_ref(&r.status)));
+    if let Some(u) = &r.unit_status {
+        print!("{}", format_status(std::slice::from_ref(u)));
+    }
     if let Some(m) = &r.map {
         let t = m.from_world.translation;
         println!(

@@ -70,15 +70,17 @@ pub fn track_vehicle(
     frames
 }
 
-/// One report frame of the unit as the vehicle's remote input.
+/// One report frame of the unit as the vehicle's remote input (boxes and velocities into the
+/// vehicle's world, as the tracker node brings a remote frame's tracks in).
 fn remote_tracks(r: &[TrackReport], world_from_rsu: &Matrix4<f64>, age_s: f64) -> Vec<RemoteTrack> {
+    let rot = world_from_rsu.fixed_view::<3, 3>(0, 0).into_owned();
     (r.iter().filter(|t| t.confirmed))
         .map(|t| RemoteTrack {
             site: 0,
             id: t.id,
             class: t.class,
             bbox: t.world.transformed(world_from_rsu),
-            velocity: t.velocity,
+            velocity: (rot * nalgebra::Vector3::from(t.velocity)).into(),
             score: t.score,
             age_s,
             sigma_m: Some(ground_sigma(t.position_sigma)),

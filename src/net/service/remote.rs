@@ -143,7 +143,7 @@ impl RemoteSites {
 }
 
 /// Our world ← their world, through the shared map: `(map_from_ours)⁻¹ · map_from_theirs`.
-fn world_from_world(ours: &MapFrame, theirs: &MapFrame) -> Matrix4<f64> {
+pub fn world_from_world(ours: &MapFrame, theirs: &MapFrame) -> Matrix4<f64> {
     let m_ours = ours.from_world.to_matrix();
     let m_theirs = theirs.from_world.to_matrix();
     // A rigid transform's inverse: Rᵀ, −Rᵀt (its rotation is a unit quaternion's, checked).
