@@ -385,26 +385,8 @@ pub async fn run_demo(o: &DemoOptions, work: &Path) -> Result<DemoReport> {
     let peer = |site: &str| ZenohArgs::loopback(site, vec![], vec![ep.clone()]);
     let keys = tracker_args.keys();
 
-    let mut scfg = cfg.clone();
-    scfg.service.first_track_id = Some(1);
-    if o.lockstep {
-        scfg.sync.deadline_ms = 10_000.0;
-    }
-    let mut unit_cfg = scfg.clone();
-    if let Some(origin) = o.map_origin {
-        scfg.frames.map = Some(source.map_config(origin)?);
-    }
-    let mut world_from_unit = nalgebra::Matrix4::identity();
-    if let Some(u) = source.unit() {
-        let (vehicle_map, unit_map) = sim_maps(&u.world_from_unit);
-        scfg.frames.map = Some(vehicle_map);
-        scfg.remote.tracks = Some(peer(UNIT_SITE).keys().tracks());
-        unit_cfg.frames.map = Some(unit_map);
-        if let (Some(ours), Some(theirs)) = (scfg.frames.map_frame(), unit_cfg.frames.map_frame()) {
-            world_from_unit = crate::net::service::remote::world_from_world(&ours, &theirs);
-        }
-    }
-    scfg.validate().map_err(Error::Config)?;
+    let unit_tracks = peer(UNIT_SITE).keys().tracks();
+    let (scfg, unit_cfg, world_from_unit) = service_configs(o, &source, &cfg, unit_tracks)?;
     let tracker_session = tracker_args.open().await?;
     let tracker = TrackerService::start(tracker_session.clone(), keys.clone(), scfg).await?;
     let unit = match source.unit() {
@@ -441,31 +423,15 @@ pub async fn run_demo(o: &DemoOptions, work: &Path) -> Result<DemoReport> {
         spawn_replays(&|| peer(site), &keys, &vehicle, &names, &vehicle_ro, kitti).await?;
     let lidar_task = vehicle_tasks.remove(0);
 
-    let bar = progress_bar(o.progress, n);
-    while !lidar_task.is_finished() {
-        bar.set_position(recorder.len() as u64);
-        tokio::time::sleep(Duration::from_millis(100)).await;
-    }
-    for (what, t) in std::iter::once(("lidar", lidar_task)).chain(
-        vehicle_tasks
-            .into_iter()
-            .chain(tasks)
-            .map(|t| ("sensor", t)),
-    ) {
-        t.await.map_err(|e| Error::Task {
-            task: what,
-            msg: e.to_string(),
-        })??;
-    }
-    // The last frames may still be in flight to the monitor.
-    for _ in 0..50 {
-        if recorder.len() >= n {
-            break;
-        }
-        tokio::time::sleep(Duration::from_millis(20)).await;
-    }
-    bar.set_position(recorder.len() as u64);
-    bar.finish_and_clear();
+    let others = vehicle_tasks.into_iter().chain(tasks).collect();
+    finish_replays(
+        lidar_task,
+        others,
+        &recorder,
+        progress_bar(o.progress, n),
+        n,
+    )
+    .await?;
     let status = query_status(&monitor, &keys, Duration::from_secs(2))
         .await?
         .into_iter()
@@ -509,6 +475,71 @@ pub async fn run_demo(o: &DemoOptions, work: &Path) -> Result<DemoReport> {
     Ok(report)
 }
 
+/// The trackers' service configurations: the vehicle's (a cooperative scene's with its map
+/// frame and the unit's tracks, `unit_tracks`, as remote input), the unit's, and the unit's
+/// world → the vehicle's as the vehicle's tracker computes it from the two map frames.
+fn service_configs(
+    o: &DemoOptions,
+    source: &Source,
+    cfg: &ServiceConfig,
+    unit_tracks: String,
+) -> Result<(ServiceConfig, ServiceConfig, nalgebra::Matrix4<f64>)> {
+    let mut scfg = cfg.clone();
+    scfg.service.first_track_id = Some(1);
+    if o.lockstep {
+        scfg.sync.deadline_ms = 10_000.0;
+    }
+    let mut unit_cfg = scfg.clone();
+    if let Some(origin) = o.map_origin {
+        scfg.frames.map = Some(source.map_config(origin)?);
+    }
+    let mut world_from_unit = nalgebra::Matrix4::identity();
+    if let Some(u) = source.unit() {
+        let (vehicle_map, unit_map) = sim_maps(&u.world_from_unit);
+        scfg.frames.map = Some(vehicle_map);
+        scfg.remote.tracks = Some(unit_tracks);
+        unit_cfg.frames.map = Some(unit_map);
+        if let (Some(ours), Some(theirs)) = (scfg.frames.map_frame(), unit_cfg.frames.map_frame()) {
+            world_from_unit = crate::net::service::remote::world_from_world(&ours, &theirs);
+        }
+    }
+    scfg.validate().map_err(Error::Config)?;
+    Ok((scfg, unit_cfg, world_from_unit))
+}
+
+type ReplayTask = tokio::task::JoinHandle<Result<crate::app::replay::ReplayStats>>;
+
+/// Waits for the vehicle's LiDAR replay (showing the frames received on `bar`), then for the
+/// other replays, then up to a second for the last of the `n` track frames in flight.
+async fn finish_replays(
+    lidar: ReplayTask,
+    others: Vec<ReplayTask>,
+    recorder: &FrameCollector,
+    bar: ProgressBar,
+    n: usize,
+) -> Result<()> {
+    while !lidar.is_finished() {
+        bar.set_position(recorder.len() as u64);
+        tokio::time::sleep(Duration::from_millis(100)).await;
+    }
+    let tasks = std::iter::once(("lidar", lidar)).chain(others.into_iter().map(|t| ("sensor", t)));
+    for (what, t) in tasks {
+        t.await.map_err(|e| Error::Task {
+            task: what,
+            msg: e.to_string(),
+        })??;
+    }
+    for _ in 0..50 {
+        if recorder.len() >= n {
+            break;
+        }
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    }
+    bar.set_position(recorder.len() as u64);
+    bar.finish_and_clear();
+    Ok(())
+}
+
 /// Starts one platform's sensor replays, each on its own session: the LiDAR (the first task)
 /// and one per camera.
 async fn spawn_replays(
@@ -518,7 +549,7 @@ async fn spawn_replays(
     names: &std::sync::Arc<Vec<String>>,
     ro: &ReplayOptions,
     kitti: bool,
-) -> Result<Vec<tokio::task::JoinHandle<Result<crate::app::replay::ReplayStats>>>> {
+) -> Result<Vec<ReplayTask>> {
     let mut camera_sessions = Vec::with_capacity(p.cameras.len());
     for _ in &p.cameras {
         camera_sessions.push(peer().open().await?);
