@@ -201,7 +201,7 @@ fn cooperative_demo_runs_the_vehicle_and_the_roadside_unit_over_zenoh() {
     let out = run(&args, "demo-cooperative");
     assert!(out.contains("60 track frames"), "{out}");
     assert!(
-        out.contains("remote site roadside: 60 frames, used"),
+        out.contains("remote site roadside: 60 frames (0 steps stale), used"),
         "{out}"
     );
     let section = |from: &str, to: Option<&str>| {

@@ -233,8 +233,9 @@ pub fn format_status(st: &[Status]) -> String {
         for (site, r) in &x.remote {
             let _ = writeln!(
                 s,
-                "  remote site {site}: {} frames, {}, {} of {} comparisons disagreed",
+                "  remote site {site}: {} frames ({} steps stale), {}, {} of {} comparisons disagreed",
                 r.frames,
+                r.stale,
                 match (r.used, r.ignored) {
                     (_, true) => "ignored",
                     (true, false) => "used",

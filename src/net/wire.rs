@@ -385,6 +385,11 @@ pub struct Status {
     pub remote: BTreeMap<String, RemoteSiteStatus>,
 }
 
+/// For `skip_serializing_if`: a zero count is left out.
+fn is_zero(n: &u64) -> bool {
+    *n == 0
+}
+
 /// How a tracker uses one remote site's track frames (docs/algorithm.md §12).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -398,6 +403,10 @@ pub struct RemoteSiteStatus {
     /// Its tracks compared with ours, and how many of those disagreed.
     pub compared: u64,
     pub disagreed: u64,
+    /// Steps at which its latest frame was more than `max_age_s` old or ahead (gone quiet,
+    /// or its clock is off), so not used.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub stale: u64,
 }
 
 /// The recorder's status: answered on `<prefix>/@recorder/<name>/status` (docs/wire.md §8).

@@ -190,6 +190,7 @@ class RemoteSiteStatus:
     ignored: bool
     compared: int
     disagreed: int
+    stale: int = 0
 
 
 @dataclass

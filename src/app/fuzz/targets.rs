@@ -197,6 +197,7 @@ fn status_seed() -> Status {
                 ignored: false,
                 compared: 80,
                 disagreed: 3,
+                stale: 2,
             },
         )]
         .into(),

@@ -57,6 +57,8 @@ pub struct RemoteSites {
     names: Vec<String>,
     latest: Vec<Option<Latest>>,
     frames: Vec<u64>,
+    /// Steps at which the site's latest frame was too old (or too far ahead) to be used.
+    stale: Vec<u64>,
 }
 
 impl RemoteSites {
@@ -80,6 +82,7 @@ impl RemoteSites {
                 self.names.push(f.site.clone());
                 self.latest.push(None);
                 self.frames.push(0);
+                self.stale.push(0);
                 self.names.len() - 1
             }
             None => return Err(RemoteReject::TooManySites),
@@ -111,11 +114,18 @@ impl RemoteSites {
         Ok(())
     }
 
-    /// Every site's latest tracks, their latency measured against `capture_ns` (this step's).
-    pub fn tracks_at(&self, capture_ns: u64) -> Vec<RemoteTrack> {
+    /// Every site's latest tracks, their latency measured against `capture_ns` (this step's);
+    /// a site whose latest frame is more than `max_age_s` old (or ahead: its clock is off, or
+    /// it has gone quiet) gives none, and that step is counted as stale for it.
+    pub fn tracks_at(&mut self, capture_ns: u64, max_age_s: f64) -> Vec<RemoteTrack> {
         let mut out = Vec::new();
-        for l in self.latest.iter().flatten() {
+        for (i, l) in self.latest.iter().enumerate() {
+            let Some(l) = l else { continue };
             let age_s = (i128::from(capture_ns) - i128::from(l.capture_ns)) as f64 / 1e9;
+            if age_s.abs() > max_age_s {
+                self.stale[i] += 1;
+                continue;
+            }
             out.extend(l.tracks.iter().map(|t| RemoteTrack { age_s, ..*t }));
         }
         out
@@ -135,6 +145,7 @@ impl RemoteSites {
                     ignored: t.ignored,
                     compared: t.compared,
                     disagreed: t.disagreed,
+                    stale: self.stale[i],
                 };
                 (name.clone(), s)
             })
@@ -210,7 +221,7 @@ mod tests {
         sites
             .take(&f, &ours, |c| (c == "car").then_some(car))
             .unwrap();
-        let t = sites.tracks_at(1_250_000_000);
+        let t = sites.tracks_at(1_250_000_000, 0.5);
         assert_eq!(t.len(), 1);
         let b = t[0].bbox;
         assert!(
@@ -232,7 +243,7 @@ mod tests {
             false,
         );
         sites.take(&f, &ours, |_| Some(car)).unwrap();
-        assert!(sites.tracks_at(0).is_empty());
+        assert!(sites.tracks_at(1_000_000_000, 0.5).is_empty());
         assert_eq!(
             sites.take(&frame("b", None, [0.0; 3], true), &ours, |_| Some(car)),
             Err(RemoteReject::NoMap)
@@ -247,5 +258,22 @@ mod tests {
         let status = sites.status(|_| None);
         assert_eq!(status.len(), 1);
         assert_eq!(status["rsu"].frames, 2);
+        assert_eq!(status["rsu"].stale, 0);
+    }
+
+    /// A site whose latest frame is beyond `max_age_s` (old, or ahead: a clock off) gives no
+    /// tracks, and each such step is counted in its status.
+    #[test]
+    fn a_frame_beyond_max_age_is_unused_and_counted_stale() {
+        let ours = map([0.0, 0.0, 0.0], 0.0);
+        let car = ClassId::from_index(0);
+        let mut sites = RemoteSites::default();
+        let f = frame("rsu", Some(map([0.0; 3], 0.0)), [1.0, 0.0, 0.0], true);
+        sites.take(&f, &ours, |_| Some(car)).unwrap();
+        // Captured at 1.0 s: used at 1.4 s, not at 1.6 s nor at 0.4 s (0.6 s ahead).
+        assert_eq!(sites.tracks_at(1_400_000_000, 0.5).len(), 1);
+        assert!(sites.tracks_at(1_600_000_000, 0.5).is_empty());
+        assert!(sites.tracks_at(400_000_000, 0.5).is_empty());
+        assert_eq!(sites.status(|_| None)["rsu"].stale, 2);
     }
 }

@@ -349,7 +349,8 @@ impl State {
 
     /// Steps the tracker on a synchronised frame.
     pub fn step(&mut self, f: SyncedFrame<LidarFrame, Vec<Detection2D>>) -> TrackFrame {
-        let remote = self.remote.tracks_at(f.capture_ns);
+        let max_age_s = self.stepper.tracker.config().tracker.remote.max_age_s;
+        let remote = self.remote.tracks_at(f.capture_ns, max_age_s);
         self.stepper
             .step(f, remote, &self.cameras.names, &self.keys.site)
     }
