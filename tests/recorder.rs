@@ -22,9 +22,7 @@ use eagermot::eval::{Class, evaluate_kitti};
 use eagermot::net::clock::wall_ns;
 use eagermot::net::monitor::{query_recorded, query_recorder_status, query_tracks};
 use eagermot::net::query::TrackQuery;
-use eagermot::net::wire::{
-    self, Limits, Pose, RecorderStatus, TrackFrame, TrackHistory, TrackMsg, UpdateMsg,
-};
+use eagermot::net::wire::{self, Limits, Pose, RecorderStatus, TrackFrame, TrackHistory, TrackMsg};
 use eagermot::net::{Keys, ZenohArgs};
 use eagermot::tracking::config::TrackerConfig;
 use std::path::Path;
@@ -562,23 +560,10 @@ fn synthetic(step: u64, capture_ns: u64) -> TrackFrame {
         frame_id: "world".into(),
         ego_pose: Pose::IDENTITY,
         tracks: vec![TrackMsg {
-            id: 7,
-            class: "car".into(),
             score: 1.5,
-            confirmed: true,
-            center: [step as f64, 0.0, 0.0],
             size: [4.0, 2.0, 1.5],
-            yaw: 0.0,
             velocity: [1.0, 0.0, 0.0],
-            hits: 3,
-            age: 3,
-            time_since_update: 0,
-            time_since_2d_update: 0,
-            update: UpdateMsg::ThreeD,
-            camera: None,
-            bbox2d: None,
-            source: None,
-            position_sigma: None,
+            ..track_msg(7, "car", [step as f64, 0.0, 0.0])
         }],
         late: vec![],
         map: None,

@@ -432,16 +432,11 @@ pub async fn run_demo(o: &DemoOptions, work: &Path) -> Result<DemoReport> {
         n,
     )
     .await?;
-    let status = query_status(&monitor, &keys, Duration::from_secs(2))
+    let status = site_status(&monitor, &keys)
         .await?
-        .into_iter()
-        .next()
         .ok_or_else(|| Error::Timeout("the tracker did not answer the status query".into()))?;
     let unit_status = match &unit {
-        Some((_, args, ..)) => query_status(&monitor, &args.keys(), Duration::from_secs(2))
-            .await?
-            .into_iter()
-            .next(),
+        Some((_, args, ..)) => site_status(&monitor, &args.keys()).await?,
         None => None,
     };
     let frames = recorder.frames();
@@ -473,6 +468,17 @@ pub async fn run_demo(o: &DemoOptions, work: &Path) -> Result<DemoReport> {
         let _ = s.close().await;
     }
     Ok(report)
+}
+
+/// A site's tracker status, asked once (2 s to answer; `None`: no answer).
+async fn site_status(
+    session: &zenoh::Session,
+    keys: &crate::net::keys::Keys,
+) -> Result<Option<Status>> {
+    Ok(query_status(session, keys, Duration::from_secs(2))
+        .await?
+        .into_iter()
+        .next())
 }
 
 /// The trackers' service configurations: the vehicle's (a cooperative scene's with its map

@@ -207,6 +207,26 @@ pub(crate) async fn wait_for_status(
     what: &str,
     ready: impl Fn(&crate::net::wire::Status) -> bool,
 ) -> Result<()> {
+    poll_status(
+        session,
+        keys,
+        timeout,
+        Duration::from_millis(50),
+        what,
+        ready,
+    )
+    .await
+}
+
+/// [`wait_for_status`], asking every `poll`.
+async fn poll_status(
+    session: &zenoh::Session,
+    keys: &Keys,
+    timeout: Duration,
+    poll: Duration,
+    what: &str,
+    ready: impl Fn(&crate::net::wire::Status) -> bool,
+) -> Result<()> {
     let t0 = Instant::now();
     loop {
         let st = query_status(session, keys, Duration::from_millis(500)).await?;
@@ -218,30 +238,7 @@ pub(crate) async fn wait_for_status(
                 "the tracker did not report {what} within {timeout:?}"
             )));
         }
-        tokio::time::sleep(Duration::from_millis(50)).await;
-    }
-}
-
-/// Polls the tracker's status until it has taken `n` track frames of remote site `site`.
-async fn wait_remote_frames(
-    session: &zenoh::Session,
-    keys: &Keys,
-    site: &str,
-    n: u64,
-    timeout: Duration,
-) -> Result<()> {
-    let t0 = Instant::now();
-    loop {
-        let st = query_status(session, keys, Duration::from_millis(500)).await?;
-        if (st.iter()).any(|s| s.remote.get(site).is_some_and(|r| r.frames >= n)) {
-            return Ok(());
-        }
-        if t0.elapsed() > timeout {
-            return Err(Error::Timeout(format!(
-                "the tracker did not take frame {n} of remote site {site} within {timeout:?}"
-            )));
-        }
-        tokio::time::sleep(Duration::from_millis(2)).await;
+        tokio::time::sleep(poll).await;
     }
 }
 
@@ -390,7 +387,20 @@ pub async fn replay_lidar(
             wait_track(other, f as u64 - 1, o.timeout).await?;
         }
         if let (true, Some(site)) = (o.lockstep, &o.wait_remote) {
-            wait_remote_frames(session, keys, site, f as u64 + 1, o.timeout).await?;
+            // Asked often: each sweep waits for it.
+            let n = f as u64 + 1;
+            let what = format!("{n} frames of remote site {site} taken");
+            let taken =
+                |s: &crate::net::wire::Status| s.remote.get(site).is_some_and(|r| r.frames >= n);
+            poll_status(
+                session,
+                keys,
+                o.timeout,
+                Duration::from_millis(2),
+                &what,
+                taken,
+            )
+            .await?;
         }
         let (pose, boxes) = sweep_msgs(frame, class_names);
         stats.boxes += boxes.len() as u64;

@@ -194,10 +194,8 @@ mod tests {
             time_since_update: 0,
             time_since_2d_update: 0,
             update: crate::net::wire::UpdateMsg::ThreeD,
-            camera: None,
-            bbox2d: None,
             source: Some(TrackSource::Image),
-            position_sigma: None,
+            ..crate::net::wire::test_track()
         };
         let v = ViewTrack::from_track(&t);
         assert_eq!(v.id, "1152921504606846979");
