@@ -656,6 +656,32 @@ fn decode_with<M: Message>(
     limits: &Limits,
     scratch: &mut [u8],
 ) -> Result<M, DecodeError> {
+    let m = match fast_parse::<M>(bytes) {
+        Some(m) => m,
+        None => reference_parse::<M>(bytes, scratch)?,
+    };
+    if m.version() != SCHEMA_VERSION {
+        return Err(DecodeError::Version(m.version()));
+    }
+    m.validate(limits)?;
+    Ok(m)
+}
+
+/// The parse of a well-formed payload: minicbor-serde over the slice, about twice as fast
+/// as ciborium (docs/results.md § "The wire codec"). `None` when it does not take the payload
+/// whole — any error, trailing bytes, or what it does not read that ciborium does (CBOR tags,
+/// indefinite-length texts, big-number integers) — and then [`reference_parse`] decides and
+/// names the error. What this takes, the reference parse takes too, as the same message (test
+/// `the_fast_parse_takes_only_what_the_reference_takes`), so the two together accept exactly
+/// what ciborium accepts, and every error is ciborium's.
+fn fast_parse<M: Message>(bytes: &[u8]) -> Option<M> {
+    let mut de = minicbor_serde::Deserializer::new(bytes);
+    let m = M::deserialize(&mut de).ok()?;
+    (de.decoder().position() == bytes.len()).then_some(m)
+}
+
+/// The reference parse, ciborium's: exactly one CBOR item of `M`'s shape, or the error.
+fn reference_parse<M: Message>(bytes: &[u8], scratch: &mut [u8]) -> Result<M, DecodeError> {
     let mut rest = bytes;
     let m: M = ciborium::de::from_reader_with_buffer(&mut rest, scratch).map_err(|e| {
         // A message of another schema version may have other fields: say so rather than
@@ -669,10 +695,6 @@ fn decode_with<M: Message>(
     if !rest.is_empty() {
         return Err(DecodeError::TrailingBytes(rest.len()));
     }
-    if m.version() != SCHEMA_VERSION {
-        return Err(DecodeError::Version(m.version()));
-    }
-    m.validate(limits)?;
     Ok(m)
 }
 
@@ -1109,12 +1131,9 @@ mod robustness {
         *seed
     }
 
-    /// Random bytes and randomly mutated valid messages never panic any decoder; whatever
-    /// decodes passed every check.
-    #[test]
-    fn decoders_never_panic_on_garbage() {
-        let l = Limits::default();
-        let valid: Vec<Vec<u8>> = vec![
+    /// Valid messages of each kind the tracker and the monitor decode, encoded.
+    fn valid_messages() -> Vec<Vec<u8>> {
+        vec![
             encode(&Boxes3DBatch {
                 version: SCHEMA_VERSION,
                 sensor: "v".into(),
@@ -1147,25 +1166,58 @@ mod robustness {
                     mask: Some("abc".into()),
                 }],
             }),
-        ];
+            encode(&TrackFrame {
+                version: SCHEMA_VERSION,
+                site: "s".into(),
+                step: 5,
+                capture_ns: 5,
+                lidar_seq: Some(5),
+                cameras: vec!["c".into()],
+                frame_id: "world".into(),
+                ego_pose: Pose::IDENTITY,
+                tracks: vec![
+                    test_track(),
+                    TrackMsg {
+                        position_sigma: Some([0.1, 0.2, 0.3]),
+                        source: Some(TrackSource::Image),
+                        ..test_track()
+                    },
+                ],
+                late: vec![],
+                map: None,
+            }),
+        ]
+    }
+
+    /// The `i`-th of a stream of test inputs: random bytes (even `i`) or a valid message with
+    /// a few bytes replaced and sometimes cut short (odd `i`).
+    fn garbage(i: usize, valid: &[Vec<u8>], seed: &mut u64) -> Vec<u8> {
+        if i % 2 == 0 {
+            let n = (rng(seed) % 200) as usize;
+            return (0..n).map(|_| rng(seed) as u8).collect();
+        }
+        let mut b = valid[i % valid.len()].clone();
+        for _ in 0..1 + rng(seed) % 4 {
+            let k = (rng(seed) as usize) % b.len();
+            b[k] = rng(seed) as u8;
+        }
+        if rng(seed) % 5 == 0 {
+            let cut = (rng(seed) as usize) % b.len();
+            b.truncate(cut);
+        }
+        b
+    }
+
+    /// Random bytes and randomly mutated valid messages never panic any decoder; whatever
+    /// decodes passed every check.
+    #[test]
+    fn decoders_never_panic_on_garbage() {
+        let l = Limits::default();
+        let valid = valid_messages();
         let mut seed = 0x1234_5678_9abc_def1u64;
         let mut decoded = 0;
         for i in 0..20_000 {
-            let bytes: Vec<u8> = if i % 2 == 0 {
-                let n = (rng(&mut seed) % 200) as usize;
-                (0..n).map(|_| rng(&mut seed) as u8).collect()
-            } else {
-                let mut b = valid[i % valid.len()].clone();
-                for _ in 0..1 + rng(&mut seed) % 4 {
-                    let k = (rng(&mut seed) as usize) % b.len();
-                    b[k] = rng(&mut seed) as u8;
-                }
-                if rng(&mut seed) % 5 == 0 {
-                    let cut = (rng(&mut seed) as usize) % b.len();
-                    b.truncate(cut);
-                }
-                b
-            };
+            let bytes = garbage(i, &valid, &mut seed);
             decoded += usize::from(decode::<Boxes3DBatch>(&bytes, &l).is_ok());
             decoded += usize::from(decode::<Boxes2DBatch>(&bytes, &l).is_ok());
             let _ = decode::<CameraCalib>(&bytes, &l);
@@ -1174,6 +1226,102 @@ mod robustness {
         }
         // Some mutations (of a score digit, say) still decode: the test did reach the checks.
         assert!(decoded > 0);
+    }
+
+    /// Whatever the fast parse takes, the reference parse (ciborium) takes as the same message;
+    /// the valid messages the fast parse takes whole.
+    #[test]
+    fn the_fast_parse_takes_only_what_the_reference_takes() {
+        fn agree<M: Message + std::fmt::Debug>(bytes: &[u8]) -> bool {
+            let Some(fast) = fast_parse::<M>(bytes) else {
+                return false;
+            };
+            let reference = reference_parse::<M>(bytes, &mut vec![0; SCRATCH_BYTES]);
+            // Compared as printed: a NaN (rejected later, by the checks) equals a NaN.
+            let printed = |m: &M| format!("{m:?}");
+            assert_eq!(
+                reference.as_ref().map(printed),
+                Ok(printed(&fast)),
+                "{bytes:02x?}"
+            );
+            true
+        }
+        let valid = valid_messages();
+        assert!(agree::<Boxes3DBatch>(&valid[0]));
+        assert!(agree::<Boxes2DBatch>(&valid[1]));
+        assert!(agree::<TrackFrame>(&valid[2]));
+        let mut seed = 0x0fed_cba9_8765_4321u64;
+        let mut taken = 0;
+        for i in 0..60_000 {
+            let bytes = garbage(i, &valid, &mut seed);
+            taken += usize::from(agree::<Boxes3DBatch>(&bytes));
+            taken += usize::from(agree::<Boxes2DBatch>(&bytes));
+            taken += usize::from(agree::<TrackFrame>(&bytes));
+            agree::<CameraCalib>(&bytes);
+            agree::<Status>(&bytes);
+        }
+        // Mutants the fast parse took were compared, not only the unmutated messages.
+        assert!(taken > 100, "{taken}");
+    }
+
+    /// A CBOR tag before a value is ignored (docs/wire.md §1): the fast parse leaves such a
+    /// payload to the reference parse, which skips the tag.
+    #[test]
+    fn a_tagged_value_decodes_through_the_reference_parse() {
+        let plain = encode(&Boxes2DBatch {
+            version: SCHEMA_VERSION,
+            sensor: "c".into(),
+            seq: 1,
+            capture_ns: 5,
+            boxes: vec![],
+        });
+        // `seq` is the byte after the text "seq" (0x63 's' 'e' 'q'): tag it as an epoch time (1).
+        let at = plain
+            .windows(4)
+            .position(|w| w == [0x63, b's', b'e', b'q'])
+            .unwrap()
+            + 4;
+        let mut tagged = plain[..at].to_vec();
+        tagged.push(0xc1);
+        tagged.extend(&plain[at..]);
+        assert!(fast_parse::<Boxes2DBatch>(&tagged).is_none());
+        let l = Limits::default();
+        assert_eq!(
+            decode::<Boxes2DBatch>(&tagged, &l).unwrap(),
+            decode::<Boxes2DBatch>(&plain, &l).unwrap()
+        );
+    }
+
+    /// Arrays nested a million deep, as the whole payload or as a field, are an error of either
+    /// parse, not a stack overflow (fuzz part 2 found such payloads; neither parse recurses
+    /// deeper than the message types).
+    #[test]
+    fn deeply_nested_arrays_are_an_error() {
+        let deep = |tail: &[u8]| {
+            let mut b = vec![0x81u8; 1_000_000];
+            b.extend_from_slice(tail);
+            b
+        };
+        let mut field = encode(&Boxes2DBatch {
+            version: 1,
+            sensor: "c".into(),
+            seq: 0,
+            capture_ns: 0,
+            boxes: vec![],
+        });
+        field.pop(); // the empty `boxes` array: a deep one instead
+        field.extend(deep(&[0x80]));
+        let l = Limits::default();
+        for b in [deep(&[0x01]), field] {
+            assert!(b.len() < l.max_bytes);
+            assert!(fast_parse::<Boxes2DBatch>(&b).is_none());
+            assert!(fast_parse::<TrackFrame>(&b).is_none());
+            assert_eq!(
+                decode::<Boxes2DBatch>(&b, &l).unwrap_err().kind(),
+                "malformed"
+            );
+            assert!(decode::<TrackFrame>(&b, &l).is_err());
+        }
     }
 
     /// A length prefix claiming a huge array does not make the decoder allocate it.
