@@ -7,8 +7,9 @@
 //! → monitor (hop 2, a wake-up of the first process), the latency the scale bench measures
 //! from the last input published to the monitor receiving the track frame.
 //!
-//! Each variant sends `EAGERMOT_HOP_N` messages (default 2000) one at a time, 1 ms apart (as a
-//! step at a time, not a flood), and prints p50 / p99 / max of the round trip:
+//! Each variant sends `EAGERMOT_HOP_N` messages (default 2000) one at a time,
+//! `EAGERMOT_HOP_GAP_MS` apart (default 1 ms; 100 is a tracker's pace at 10 Hz, the machine
+//! idle between messages: a step at a time, not a flood), and prints p50 / p99 / max of the round trip:
 //! - payload 200 B or 20 kB (a one-box batch; a 100-track frame);
 //! - the relay answering from Zenoh's callback, or handing the sample to a Tokio task first (as
 //!   the tracker does: its callback queues the batch and the tracking task publishes);
@@ -120,7 +121,7 @@ fn relay_args(s: &str) -> (u16, Variant) {
 }
 
 /// Round trips of `n` messages through a relay of `v`, in µs, sorted.
-async fn measure(v: Variant, n: usize) -> Vec<f64> {
+async fn measure(v: Variant, n: usize, gap: Duration) -> Vec<f64> {
     let port = std::net::TcpListener::bind("127.0.0.1:0")
         .and_then(|l| l.local_addr())
         .map(|a| a.port())
@@ -159,7 +160,7 @@ async fn measure(v: Variant, n: usize) -> Vec<f64> {
     }
     let mut rtt = Vec::with_capacity(n);
     while rtt.len() < n {
-        tokio::time::sleep(Duration::from_millis(1)).await;
+        tokio::time::sleep(gap).await;
         while pongs.try_recv().ok().flatten().is_some() {}
         let s = Instant::now();
         let _ = publisher.put(payload.clone()).await;
@@ -191,6 +192,12 @@ fn main() {
         .ok()
         .and_then(|s| s.parse().ok())
         .unwrap_or(2000);
+    let gap = Duration::from_millis(
+        std::env::var("EAGERMOT_HOP_GAP_MS")
+            .ok()
+            .and_then(|s| s.parse().ok())
+            .unwrap_or(1),
+    );
     println!("| transport | relay answers from | payload | round trip p50 | p99 | max |");
     println!("|---|---|---:|---:|---:|---:|");
     for lowlatency in [false, true] {
@@ -201,7 +208,7 @@ fn main() {
                     via_task,
                     lowlatency,
                 };
-                let r = rt.block_on(measure(v, n));
+                let r = rt.block_on(measure(v, n, gap));
                 let q = |p: f64| r[((r.len() - 1) as f64 * p).round() as usize];
                 println!(
                     "| {} | {} | {payload} B | {:.0} µs | {:.0} µs | {:.0} µs |",
