@@ -631,40 +631,35 @@ pub fn decode<M: Message>(bytes: &[u8], limits: &Limits) -> Result<M, DecodeErro
     if bytes.len() > limits.max_bytes {
         return Err(DecodeError::TooLarge(bytes.len(), limits.max_bytes));
     }
-    // The thread's scratch space, or a fresh one where it is not available (in use further up
-    // this thread's stack, or the thread is ending).
-    let fresh = || decode_with(bytes, limits, &mut vec![0u8; SCRATCH_BYTES]);
-    SCRATCH
-        .try_with(|cell| match cell.try_borrow_mut() {
-            Ok(mut scratch) => decode_with(bytes, limits, &mut scratch),
-            Err(_) => fresh(),
-        })
-        .unwrap_or_else(|_| fresh())
-}
-
-const SCRATCH_BYTES: usize = 64 * 1024;
-
-thread_local! {
-    /// The decoder's scratch space for text and byte strings (a text longer than this is read
-    /// in pieces): one per thread, kept, instead of 64 KiB allocated and zeroed per message.
-    static SCRATCH: std::cell::RefCell<Vec<u8>> = std::cell::RefCell::new(vec![0u8; SCRATCH_BYTES]);
-}
-
-/// [`decode`] with the given scratch space.
-fn decode_with<M: Message>(
-    bytes: &[u8],
-    limits: &Limits,
-    scratch: &mut [u8],
-) -> Result<M, DecodeError> {
     let m = match fast_parse::<M>(bytes) {
         Some(m) => m,
-        None => reference_parse::<M>(bytes, scratch)?,
+        None => with_scratch(|scratch| reference_parse::<M>(bytes, scratch))?,
     };
     if m.version() != SCHEMA_VERSION {
         return Err(DecodeError::Version(m.version()));
     }
     m.validate(limits)?;
     Ok(m)
+}
+
+const SCRATCH_BYTES: usize = 64 * 1024;
+
+thread_local! {
+    /// The reference parse's scratch space for text and byte strings (a text longer than this
+    /// is read in pieces): one per thread, kept, instead of 64 KiB allocated and zeroed per message.
+    static SCRATCH: std::cell::RefCell<Vec<u8>> = std::cell::RefCell::new(vec![0u8; SCRATCH_BYTES]);
+}
+
+/// `f` with the thread's scratch space, or a fresh one where it is not available (in use
+/// further up this thread's stack, or the thread is ending).
+fn with_scratch<T>(f: impl Fn(&mut [u8]) -> T) -> T {
+    let fresh = || f(&mut vec![0u8; SCRATCH_BYTES]);
+    SCRATCH
+        .try_with(|cell| match cell.try_borrow_mut() {
+            Ok(mut scratch) => f(&mut scratch),
+            Err(_) => fresh(),
+        })
+        .unwrap_or_else(|_| fresh())
 }
 
 /// The parse of a well-formed payload: minicbor-serde over the slice, about twice as fast
@@ -865,8 +860,8 @@ mod tests {
         );
     }
 
-    /// The thread's scratch space serves every decode, a text longer than it too (read in
-    /// pieces), and a failed decode leaves it usable.
+    /// The thread's scratch space serves every reference parse, a text longer than it too (read
+    /// in pieces), and a failed decode leaves it usable.
     #[test]
     fn texts_longer_than_the_scratch_space_and_decodes_after_a_failure() {
         let b = Boxes2DBatch {
@@ -889,9 +884,14 @@ mod tests {
         for _ in 0..3 {
             assert_eq!(decode::<Boxes3DBatch>(&small, &l).unwrap(), batch());
         }
-        // Without the thread's space (as when it is in use), the same answer.
+        // The long text through the reference parse, in the thread's space and without it
+        // (as when it is in use): the same answer.
         assert_eq!(
-            decode_with::<Boxes2DBatch>(&bytes, &l, &mut vec![0; SCRATCH_BYTES]).unwrap(),
+            with_scratch(|s| reference_parse::<Boxes2DBatch>(&bytes, s)).unwrap(),
+            b
+        );
+        assert_eq!(
+            reference_parse::<Boxes2DBatch>(&bytes, &mut vec![0; SCRATCH_BYTES]).unwrap(),
             b
         );
     }
