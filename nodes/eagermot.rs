@@ -371,7 +371,8 @@ fn track_sim_cmd(a: TrackArgs) -> Result<()> {
         )?;
         println!(
             "{name}: {} frames, {} cameras, {} tracks, {} reported track-frames: {} beyond the LiDAR range ({} m); \
-             {} updated by a 2D box only, {} of them beyond the LiDAR range; {} image tracks started, {} continued by a 3D box",
+             {} updated by a 2D box only, {} of them beyond the LiDAR range; {} image tracks started, {} continued by a 3D box, \
+             {} continued in another camera beyond the overlap",
             s.frames,
             ds.rig.cameras.len(),
             s.tracks,
@@ -381,7 +382,8 @@ fn track_sim_cmd(a: TrackArgs) -> Result<()> {
             s.from_2d_only,
             s.from_2d_only_beyond_lidar,
             s.stats.image_tracks_born,
-            s.stats.image_handovers
+            s.stats.image_handovers,
+            s.stats.camera_handovers
         );
         println!(
             "{name}: tracker time {:.3} s, {:.0} frames/s",

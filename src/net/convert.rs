@@ -185,6 +185,7 @@ pub fn received_tracks(frames: &[TrackFrame]) -> impl Iterator<Item = OutputTrac
                 ego: Box3D::new(t.center, t.size, t.yaw).transformed(&ego_from_world),
                 score: t.score,
                 matched2d: matched_box(t),
+                source: t.source.unwrap_or_default(),
             })
         })
     })

@@ -170,6 +170,12 @@ pub struct ImageTracks {
     /// everywhere; e.g. the LiDAR's range, to start them only where the LiDAR cannot).
     #[serde(default)]
     pub min_depth: f64,
+    /// Hand-over across cameras beyond their overlap (docs/algorithm.md §10): an image track
+    /// leaving its camera's view is continued by a 2D-only box of another camera whose
+    /// monocular estimate lies within this many standard deviations of the track's predicted
+    /// place on the ground (0: off).
+    #[serde(default = "default_handover_sigmas")]
+    pub handover_sigmas: f64,
 }
 
 fn default_image_min_hits() -> u32 {
@@ -182,6 +188,10 @@ fn default_depth_sigma() -> f64 {
 
 fn default_edge_sigma() -> f64 {
     0.05
+}
+
+fn default_handover_sigmas() -> f64 {
+    3.0
 }
 
 /// The image settings of class `name` checked; the error names the field.
@@ -205,6 +215,12 @@ fn check_image(name: &str, i: &ImageTracks) -> std::result::Result<(), ConfigErr
         return Err(ConfigError::invalid(
             at("min_depth"),
             format!("must be ≥ 0 metres, is {}", i.min_depth),
+        ));
+    }
+    if !(i.handover_sigmas.is_finite() && i.handover_sigmas >= 0.0) {
+        return Err(ConfigError::invalid(
+            at("handover_sigmas"),
+            format!("must be ≥ 0 standard deviations, is {}", i.handover_sigmas),
         ));
     }
     if i.min_hits == 0 {
@@ -605,20 +621,26 @@ mod tests {
             (i.min_hits, i.depth_sigma, i.edge_sigma, i.min_depth),
             (3, 0.1, 0.05, 0.0)
         );
+        assert_eq!(i.handover_sigmas, 3.0);
         assert!(c.classes["pedestrian"].image.is_none());
-        let c = with("size = [4.5, 1.9, 1.6]\nmin_hits = 5\ndepth_sigma = 0.2\nedge_sigma = 0.03\nmin_depth = 40.0")
+        let c = with("size = [4.5, 1.9, 1.6]\nmin_hits = 5\ndepth_sigma = 0.2\nedge_sigma = 0.03\nmin_depth = 40.0\nhandover_sigmas = 0.0")
             .unwrap();
         let i = c.classes["car"].image.unwrap();
         assert_eq!(
             (i.min_hits, i.depth_sigma, i.edge_sigma, i.min_depth),
             (5, 0.2, 0.03, 40.0)
         );
+        assert_eq!(i.handover_sigmas, 0.0);
         for (body, field) in [
             ("size = [4.5, 0.0, 1.6]", "size"),
             ("size = [4.5, 1.9, 1.6]\nmin_hits = 0", "min_hits"),
             ("size = [4.5, 1.9, 1.6]\ndepth_sigma = -1.0", "depth_sigma"),
             ("size = [4.5, 1.9, 1.6]\nedge_sigma = nan", "edge_sigma"),
             ("size = [4.5, 1.9, 1.6]\nmin_depth = -3.0", "min_depth"),
+            (
+                "size = [4.5, 1.9, 1.6]\nhandover_sigmas = -1.0",
+                "handover_sigmas",
+            ),
             ("min_hits = 3", "size"),
             ("size = [4.5, 1.9, 1.6]\nmin_hit = 3", "min_hit"),
         ] {

@@ -464,6 +464,12 @@ impl Camera {
         }
         Some(bx)
     }
+
+    /// Whether an image box reaches the image's left or right border (within a pixel): the
+    /// object is partly out of this camera's view, on the side where a neighbour's begins.
+    pub fn at_side_border(&self, b: &Box2D) -> bool {
+        b.x1 <= 1.0 || b.x2 >= self.width - 1.0
+    }
 }
 
 /// A deterministic uniform generator in [0, 1) for tests (xorshift64).

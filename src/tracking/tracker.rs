@@ -82,6 +82,8 @@ pub struct Track {
     pub time_since_2d_update: u32,
     /// The last 2D box seen in each camera, if any.
     pub boxes2d: Vec<Option<Box2D>>,
+    /// The camera of the latest 2D box, if any.
+    pub last_camera: Option<usize>,
     pub last_update: UpdateKind,
     /// The camera and 2D box of this frame's 2D match (fused or second stage), if any.
     pub matched2d: Option<(usize, Box2D)>,
@@ -147,6 +149,8 @@ pub struct OutputTrack<'a> {
     /// that hold image boxes write this box in that camera's image, the detector's box
     /// rather than the projection of the 3D box (docs/algorithm.md §6).
     pub matched2d: Option<(&'a str, Box2D)>,
+    /// Where the track's 3D state comes from (result files that can say so do).
+    pub source: TrackSource,
 }
 
 impl OutputTrack<'_> {
@@ -174,6 +178,7 @@ pub fn output_tracks<'a>(
             ego: t.ego,
             score: t.score,
             matched2d: (t.matched2d).and_then(|(c, b)| Some((camera_names.get(c)?.as_str(), b))),
+            source: t.source,
         })
     })
 }
@@ -191,6 +196,9 @@ pub struct TrackerStats {
     pub image_tracks_born: u64,
     /// Image tracks a 3D detection continued.
     pub image_handovers: u64,
+    /// Image tracks continued in another camera beyond the cameras' overlap (by their 3D
+    /// place, docs/algorithm.md §10).
+    pub camera_handovers: u64,
     /// Tracks updated by a remote track alone (docs/algorithm.md §12).
     pub remote_updates: u64,
     /// Tracks started from a remote track (also counted in `tracks_born`).
@@ -942,6 +950,7 @@ impl Tracker {
             time_since_update: 0,
             time_since_2d_update: self.cfg.tracker.long_ago_2d,
             boxes2d: vec![None; self.cameras.len()],
+            last_camera: None,
             last_update: UpdateKind::Born,
             matched2d: None,
             pending: Vec::new(),
@@ -957,7 +966,8 @@ impl Tracker {
     ///
     /// A detection that a track of its class (one matched in another camera, or one just born
     /// from another camera's box of the same object) covers by IoU ≥ θ_2d in this camera is
-    /// that track's, not a new object.
+    /// that track's, not a new object; one entering this camera's view (at its side border)
+    /// may continue an image track that left another camera's ([`Tracker::camera_handover`]).
     fn birth_image(&mut self, frame: &Frame, matched: &[bool]) {
         let n_cams = self.cameras.len();
         let mut world_cams: Vec<Option<Camera>> = vec![None; n_cams];
@@ -985,6 +995,16 @@ impl Tracker {
                 continue;
             };
             let world = frame.world_from_ego.apply(&est.ego);
+            let entering = self.cameras[c].at_side_border(&det.bbox);
+            if let Some(k) = (entering)
+                .then(|| self.camera_handover(inst.class, c, &world, &est.variance, frame))
+                .flatten()
+            {
+                self.update_2d(k, c, det.bbox);
+                self.update_image(k, c, det, frame);
+                self.stats.camera_handovers += 1;
+                continue;
+            }
             let model = &self.models[inst.class.index()];
             let kf = KalmanFilter::with_variances(model, &world, &est.variance);
             let mut t = self.new_track(inst.class, kf, TrackSource::Image, det.score, 0.5);
@@ -993,6 +1013,57 @@ impl Tracker {
             self.stats.image_tracks_born += 1;
             self.tracks.push(t);
         }
+    }
+
+    /// The image track that a 2D-only box of camera `c`, whose monocular estimate is `world`
+    /// (variances `variance`), continues across cameras (docs/algorithm.md §10): of the class's
+    /// image tracks not updated in this frame whose last 2D box was in another camera and whose
+    /// predicted box has left that camera's view (or is cut by its border), the nearest within
+    /// `handover_sigmas` standard deviations on the ground.
+    fn camera_handover(
+        &self,
+        class: ClassId,
+        c: usize,
+        world: &Box3D,
+        variance: &[f64; 7],
+        frame: &Frame,
+    ) -> Option<usize> {
+        let sigmas = self.params[class.index()].image?.handover_sigmas;
+        if sigmas <= 0.0 {
+            return None;
+        }
+        let mut best: Option<(usize, f64)> = None;
+        for (k, t) in self.tracks.iter().enumerate() {
+            let Some(last) = t.last_camera else {
+                continue;
+            };
+            if t.class != class
+                || t.source != TrackSource::Image
+                || t.time_since_update == 0
+                || last == c
+            {
+                continue;
+            }
+            let predicted = t.kf.state_box();
+            let Some(last_cam) = self.cameras.get(last) else {
+                continue;
+            };
+            if !last_cam
+                .seen_from(frame.ego_from_world.matrix())
+                .project_box(&predicted)
+                .is_none_or(|b| last_cam.at_side_border(&b))
+            {
+                continue;
+            }
+            let pv = t.kf.position_variance();
+            let d2: f64 = (0..2)
+                .map(|i| (world.center[i] - predicted.center[i]).powi(2) / (pv[i] + variance[i]))
+                .sum();
+            if d2 <= sigmas * sigmas && best.is_none_or(|(_, b)| d2 < b) {
+                best = Some((k, d2));
+            }
+        }
+        best.map(|(k, _)| k)
     }
 
     /// An image track's 3D update from its 2D match in camera `c` (docs/algorithm.md §10):
@@ -1121,6 +1192,7 @@ fn set_2d(t: &mut Track, c: usize, b: Box2D) {
     }
     t.time_since_2d_update = 0;
     t.matched2d = Some((c, b));
+    t.last_camera = Some(c);
 }
 
 /// The first stage's affinities of detections (`None`: no 3D box) and predicted tracks, behind
@@ -1303,6 +1375,7 @@ mod tests {
             depth_sigma: 0.1,
             edge_sigma: 0.05,
             min_depth,
+            handover_sigmas: 3.0,
         });
         let cam = camera().with_ground(-0.75);
         (Tracker::new(cfg, vec![cam]), car)
@@ -1446,6 +1519,71 @@ mod tests {
         assert!(seen[0] >= 5 && seen[1] >= 5, "{seen:?}");
     }
 
+    /// Two cameras with 14° between their fields of view, a car 60 m away driving across both
+    /// at 10 m/s, its 2D boxes noisy: unseen for about a second between them (too long for the
+    /// coasting track's projection to meet its box in the second camera), it keeps its id when
+    /// it appears there (its estimate agrees with the coasting track's place), and gets a
+    /// second id with `handover_sigmas = 0`.
+    #[test]
+    fn an_image_track_keeps_its_id_across_a_gap_between_cameras() {
+        for (sigmas, n_ids) in [(3.0, 1), (0.0, 2)] {
+            let (one_camera, car) = image_tracker(40.0, 3.5);
+            let mut cfg = one_camera.config().clone();
+            let c = cfg.classes.get_mut("car").unwrap();
+            c.max_age = 15;
+            c.image.as_mut().unwrap().handover_sigmas = sigmas;
+            let cams = vec![
+                camera().with_ground(-0.75),
+                crate::tracking::geometry::test_camera("left", 2.0).with_ground(-0.75),
+            ];
+            let mut t = Tracker::new(cfg, cams.clone());
+            for f in 0..4 {
+                t.step(&frame(f, vec![], vec![]));
+            }
+            // Each edge off by up to 4 % of the box's size, as the simulator's 2D detector.
+            let mut u = crate::tracking::geometry::test_uniform(7);
+            let mut noisy = |p: Box2D| {
+                let (w, h) = (p.width(), p.height());
+                let mut e = |s: f64| 0.08 * s * (u() - 0.5);
+                Box2D::new(
+                    p.x1 + e(w),
+                    p.y1 + e(h),
+                    p.x2 + e(w),
+                    (p.y2 + e(h)).min(p.y2),
+                )
+            };
+            let (mut ids, mut unseen) = (std::collections::BTreeSet::new(), 0);
+            for k in 0..85 {
+                // Bearing from 20° to 100° at 60 m: 1 m a frame.
+                let a = 20f64.to_radians() + f64::from(k) / 60.0;
+                let b = Box3D::new(
+                    [60.0 * a.cos(), 60.0 * a.sin(), 0.0],
+                    [4.0, 1.8, 1.5],
+                    a + std::f64::consts::FRAC_PI_2,
+                );
+                let dets2d: Vec<Vec<Detection2D>> = (cams.iter())
+                    .map(|c| {
+                        c.project_box(&b)
+                            .map(|p| Detection2D::new(noisy(p), car, 0.9))
+                    })
+                    .map(|d| d.into_iter().collect())
+                    .collect();
+                unseen += usize::from(dets2d.iter().all(Vec::is_empty));
+                let input = FrameInput {
+                    time: f64::from(4 + k) * 0.1,
+                    ego_pose: None,
+                    dets3d: vec![],
+                    dets2d,
+                    remote: Vec::new(),
+                };
+                ids.extend(t.step(&input).iter().map(|r| r.id));
+            }
+            assert!(unseen >= 8, "the gap: {unseen} frames");
+            assert_eq!(ids.len(), n_ids, "{sigmas}: {ids:?} {:?}", t.stats());
+            assert_eq!(t.stats().camera_handovers > 0, sigmas > 0.0);
+        }
+    }
+
     /// No image track starts nearer than `min_depth`, or for a class without `[image]`.
     #[test]
     fn image_tracks_start_beyond_min_depth_and_only_where_configured() {
@@ -1472,6 +1610,7 @@ mod tests {
             ego: Box3D::new([20.0, 0.0, 0.0], [4.0, 1.8, 1.5], 0.0),
             score: 1.0,
             matched2d: Some((cam.name.as_str(), Box2D::new(-5.0, 10.0, 40.0, h + 3.0))),
+            source: TrackSource::Lidar,
         };
         assert_eq!(t.image_box(&cam), Some(Box2D::new(0.0, 10.0, 40.0, h)));
         let other = crate::tracking::geometry::test_camera("left", 1.0);

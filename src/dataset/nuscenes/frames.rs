@@ -18,7 +18,7 @@ use crate::tracking::calibration::calibrate_own;
 use crate::tracking::config::TrackerConfig;
 use crate::tracking::detection::{Detection2D, Detection3D};
 use crate::tracking::geometry::{Box2D, Box3D, Camera, yaw_of_rotation};
-use crate::tracking::tracker::{FrameInput, OutputTrack, TrackReport};
+use crate::tracking::tracker::{FrameInput, OutputTrack, TrackReport, TrackSource};
 use nalgebra::{Isometry3, Matrix3x4, Point3, UnitQuaternion};
 use std::borrow::Cow;
 
@@ -118,6 +118,7 @@ impl<'a> NuTrackScene<'a> {
                         ego: t.ego,
                         score: t.score,
                         velocity: [t.velocity[0], t.velocity[1]],
+                        source: t.source,
                     })
                 })
                 .collect()
@@ -140,6 +141,7 @@ impl<'a> NuTrackScene<'a> {
                     ego: t.ego,
                     score: t.score,
                     velocity: [0.0, 0.0],
+                    source: t.source,
                 });
             }
         }
@@ -177,6 +179,7 @@ struct Reported<'n> {
     score: f64,
     /// vx, vy in the global frame, m/s.
     velocity: [f64; 2],
+    source: TrackSource,
 }
 
 impl Scene for NuTrackScene<'_> {
@@ -383,6 +386,7 @@ fn tracking_box(s: &NuSample, ego: &Isometry3<f64>, t: &Reported) -> Option<Trac
         tracking_name: t.class.to_string(),
         tracking_score: t.score,
         num_pts: None,
+        tracking_source: Some(t.source.name().to_string()),
     })
 }
 
@@ -443,7 +447,7 @@ mod tests {
             time_since_2d_update: 0,
             last_update: UpdateKind::ThreeD,
             matched2d: None,
-            source: Default::default(),
+            source: TrackSource::Image,
         };
         let sample = NuSample {
             token: "s".into(),
@@ -464,12 +468,15 @@ mod tests {
             ego: report.ego,
             score: report.score,
             velocity: [report.velocity[0], report.velocity[1]],
+            source: report.source,
         };
         let b = tracking_box(&sample, &ego, &reported("car")).unwrap();
         assert_eq!(
             (b.tracking_id.as_str(), b.tracking_name.as_str()),
             ("17", "car")
         );
+        // The source, which the devkit's format has no key for, under a key of its own.
+        assert_eq!(b.tracking_source.as_deref(), Some("image"));
         assert_eq!(b.place.size, original.size);
         for (a, e) in b.place.translation.iter().zip(original.translation) {
             assert!((a - e).abs() < 1e-9, "{:?}", b.place.translation);

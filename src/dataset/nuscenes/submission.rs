@@ -81,6 +81,11 @@ pub struct TrackingBox {
     /// Optional; a box sent with 0 is dropped by the evaluation, as the devkit does.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub num_pts: Option<i64>,
+    /// Not in the devkit's format (which ignores keys it does not know): where the track's
+    /// 3D state comes from, `lidar`, `image` (a monocular estimate, docs/algorithm.md §10) or
+    /// `remote`, as `TrackMsg.source` on the wire; this project's tracker writes it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tracking_source: Option<String>,
 }
 
 fn missing_score() -> f64 {
