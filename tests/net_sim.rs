@@ -4,7 +4,8 @@
 //! 10 Hz real time, with the six cameras at different offsets and jittered, every step fuses
 //! all six and the numbers stay those of the offline run. The same in the nuScenes layout: a
 //! scene replayed from a nuScenes dataroot's detection files gives the offline submission's
-//! nuScenes metrics.
+//! nuScenes metrics. And one car driving from 100 m into the LiDAR's range keeps one id
+//! through the image-track hand-over, offline and over Zenoh.
 
 mod common;
 
@@ -26,8 +27,19 @@ use std::time::{Duration, SystemTime, UNIX_EPOCH};
 /// Writes urban-intersection seed 101 as `eagermot sim` does; returns its folder and dataset.
 fn write_scene(out: &Path, frames: usize) -> (PathBuf, Dataset) {
     let config = SimConfig::preset("urban-intersection").unwrap();
-    let sim = Sim::new(config.clone(), Rig::surround(), 101);
-    let dir = out.join("urban");
+    write_config_scene(&out.join("urban"), config, 101, frames)
+}
+
+/// Writes `frames` frames of the scene of `config` and `seed` into `dir` as `eagermot sim`
+/// does; returns the folder and its dataset as read back.
+fn write_config_scene(
+    dir: &Path,
+    config: SimConfig,
+    seed: u64,
+    frames: usize,
+) -> (PathBuf, Dataset) {
+    let sim = Sim::new(config.clone(), Rig::surround(), seed);
+    let dir = dir.to_path_buf();
     let mut w =
         DatasetWriter::create(&dir, &sim.rig, Some(&toml::to_string(&config).unwrap())).unwrap();
     for f in sim.frames(frames) {
@@ -321,4 +333,106 @@ fn a_nuscenes_scene_through_six_camera_nodes_equals_offline() {
             assert!(same(x, y), "{c} {what}: network {x} vs offline {y}");
         }
     }
+}
+
+/// A car driving from beyond the cameras' 100 m towards the static rig at 20 m/s, into the
+/// LiDAR's 40 m, nothing else in the scene (no false detections): with config/sim.toml's image
+/// tracks it is reported as an image track far out and as a LiDAR track near, under one id —
+/// offline, and over Zenoh (LiDAR, six camera and tracker processes in lock-step) the same ids
+/// frame by frame.
+#[test]
+fn a_car_from_100_m_into_the_lidar_range_keeps_one_id_offline_and_over_zenoh() {
+    use eagermot::app::offline::sim::track_scene;
+    use eagermot::tracking::tracker::TrackSource;
+    use std::collections::BTreeSet;
+    let out = common::temp_dir("net-handover");
+    let mut config = SimConfig::preset("highway").unwrap();
+    config.name = "approach".into();
+    config.ego.speed = 0.0;
+    config.lidar.false_positives = 0.0;
+    config.camera.false_positives = 0.0;
+    config.groups = vec![
+        toml::from_str(
+            "class = \"car\"\ncount = 1\nmotion = \"straight\"\nx = [105.0, 105.0]\ny = [-3.5, -3.5]\n\
+             heading_deg = [180.0, 180.0]\nspeed = [20.0, 20.0]\nsize_jitter = 0.0",
+        )
+        .unwrap(),
+    ];
+    let frames_n = 45;
+    let (dir, ds) = write_config_scene(&out.join("approach"), config, 11, frames_n);
+    let params = Path::new(env!("CARGO_MANIFEST_DIR")).join("config/sim.toml");
+    let cfg = TrackerConfig::from_file(&params).unwrap();
+
+    // Offline.
+    let scene = SimScene::new("approach", &ds).unwrap();
+    let (offline, sum) = track_scene(&scene, &cfg, &[]);
+    let ids = |reports: &[(u64, TrackSource, f64)]| -> BTreeSet<u64> {
+        reports.iter().map(|r| r.0).collect()
+    };
+    let distance = |f: usize| -> f64 {
+        // The object's distance in frame f: 105 m less 2 m a frame.
+        105.0 - 2.0 * f as f64
+    };
+    let off: Vec<(u64, TrackSource, f64)> = (offline.iter().enumerate())
+        .flat_map(|(f, r)| r.iter().map(move |t| (t.id, t.source, distance(f))))
+        .collect();
+    eprintln!("offline: {off:?}\n{:?}", sum.stats);
+    assert_eq!(ids(&off).len(), 1, "offline ids: {off:?}");
+    assert!(
+        off.iter()
+            .any(|&(_, s, x)| s == TrackSource::Image && x > 60.0),
+        "reported as an image track beyond 60 m: {off:?}"
+    );
+    assert!(
+        off.iter()
+            .any(|&(_, s, x)| s == TrackSource::Lidar && x < 40.0),
+        "reported as a LiDAR track within 40 m: {off:?}"
+    );
+    assert!(sum.stats.image_handovers >= 1, "{:?}", sum.stats);
+
+    // Over Zenoh, in lock-step: the same ids and sources, frame by frame.
+    let cams: Vec<String> = ds.rig.cameras.iter().map(|c| c.name.clone()).collect();
+    let tracker_cfg = out.join("tracker.toml");
+    std::fs::write(
+        &tracker_cfg,
+        format!("params = {:?}\n", params.to_str().unwrap()),
+    )
+    .unwrap();
+    let flags = strings(&[
+        "--sim",
+        dir.to_str().unwrap(),
+        "--lockstep",
+        "--timeout-s",
+        "60",
+        "--params",
+        params.to_str().unwrap(),
+    ]);
+    let frames = run_nodes(
+        &out,
+        "handover",
+        &cams,
+        &[
+            "--deadline-ms",
+            "10000",
+            "--tracker-config",
+            tracker_cfg.to_str().unwrap(),
+        ],
+        &flags,
+        |_| Vec::new(),
+        &[],
+    );
+    assert_eq!(frames.len(), frames_n, "one track frame per sweep");
+    let net: Vec<Vec<(u64, TrackSource)>> = frames
+        .iter()
+        .map(|f| {
+            (f.tracks.iter())
+                .map(|t| (t.id, t.source.unwrap_or_default()))
+                .collect()
+        })
+        .collect();
+    let off_frames: Vec<Vec<(u64, TrackSource)>> = offline
+        .iter()
+        .map(|r| r.iter().map(|t| (t.id, t.source)).collect())
+        .collect();
+    assert_eq!(net, off_frames, "network vs offline, per frame");
 }
