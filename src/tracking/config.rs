@@ -173,8 +173,9 @@ pub struct ImageTracks {
     /// Hand-over across cameras beyond their overlap (docs/algorithm.md §10): an image track
     /// leaving its camera's view is continued by a 2D-only box of another camera whose
     /// monocular estimate lies within this many standard deviations of the track's predicted
-    /// place on the ground (0: off).
-    #[serde(default = "default_handover_sigmas")]
+    /// place on the ground (0, the default: off; neutral on the simulator's train seeds,
+    /// docs/results.md).
+    #[serde(default)]
     pub handover_sigmas: f64,
 }
 
@@ -188,10 +189,6 @@ fn default_depth_sigma() -> f64 {
 
 fn default_edge_sigma() -> f64 {
     0.05
-}
-
-fn default_handover_sigmas() -> f64 {
-    3.0
 }
 
 /// The image settings of class `name` checked; the error names the field.
@@ -621,16 +618,16 @@ mod tests {
             (i.min_hits, i.depth_sigma, i.edge_sigma, i.min_depth),
             (3, 0.1, 0.05, 0.0)
         );
-        assert_eq!(i.handover_sigmas, 3.0);
+        assert_eq!(i.handover_sigmas, 0.0);
         assert!(c.classes["pedestrian"].image.is_none());
-        let c = with("size = [4.5, 1.9, 1.6]\nmin_hits = 5\ndepth_sigma = 0.2\nedge_sigma = 0.03\nmin_depth = 40.0\nhandover_sigmas = 0.0")
+        let c = with("size = [4.5, 1.9, 1.6]\nmin_hits = 5\ndepth_sigma = 0.2\nedge_sigma = 0.03\nmin_depth = 40.0\nhandover_sigmas = 3.0")
             .unwrap();
         let i = c.classes["car"].image.unwrap();
         assert_eq!(
             (i.min_hits, i.depth_sigma, i.edge_sigma, i.min_depth),
             (5, 0.2, 0.03, 40.0)
         );
-        assert_eq!(i.handover_sigmas, 0.0);
+        assert_eq!(i.handover_sigmas, 3.0);
         for (body, field) in [
             ("size = [4.5, 0.0, 1.6]", "size"),
             ("size = [4.5, 1.9, 1.6]\nmin_hits = 0", "min_hits"),

@@ -465,10 +465,13 @@ impl Camera {
         Some(bx)
     }
 
-    /// Whether an image box reaches the image's left or right border (within a pixel): the
-    /// object is partly out of this camera's view, on the side where a neighbour's begins.
-    pub fn at_side_border(&self, b: &Box2D) -> bool {
-        b.x1 <= 1.0 || b.x2 >= self.width - 1.0
+    /// Whether an image box is near the image's left or right border (less than its own
+    /// width, at least a pixel, from it): the object is leaving or entering this camera's view
+    /// on the side where a neighbour's begins (a detector's box of a cut object may stop short
+    /// of the border).
+    pub fn near_side_border(&self, b: &Box2D) -> bool {
+        let margin = b.width().max(1.0);
+        b.x1 <= margin || b.x2 >= self.width - margin
     }
 }
 

@@ -145,7 +145,7 @@ mod tests {
             depth_sigma: 0.1,
             edge_sigma: 0.05,
             min_depth: 0.0,
-            handover_sigmas: 3.0,
+            handover_sigmas: 0.0,
         }
     }
 

@@ -995,7 +995,7 @@ impl Tracker {
                 continue;
             };
             let world = frame.world_from_ego.apply(&est.ego);
-            let entering = self.cameras[c].at_side_border(&det.bbox);
+            let entering = self.cameras[c].near_side_border(&det.bbox);
             if let Some(k) = (entering)
                 .then(|| self.camera_handover(inst.class, c, &world, &est.variance, frame))
                 .flatten()
@@ -1051,7 +1051,7 @@ impl Tracker {
             if !last_cam
                 .seen_from(frame.ego_from_world.matrix())
                 .project_box(&predicted)
-                .is_none_or(|b| last_cam.at_side_border(&b))
+                .is_none_or(|b| last_cam.near_side_border(&b))
             {
                 continue;
             }
@@ -1375,7 +1375,7 @@ mod tests {
             depth_sigma: 0.1,
             edge_sigma: 0.05,
             min_depth,
-            handover_sigmas: 3.0,
+            handover_sigmas: 0.0,
         });
         let cam = camera().with_ground(-0.75);
         (Tracker::new(cfg, vec![cam]), car)
@@ -1522,8 +1522,8 @@ mod tests {
     /// Two cameras with 14° between their fields of view, a car 60 m away driving across both
     /// at 10 m/s, its 2D boxes noisy: unseen for about a second between them (too long for the
     /// coasting track's projection to meet its box in the second camera), it keeps its id when
-    /// it appears there (its estimate agrees with the coasting track's place), and gets a
-    /// second id with `handover_sigmas = 0`.
+    /// it appears there (its estimate agrees with the coasting track's place) with
+    /// `handover_sigmas = 3`, and gets a second id with the default 0.
     #[test]
     fn an_image_track_keeps_its_id_across_a_gap_between_cameras() {
         for (sigmas, n_ids) in [(3.0, 1), (0.0, 2)] {
