@@ -112,17 +112,15 @@ fn run_nodes(
     frames
 }
 
-#[test]
-fn six_camera_nodes_give_the_offline_numbers() {
-    let out = common::temp_dir("net-sim");
-    let (dir, ds) = write_scene(&out, 80);
-    let cams: Vec<String> = ds.rig.cameras.iter().map(|c| c.name.clone()).collect();
-    assert_eq!(cams.len(), 6);
-
-    // The reference parameters (scores as the detectors give them): with the default's fitted
-    // calibration the exact equality does not hold yet (car AMOTP 0.3684 against 0.3682; to be
-    // found; docs/results.md, "The default configuration").
-    let params = Path::new(env!("CARGO_MANIFEST_DIR")).join("config/kitti-reference.toml");
+/// Replays the simulated scene in `dir` in lock-step through the nodes of site `site`, the
+/// tracker and the sensors all on the tracker parameters `params`; returns the track frames.
+fn run_sim_lockstep(
+    out: &Path,
+    site: &str,
+    dir: &Path,
+    cams: &[String],
+    params: &Path,
+) -> Vec<eagermot::net::wire::TrackFrame> {
     let tracker_cfg = out.join("tracker.toml");
     std::fs::write(
         &tracker_cfg,
@@ -138,10 +136,10 @@ fn six_camera_nodes_give_the_offline_numbers() {
         "--params",
         params.to_str().unwrap(),
     ]);
-    let frames = run_nodes(
-        &out,
-        "simnet",
-        &cams,
+    run_nodes(
+        out,
+        site,
+        cams,
         &[
             "--deadline-ms",
             "10000",
@@ -151,7 +149,21 @@ fn six_camera_nodes_give_the_offline_numbers() {
         &flags,
         |_| Vec::new(),
         &[],
-    );
+    )
+}
+
+#[test]
+fn six_camera_nodes_give_the_offline_numbers() {
+    let out = common::temp_dir("net-sim");
+    let (dir, ds) = write_scene(&out, 80);
+    let cams: Vec<String> = ds.rig.cameras.iter().map(|c| c.name.clone()).collect();
+    assert_eq!(cams.len(), 6);
+
+    // The reference parameters (scores as the detectors give them): with the default's fitted
+    // calibration the exact equality does not hold yet (car AMOTP 0.3684 against 0.3682; to be
+    // found; docs/results.md, "The default configuration").
+    let params = Path::new(env!("CARGO_MANIFEST_DIR")).join("config/kitti-reference.toml");
+    let frames = run_sim_lockstep(&out, "simnet", &dir, &cams, &params);
 
     assert_eq!(frames.len(), 80, "one track frame per sweep");
     let mut sorted = cams.clone();
@@ -392,35 +404,7 @@ fn a_car_from_100_m_into_the_lidar_range_keeps_one_id_offline_and_over_zenoh() {
 
     // Over Zenoh, in lock-step: the same ids and sources, frame by frame.
     let cams: Vec<String> = ds.rig.cameras.iter().map(|c| c.name.clone()).collect();
-    let tracker_cfg = out.join("tracker.toml");
-    std::fs::write(
-        &tracker_cfg,
-        format!("params = {:?}\n", params.to_str().unwrap()),
-    )
-    .unwrap();
-    let flags = strings(&[
-        "--sim",
-        dir.to_str().unwrap(),
-        "--lockstep",
-        "--timeout-s",
-        "60",
-        "--params",
-        params.to_str().unwrap(),
-    ]);
-    let frames = run_nodes(
-        &out,
-        "handover",
-        &cams,
-        &[
-            "--deadline-ms",
-            "10000",
-            "--tracker-config",
-            tracker_cfg.to_str().unwrap(),
-        ],
-        &flags,
-        |_| Vec::new(),
-        &[],
-    );
+    let frames = run_sim_lockstep(&out, "handover", &dir, &cams, &params);
     assert_eq!(frames.len(), frames_n, "one track frame per sweep");
     let net: Vec<Vec<(u64, TrackSource)>> = frames
         .iter()

@@ -1477,38 +1477,59 @@ mod tests {
         assert!((sources.iter()).all(|&(x, s)| (x > 40) == (s == TrackSource::Image)));
     }
 
+    /// A tracker of `cfg` on the front test camera and one turned by `left_yaw`, both 0.75 m
+    /// above the ground, past the first frames (which confirm every track at once).
+    fn two_camera_tracker(cfg: TrackerConfig, left_yaw: f64) -> (Tracker, Vec<Camera>) {
+        let cams = vec![
+            camera().with_ground(-0.75),
+            crate::tracking::geometry::test_camera("left", left_yaw).with_ground(-0.75),
+        ];
+        let mut t = Tracker::new(cfg, cams.clone());
+        for f in 0..4 {
+            t.step(&frame(f, vec![], vec![]));
+        }
+        (t, cams)
+    }
+
+    /// Frame `4 + k` with the 2D boxes of `b` in every camera that sees it, each through
+    /// `detect`.
+    fn seen_in_cameras(
+        k: u32,
+        cams: &[Camera],
+        b: &Box3D,
+        car: ClassId,
+        mut detect: impl FnMut(Box2D) -> Box2D,
+    ) -> FrameInput {
+        let dets2d = (cams.iter())
+            .map(|c| {
+                (c.project_box(b)
+                    .map(|p| Detection2D::new(detect(p), car, 0.9)))
+                .into_iter()
+                .collect()
+            })
+            .collect();
+        FrameInput {
+            time: f64::from(4 + k) * 0.1,
+            ego_pose: None,
+            dets3d: vec![],
+            dets2d,
+            remote: Vec::new(),
+        }
+    }
+
     /// An image track crossing from one camera's image into the next (60 m away, moving
     /// across both fields of view at 5 m/s) keeps its id: its 3D box projects into the second camera
     /// where the object's box is.
     #[test]
     fn an_image_track_keeps_its_id_from_one_camera_into_the_next() {
         let (one_camera, car) = image_tracker(40.0, 3.5);
-        let cfg = one_camera.config().clone();
-        let cams = vec![
-            camera().with_ground(-0.75),
-            crate::tracking::geometry::test_camera("left", 1.0).with_ground(-0.75),
-        ];
-        let mut t = Tracker::new(cfg, cams.clone());
-        for f in 0..4 {
-            t.step(&frame(f, vec![], vec![]));
-        }
+        let (mut t, cams) = two_camera_tracker(one_camera.config().clone(), 1.0);
         let (mut ids, mut seen) = (std::collections::BTreeSet::new(), [0, 0]);
         for k in 0..150 {
             // Bearing from 10° to 80° at 60 m: 0.5 m a frame.
             let a = (10.0 + 70.0 * f64::from(k) / 149.0).to_radians();
             let b = Box3D::new([60.0 * a.cos(), 60.0 * a.sin(), 0.0], [4.0, 1.8, 1.5], a);
-            let dets2d: Vec<Vec<Detection2D>> = (cams.iter())
-                .map(|c| c.project_box(&b).map(|p| Detection2D::new(p, car, 0.9)))
-                .map(|d| d.into_iter().collect())
-                .collect();
-            let input = FrameInput {
-                time: f64::from(4 + k) * 0.1,
-                ego_pose: None,
-                dets3d: vec![],
-                dets2d,
-                remote: Vec::new(),
-            };
-            for r in t.step(&input) {
+            for r in t.step(&seen_in_cameras(k, &cams, &b, car, |p| p)) {
                 ids.insert(r.id);
                 if let Some((c, _)) = r.matched2d {
                     seen[c] += 1;
@@ -1532,14 +1553,7 @@ mod tests {
             let c = cfg.classes.get_mut("car").unwrap();
             c.max_age = 15;
             c.image.as_mut().unwrap().handover_sigmas = sigmas;
-            let cams = vec![
-                camera().with_ground(-0.75),
-                crate::tracking::geometry::test_camera("left", 2.0).with_ground(-0.75),
-            ];
-            let mut t = Tracker::new(cfg, cams.clone());
-            for f in 0..4 {
-                t.step(&frame(f, vec![], vec![]));
-            }
+            let (mut t, cams) = two_camera_tracker(cfg, 2.0);
             // Each edge off by up to 4 % of the box's size, as the simulator's 2D detector.
             let mut u = crate::tracking::geometry::test_uniform(7);
             let mut noisy = |p: Box2D| {
@@ -1561,21 +1575,8 @@ mod tests {
                     [4.0, 1.8, 1.5],
                     a + std::f64::consts::FRAC_PI_2,
                 );
-                let dets2d: Vec<Vec<Detection2D>> = (cams.iter())
-                    .map(|c| {
-                        c.project_box(&b)
-                            .map(|p| Detection2D::new(noisy(p), car, 0.9))
-                    })
-                    .map(|d| d.into_iter().collect())
-                    .collect();
-                unseen += usize::from(dets2d.iter().all(Vec::is_empty));
-                let input = FrameInput {
-                    time: f64::from(4 + k) * 0.1,
-                    ego_pose: None,
-                    dets3d: vec![],
-                    dets2d,
-                    remote: Vec::new(),
-                };
+                let input = seen_in_cameras(k, &cams, &b, car, &mut noisy);
+                unseen += usize::from(input.dets2d.iter().all(Vec::is_empty));
                 ids.extend(t.step(&input).iter().map(|r| r.id));
             }
             assert!(unseen >= 8, "the gap: {unseen} frames");
