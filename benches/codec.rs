@@ -119,6 +119,21 @@ fn measure<M: Message + PartialEq + std::fmt::Debug>(what: &str, m: &M, n: usize
     );
 }
 
+/// The time to reject `bytes` as a LiDAR batch (the decoder's two readers both fail on it:
+/// minicbor-serde first, then ciborium, which names the error).
+fn measure_rejected(what: &str, bytes: &[u8], n: usize) {
+    let limits = Limits::default();
+    assert!(
+        wire::decode::<Boxes3DBatch>(bytes, &limits).is_err(),
+        "{what}: must be rejected"
+    );
+    let dec = time_us(n, || {
+        let r: Result<Boxes3DBatch, _> = wire::decode(std::hint::black_box(bytes), &limits);
+        std::hint::black_box(r.is_err());
+    });
+    println!("{what} ({} bytes): rejected in {dec:.2} µs", bytes.len());
+}
+
 fn main() {
     // A test runner listing the targets (`cargo nextest run --all-targets`): no tests here.
     if std::env::args().any(|a| a == "--list") {
@@ -132,4 +147,15 @@ fn main() {
     measure("camera batch, 100 boxes", &camera(100), n);
     measure("track frame, 100 tracks", &tracks(100), n);
     measure("LiDAR batch, 1 box", &lidar(1), n);
+    // Malformed payloads: cut by its last byte (both readers read it all), and its first
+    // byte not a map (both stop at once).
+    let whole = wire::encode(&lidar(100));
+    measure_rejected(
+        "LiDAR batch, 100 boxes, last byte cut",
+        &whole[..whole.len() - 1],
+        n,
+    );
+    let mut bad_head = whole.clone();
+    bad_head[0] = 0x00;
+    measure_rejected("LiDAR batch, 100 boxes, first byte 0", &bad_head, n);
 }
