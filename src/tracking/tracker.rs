@@ -966,7 +966,7 @@ impl Tracker {
     ///
     /// A detection that a track of its class (one matched in another camera, or one just born
     /// from another camera's box of the same object) covers by IoU ≥ θ_2d in this camera is
-    /// that track's, not a new object; one entering this camera's view (at its side border)
+    /// that track's, not a new object; one entering this camera's view (near its left or right border)
     /// may continue an image track that left another camera's ([`Tracker::camera_handover`]).
     fn birth_image(&mut self, frame: &Frame, matched: &[bool]) {
         let n_cams = self.cameras.len();
@@ -1018,7 +1018,7 @@ impl Tracker {
     /// The image track that a 2D-only box of camera `c`, whose monocular estimate is `world`
     /// (variances `variance`), continues across cameras (docs/algorithm.md §10): of the class's
     /// image tracks not updated in this frame whose last 2D box was in another camera and whose
-    /// predicted box has left that camera's view (or is cut by its border), the nearest within
+    /// predicted box has left that camera's view (or is near its left or right border), the nearest within
     /// `handover_sigmas` standard deviations on the ground.
     fn camera_handover(
         &self,
