@@ -151,14 +151,19 @@ pub fn apply(base: &str, values: &[(String, String)]) -> Result<toml::Table> {
 }
 
 /// Sets a dotted key (`classes.car.max_age`) to a TOML value (a bare word that is not TOML,
-/// like `fit`, is taken as a string). The tables on the path must exist.
+/// like `fit`, is taken as a string). The tables on the path must exist, but for the key's own
+/// table below an existing one, which is made when missing: an optional table such as
+/// `classes.cyclist.kalman` (a misspelt one is then refused by the configuration's check).
 fn set(doc: &mut toml::Table, key: &str, value: &str) -> Result<()> {
     let parts: Vec<&str> = key.split('.').collect();
     let (last, path) = parts
         .split_last()
         .ok_or_else(|| Error::Usage(format!("parameter {key:?}: empty key")))?;
     let mut t = doc;
-    for p in path {
+    for (i, p) in path.iter().enumerate() {
+        if i > 0 && i + 1 == path.len() && !t.contains_key(*p) {
+            t.insert((*p).to_string(), toml::Value::Table(toml::Table::new()));
+        }
         t = t
             .get_mut(*p)
             .and_then(|v| v.as_table_mut())
@@ -403,5 +408,25 @@ mod tests {
         let doc = apply("[a]\nx = 0\n", &g[0]).unwrap();
         assert_eq!(doc["a"]["y"].as_str(), Some("fit"));
         assert!(apply("[a]\n", &[("b.x".into(), "1".into())]).is_err());
+        // The key's own table below an existing one is made; one further up must exist.
+        let doc = apply("[a]\n", &[("a.k.x".into(), "2".into())]).unwrap();
+        assert_eq!(doc["a"]["k"]["x"].as_integer(), Some(2));
+        assert!(apply("[a]\n", &[("a.k.j.x".into(), "1".into())]).is_err());
+    }
+
+    /// A class's optional Kalman table can be searched without being in the base; a misspelt
+    /// class is refused by the configuration's check.
+    #[test]
+    fn optional_tables_are_made_and_misspelt_ones_refused() {
+        let base = include_str!("../../config/kitti.toml");
+        let key = |k: &str, v: &str| [(k.to_string(), v.to_string())];
+        let c = point_config(base, &key("classes.cyclist.kalman.q_velocity", "0.003")).unwrap();
+        assert_eq!(c.classes["cyclist"].kalman.q_velocity, Some(0.003));
+        assert_eq!(
+            TrackerConfig::kitti().classes["cyclist"].kalman.q_velocity,
+            None
+        );
+        assert!(point_config(base, &key("classes.cyclst.max_age", "3")).is_err());
+        assert!(point_config(base, &key("classes.cyclist.kalmn.q_velocity", "3")).is_err());
     }
 }
