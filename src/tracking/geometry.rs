@@ -532,6 +532,24 @@ pub(crate) fn test_camera(name: &str, yaw: f64) -> Camera {
 mod tests {
     use super::*;
 
+    /// A box is near a side border when less than its own width (at least a pixel) from it.
+    #[test]
+    fn boxes_near_the_side_borders() {
+        let cam = test_camera("front", 0.0);
+        let w = cam.width;
+        for (b, near) in [
+            (Box2D::new(0.0, 10.0, 30.0, 40.0), true),
+            (Box2D::new(25.0, 10.0, 55.0, 40.0), true),
+            (Box2D::new(35.0, 10.0, 55.0, 40.0), false),
+            (Box2D::new(w - 50.0, 10.0, w - 25.0, 40.0), true),
+            (Box2D::new(w - 80.0, 10.0, w - 50.0, 40.0), false),
+            (Box2D::new(0.5, 10.0, 0.9, 40.0), true),
+            (Box2D::new(500.0, 0.0, 520.0, 400.0), false),
+        ] {
+            assert_eq!(cam.near_side_border(&b), near, "{b:?}");
+        }
+    }
+
     #[test]
     fn iou2d_cases() {
         let a = Box2D::new(0.0, 0.0, 100.0, 70.0);
