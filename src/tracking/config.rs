@@ -139,6 +139,12 @@ pub struct ClassParams {
     /// [`Tracker::take_backfill`](crate::tracking::tracker::Tracker::take_backfill)).
     #[serde(default)]
     pub backfill: bool,
+    /// Added to the score a 3D detection gives its track when it is fused with a 2D box in
+    /// that frame (default 0: the reference's rule). In the units of the tracker's scores: with
+    /// a fitted `score_calibration`, the calibrated scale (`fit_spread` per logit of the
+    /// quantile), the same for any detector.
+    #[serde(default)]
+    pub fused_bonus: f64,
     /// This class's Kalman numbers where they differ from `[kalman]` (default: none).
     #[serde(default, skip_serializing_if = "KalmanOverride::is_empty")]
     pub kalman: KalmanOverride,
@@ -537,6 +543,12 @@ impl TrackerConfig {
                     "must be ≥ 1",
                 ));
             }
+            if !c.fused_bonus.is_finite() {
+                return Err(ConfigError::invalid(
+                    format!("classes.{name}.fused_bonus"),
+                    format!("must be a finite number, is {}", c.fused_bonus),
+                ));
+            }
             if let Some(i) = &c.image {
                 check_image(name, i)?;
             }
@@ -602,6 +614,25 @@ mod tests {
         let tuned =
             TrackerConfig::from_toml(include_str!("../../config/kitti-tuned.toml")).unwrap();
         assert_eq!(tuned.classes["car"].max_age, 5);
+    }
+
+    /// `fused_bonus`: 0 unless set; a non-finite one is refused by name.
+    #[test]
+    fn the_fused_bonus_is_read_and_checked() {
+        let c = TrackerConfig::from_toml(KITTI_REFERENCE_TOML).unwrap();
+        assert!(c.classes.values().all(|p| p.fused_bonus == 0.0));
+        let with = |v: &str| {
+            let text = KITTI_REFERENCE_TOML.replacen(
+                "[classes.pedestrian]\n",
+                &format!("[classes.pedestrian]\nfused_bonus = {v}\n"),
+                1,
+            );
+            assert_ne!(text, KITTI_REFERENCE_TOML);
+            TrackerConfig::from_toml(&text)
+        };
+        assert_eq!(with("4.0").unwrap().classes["pedestrian"].fused_bonus, 4.0);
+        let e = with("inf").unwrap_err().to_string();
+        assert!(e.contains("classes.pedestrian.fused_bonus"), "{e}");
     }
 
     /// `[classes.NAME.image]`: its defaults, and each bad value named in the error.

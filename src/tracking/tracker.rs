@@ -603,6 +603,7 @@ impl Tracker {
     /// detection's score, and the 2D box of a fused instance.
     fn update_3d(&mut self, track: usize, inst: &Instance, frame: &Frame) {
         let Some(d) = inst.det3d else { return };
+        let bonus = self.fused_bonus(inst);
         let t = &mut self.tracks[track];
         let model = &self.models[t.class.index()];
         if t.source == TrackSource::Image {
@@ -615,9 +616,9 @@ impl Tracker {
             // A track another site started is ours once our sensors see it.
             t.source = TrackSource::Lidar;
         }
-        t.score = frame.dets3d[d].score;
+        t.score = frame.dets3d[d].score + bonus;
         let tp = &self.cfg.tracker;
-        if let Some(p) = confidence::kept_probability(tp, t.score) {
+        if let Some(p) = confidence::kept_probability(tp, frame.dets3d[d].score) {
             t.confidence.hit(p, tp.confidence_gain);
             t.score = confidence::score(tp, &t.confidence);
         }
@@ -906,6 +907,14 @@ impl Tracker {
             .retain(|t| t.time_since_update < params[t.class.index()].max_age);
     }
 
+    /// The class's `fused_bonus` for an instance with a 2D box, else 0.
+    fn fused_bonus(&self, inst: &Instance) -> f64 {
+        match inst.det2d {
+            Some(_) => self.params[inst.class.index()].fused_bonus,
+            None => 0.0,
+        }
+    }
+
     /// Birth (docs/algorithm.md §6): every instance with a 3D box left unmatched after the
     /// first stage starts a track.
     fn birth(&mut self, frame: &Frame, matched: &[bool]) {
@@ -913,6 +922,7 @@ impl Tracker {
             let Some(d) = inst.det3d else { continue };
             let score = frame.dets3d[d].score;
             let p = confidence::kept_probability(&self.cfg.tracker, score).unwrap_or(0.5);
+            let score = score + self.fused_bonus(inst);
             let mut kf = KalmanFilter::new(&self.models[inst.class.index()], &frame.world3d[d]);
             if let (Some(v), Some(sigma)) = (
                 frame.dets3d[d].velocity,
@@ -1307,6 +1317,31 @@ mod tests {
             dets2d: vec![d2],
             remote: Vec::new(),
         }
+    }
+
+    /// `fused_bonus` adds to the score of a 3D detection fused with a 2D box, at birth and at
+    /// an update, and to no other.
+    #[test]
+    fn the_fused_bonus_raises_fused_detections_only() {
+        let scores = |bonus: f64, with_2d: bool| {
+            let mut cfg = TrackerConfig::kitti_reference();
+            let car = cfg.class_id("car").unwrap();
+            cfg.classes.get_mut("car").unwrap().fused_bonus = bonus;
+            let mut t = Tracker::new(cfg, vec![camera()]);
+            (0..3)
+                .map(|f| {
+                    let d3 = car_at(20.0 + f64::from(f) * 0.5, car, 5.0 + f64::from(f));
+                    let d2 = (camera().project_box(&d3.bbox))
+                        .filter(|_| with_2d)
+                        .map(|b| Detection2D::new(b, car, 0.9));
+                    t.step(&frame(f, vec![d3], d2.into_iter().collect()));
+                    t.tracks()[0].score
+                })
+                .collect::<Vec<f64>>()
+        };
+        assert_eq!(scores(0.0, true), vec![5.0, 6.0, 7.0]);
+        assert_eq!(scores(2.5, true), vec![7.5, 8.5, 9.5]);
+        assert_eq!(scores(2.5, false), vec![5.0, 6.0, 7.0]);
     }
 
     #[test]
