@@ -989,8 +989,9 @@ impl Tracker {
                 continue;
             };
             let det = &frame.dets2d[c][j];
-            let cam = world_cams[c]
-                .get_or_insert_with(|| self.cameras[c].seen_from(frame.ego_from_world.matrix()));
+            let Some(cam) = self.world_camera(&mut world_cams, c, frame) else {
+                continue;
+            };
             let theta = self.params[inst.class.index()].second_stage_iou;
             let covered = (self.tracks.iter())
                 .filter(|t| t.class == inst.class)
@@ -1005,11 +1006,12 @@ impl Tracker {
                 continue;
             };
             let world = frame.world_from_ego.apply(&est.ego);
-            let entering = self.cameras[c].near_side_border(&det.bbox);
-            if let Some(k) = (entering)
-                .then(|| self.camera_handover(inst.class, c, &world, &est.variance, frame))
-                .flatten()
-            {
+            let handed = if self.cameras[c].near_side_border(&det.bbox) {
+                self.camera_handover(inst.class, c, &world, &est.variance, frame, &mut world_cams)
+            } else {
+                None
+            };
+            if let Some(k) = handed {
                 self.update_2d(k, c, det.bbox);
                 self.update_image(k, c, det, frame);
                 self.stats.camera_handovers += 1;
@@ -1037,6 +1039,7 @@ impl Tracker {
         world: &Box3D,
         variance: &[f64; 7],
         frame: &Frame,
+        world_cams: &mut [Option<Camera>],
     ) -> Option<usize> {
         let sigmas = self.params[class.index()].image?.handover_sigmas;
         if sigmas <= 0.0 {
@@ -1055,14 +1058,10 @@ impl Tracker {
                 continue;
             }
             let predicted = t.kf.state_box();
-            let Some(last_cam) = self.cameras.get(last) else {
+            let Some(last_cam) = self.world_camera(world_cams, last, frame) else {
                 continue;
             };
-            if !last_cam
-                .seen_from(frame.ego_from_world.matrix())
-                .project_box(&predicted)
-                .is_none_or(|b| last_cam.near_side_border(&b))
-            {
+            if !(last_cam.project_box(&predicted)).is_none_or(|b| last_cam.near_side_border(&b)) {
                 continue;
             }
             let pv = t.kf.position_variance();
@@ -1074,6 +1073,19 @@ impl Tracker {
             }
         }
         best.map(|(k, _)| k)
+    }
+
+    /// Camera `c` for world-frame boxes (`None`: no such camera), made once per frame in
+    /// `world_cams`.
+    fn world_camera<'a>(
+        &self,
+        world_cams: &'a mut [Option<Camera>],
+        c: usize,
+        frame: &Frame,
+    ) -> Option<&'a Camera> {
+        let cam = self.cameras.get(c)?;
+        let slot = world_cams.get_mut(c)?;
+        Some(slot.get_or_insert_with(|| cam.seen_from(frame.ego_from_world.matrix())))
     }
 
     /// An image track's 3D update from its 2D match in camera `c` (docs/algorithm.md §10):
