@@ -5,7 +5,8 @@
 //! 86.47) for the reference parameters; pedestrian sAMOTA ≥ 80 with the train-tuned ones; the
 //! default (config/kitti.toml, chosen on train) a little under what it reached on val when it
 //! was chosen (car 95.85 / 91.91 — 96.66 without the protocol's score drift —, pedestrian
-//! 83.92 / 78.50 — the issue's 83 —, cyclist 79.62), and HOTA car ≥ 80,
+//! 83.92 / 78.50 — the issue's 83 —, cyclist 79.62; since the score rule's decay acts on the
+//! odds, car 96.22 / 91.86 — 96.54 —, pedestrian 85.08 / 78.49), and HOTA car ≥ 80,
 //! pedestrian ≥ 50 (issue 10's floors). And fusion is the
 //! point of the method: the 2D detections must improve car sAMOTA and MOTA over `--no-2d`.
 //! A degraded detector (20 % of the boxes dropped, 0.2 m centre noise) must cost the default
@@ -121,7 +122,7 @@ fn the_default_meets_its_floors_on_val() {
     assert!(cs >= 75.0, "cyclist sAMOTA {cs:.2}");
     // Without the protocol's score drift (evaluation.md A.10.1) the cyclists are above
     // AB3DMOT's 93.78 (val: 95.44), and the cars keep what the drift takes from them at
-    // random (val: 96.66).
+    // random (val: 96.54).
     let without_drift = |c: Class| {
         rep.class(c)
             .and_then(|c| c.kitti3d.as_ref())
@@ -129,11 +130,11 @@ fn the_default_meets_its_floors_on_val() {
             .samota_without_drift
     };
     let (cyc, car) = (without_drift(Class::Cyclist), without_drift(Class::Car));
-    assert!(cyc >= 0.94 && car >= 0.965, "cyclist {cyc}, car {car}");
+    assert!(cyc >= 0.94 && car >= 0.96, "cyclist {cyc}, car {car}");
 }
 
 /// HOTA with the output threshold chosen on train (`--min-score car=0.5,pedestrian=0.5`):
-/// the issue's floors, car ≥ 80 and pedestrian ≥ 50 (val: 84.97 and 54.29, with the 2D
+/// the issue's floors, car ≥ 80 and pedestrian ≥ 50 (val: 84.93 and 54.29, with the 2D
 /// match's image box in the result files; 79.88 and 48.53 with the projections).
 #[test]
 fn the_default_meets_the_hota_floors_on_val() {

@@ -1161,11 +1161,26 @@ impl Tracker {
         match self.cfg.tracker.score_rule {
             ScoreRule::Reference if !confirmed => None,
             ScoreRule::Reference if decay_steps > 0 => {
-                Some(t.score / (2.0 * f64::from(decay_steps)))
+                Some(self.divided(t.score, 2.0 * f64::from(decay_steps)))
             }
             ScoreRule::Reference => Some(t.score),
             ScoreRule::HalveUnconfirmed if confirmed => Some(t.score),
-            ScoreRule::HalveUnconfirmed => Some(t.score / 2.0),
+            ScoreRule::HalveUnconfirmed => Some(self.divided(t.score, 2.0)),
+        }
+    }
+}
+
+impl Tracker {
+    /// A score divided by `by` ≥ 1, as the score rule divides (docs/algorithm.md §6): with a
+    /// fitted calibration the odds of the probability the score stands for are divided and put
+    /// back on the scale (`fit_logit`: `s − fit_spread · ln by`), so the score falls whatever
+    /// its sign — a negative `fit_logit` score halved would rise; uncalibrated, the score itself
+    /// (the reference's rule, on the detector's own scale).
+    fn divided(&self, score: f64, by: f64) -> f64 {
+        let t = &self.cfg.tracker;
+        match confidence::probability(t, score) {
+            Some(p) => t.calibrated(p / (p + (1.0 - p) * by)),
+            None => score / by,
         }
     }
 }
@@ -1774,6 +1789,41 @@ mod tests {
         let out = t.step(&frame(6, vec![car_at(30.0, car, 4.0)], vec![]));
         assert_eq!(out.len(), 1);
         assert_ne!(out[0].id, ids[0]);
+    }
+
+    /// With a fitted calibration the score rule divides the odds of the probability the score
+    /// stands for, so a decayed score falls whatever its sign and the two fitted scales agree;
+    /// uncalibrated it divides the score itself (the reference), which raises a negative one.
+    #[test]
+    fn the_score_decay_lowers_negative_scores_on_a_calibrated_scale() {
+        use crate::tracking::config::ScoreCalibration;
+        let decayed = |cal: ScoreCalibration, score: f64| {
+            let mut cfg = TrackerConfig::kitti_reference();
+            cfg.tracker.score_calibration = cal;
+            (cfg.tracker.fit_center, cfg.tracker.fit_spread) = (3.0, 2.0);
+            cfg.classes.get_mut("car").unwrap().det_score = -1e9;
+            let car = cfg.class_id("car").unwrap();
+            let mut t = Tracker::new(cfg, vec![camera()]);
+            // Born long ago in 2D (10): the first report is decayed by 2·(10 + 1 − 3) = 16.
+            t.step(&frame(0, vec![car_at(10.0, car, score)], vec![]))[0].score
+        };
+        // The reference: −1 / 16 rises above −1.
+        assert_eq!(decayed(ScoreCalibration::None, -1.0), -1.0 / 16.0);
+        // fit_logit: −1 is logit −2; the odds divided by 16 give logit −2 − ln 16.
+        let got = decayed(ScoreCalibration::FitLogit, -1.0);
+        let want = 3.0 + 2.0 * (-2.0 - 16f64.ln());
+        assert!((got - want).abs() < 1e-9, "{got} vs {want}");
+        assert!(got < -1.0);
+        let got = decayed(ScoreCalibration::FitLogit, 7.0);
+        assert!(
+            (got - (3.0 + 2.0 * (2.0 - 16f64.ln()))).abs() < 1e-9,
+            "{got}"
+        );
+        // fit: the quantile q = sigmoid(−2) decays to the same probability.
+        let q = 1.0 / (1.0 + 2f64.exp());
+        let got = decayed(ScoreCalibration::Fit, q);
+        let p = 1.0 / (1.0 + (2.0 + 16f64.ln()).exp());
+        assert!((got - p).abs() < 1e-12, "{got} vs {p}");
     }
 
     #[test]
