@@ -1,8 +1,10 @@
 //! How the tracker fares on detectors it was not tuned on (issue 10, item 3): the PointRCNN
 //! detections with their scores mapped to (a) sigmoid probabilities, (b) `3s + 20`, (c) the
-//! sigmoid cubed, and (d) 20 % of the boxes dropped and the centres moved by 0.2 m RMS.
+//! sigmoid cubed, (d) 20 % of the boxes dropped and the centres moved by 0.2 m RMS, and (e) the
+//! detector thresholded at its own 10 %, 30 % and 50 % score quantiles (each class's weakest
+//! boxes removed, as a detector that publishes only what passes a threshold).
 //! `cargo run --release --example detector_shift -- CONFIG SPLIT [key=value ...]` prints the
-//! 3D sAMOTA/MOTA per class for the original and each changed detector; `key=value` are
+//! 3D sAMOTA/MOTA (and sAMOTA without the score drift) per class for the original and each changed detector; `key=value` are
 //! TOML overrides of CONFIG (`tracker.score_calibration="fit"`). The changed folders are
 //! written under target/detector-shift/.
 
@@ -19,7 +21,14 @@ fn row(name: &str, r: &Report) -> String {
     let mut s = format!("| {name} |");
     for c in Class::ALL {
         match r.class(c).and_then(|c| c.kitti3d.as_ref()) {
-            Some(a) => s += &format!(" {:.2} / {:.2} |", 100.0 * a.samota, 100.0 * a.mota),
+            Some(a) => {
+                s += &format!(
+                    " {:.2} / {:.2} ({:.2}) |",
+                    100.0 * a.samota,
+                    100.0 * a.mota,
+                    100.0 * a.samota_without_drift
+                )
+            }
             None => s += " — |",
         }
     }
@@ -47,7 +56,9 @@ fn main() -> anyhow::Result<()> {
     let out = root.join("target/detector-shift");
     let seqs = split(split_name)?;
     println!("{config} {} on {split_name}", args[2..].join(" "));
-    println!("| detector | car sAMOTA / MOTA | pedestrian | cyclist |\n|---|---|---|---|");
+    println!(
+        "| detector | car sAMOTA / MOTA (sAMOTA without the drift) | pedestrian | cyclist |\n|---|---|---|---|"
+    );
     let (r, _) = track_and_evaluate(&original, &seqs, &cfg, &[])?;
     println!("{}", row("PointRCNN (logits)", &r));
     let mut changed: Vec<(String, PathBuf)> = Vec::new();
@@ -61,6 +72,12 @@ fn main() -> anyhow::Result<()> {
     let _ = std::fs::remove_dir_all(&dir);
     scales::write_degraded(&original.det3d, &dir, 7);
     changed.push(("20 % dropped, 0.2 m noise".into(), dir));
+    for q in [0.1, 0.3, 0.5] {
+        let dir = out.join(format!("thresholded-{q}"));
+        let _ = std::fs::remove_dir_all(&dir);
+        scales::write_thresholded(&original.det3d, &dir, q);
+        changed.push((format!("weakest {:.0} % cut", 100.0 * q), dir));
+    }
     for (name, dir) in changed {
         let src = Sources {
             det3d: dir,

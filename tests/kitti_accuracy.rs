@@ -6,11 +6,13 @@
 //! default (config/kitti.toml, chosen on train) a little under what it reached on val when it
 //! was chosen (car 95.85 / 91.91 — 96.66 without the protocol's score drift —, pedestrian
 //! 83.92 / 78.50 — the issue's 83 —, cyclist 79.62; since the score rule's decay acts on the
-//! odds, car 96.22 / 91.86 — 96.54 —, pedestrian 85.08 / 78.49), and HOTA car ≥ 80,
+//! odds, car 96.22 / 91.86 — 96.54 —, pedestrian 85.08 / 78.49; with fused_det_score car
+//! 96.54 / 92.00 — 96.72 —, pedestrian 85.08 / 79.00), and HOTA car ≥ 80,
 //! pedestrian ≥ 50 (issue 10's floors). And fusion is the
 //! point of the method: the 2D detections must improve car sAMOTA and MOTA over `--no-2d`.
 //! A degraded detector (20 % of the boxes dropped, 0.2 m centre noise) must cost the default
-//! less than it costs the AB3DMOT-like baseline (config/ab3dmot.toml), class by class.
+//! less than it costs the AB3DMOT-like baseline (config/ab3dmot.toml), class by class, and a
+//! detector that thresholds its own output must cost it little.
 
 mod common;
 
@@ -133,13 +135,14 @@ fn the_default_meets_its_floors_on_val() {
     assert!(cyc >= 0.94 && car >= 0.96, "cyclist {cyc}, car {car}");
 }
 
-/// HOTA with the output threshold chosen on train (`--min-score car=0.5,pedestrian=0.5`):
-/// the issue's floors, car ≥ 80 and pedestrian ≥ 50 (val: 84.93 and 54.29, with the 2D
+/// HOTA with the output threshold chosen on train (`--min-score car=-3,pedestrian=2`, since
+/// 2026-12-24; 0.5 for both before): the issue's floors, car ≥ 80 and pedestrian ≥ 50 (val:
+/// 85.45 and 54.07; with 0.5 before fused_det_score 84.93 and 54.29; with the 2D
 /// match's image box in the result files; 79.88 and 48.53 with the projections).
 #[test]
 fn the_default_meets_the_hota_floors_on_val() {
     let cfg = TrackerConfig::kitti();
-    let Some(rep) = run_scored(&cfg, None, "car=0.5,pedestrian=0.5") else {
+    let Some(rep) = run_scored(&cfg, None, "car=-3,pedestrian=2") else {
         return;
     };
     let h = |c: Class| 100.0 * rep.class(c).and_then(|c| c.kitti2d.as_ref()).unwrap().hota;
@@ -178,5 +181,41 @@ fn a_degraded_detector_costs_the_default_less_than_the_baseline() {
             ds < bs && dm < bm,
             "{c}: default {ds:.2}/{dm:.2}, baseline {bs:.2}/{bm:.2}"
         );
+    }
+}
+
+/// A detector that publishes only what passes its own threshold: the PointRCNN boxes with each
+/// class's weakest 10 % (and, for cars, 30 %) removed. A quantile score filter would drop the
+/// weakest part of what is left — real boxes; with `fused_det_score` the boxes RRC also sees
+/// pass, so the default loses at most 1.0 of sAMOTA without the drift and of MOTA (val: car
+/// +0.17 / −0.38 and pedestrian −0.07 / −0.16 at 10 %, car +0.21 / −0.81 at 30 %; the default
+/// before fused_det_score lost 2.17 pedestrian sAMOTA at 10 % and 1.84 car at 30 %).
+#[test]
+fn a_detector_thresholded_at_its_own_weakest_boxes_costs_the_default_little() {
+    let Some(data) = common::kitti_data() else {
+        return;
+    };
+    let cfg = TrackerConfig::kitti();
+    let drift_free = |rep: &Report, c: Class| {
+        let r = rep.class(c).and_then(|c| c.kitti3d.as_ref()).unwrap();
+        (100.0 * r.samota_without_drift, 100.0 * r.mota)
+    };
+    let original = run(&cfg).unwrap();
+    for (q, classes) in [
+        (0.1, &[Class::Car, Class::Pedestrian][..]),
+        (0.3, &[Class::Car][..]),
+    ] {
+        let dir = common::temp_dir(&format!("thresholded-{q}"));
+        let lines = common::scales::write_thresholded(&Sources::kitti(&data).det3d, &dir, q);
+        assert!(lines > 10_000, "{lines} lines");
+        let cut = run_with(&cfg, Some(&dir)).unwrap();
+        for &c in classes {
+            let ((s0, m0), (s1, m1)) = (drift_free(&original, c), drift_free(&cut, c));
+            eprintln!("{c}, weakest {q} cut: {s0:.2} / {m0:.2} -> {s1:.2} / {m1:.2}");
+            assert!(
+                s0 - s1 <= 1.0 && m0 - m1 <= 1.0,
+                "{c}, weakest {q} cut: {s0:.2} / {m0:.2} -> {s1:.2} / {m1:.2}"
+            );
+        }
     }
 }

@@ -108,6 +108,12 @@ pub enum MultiCameraFusion {
 pub struct ClassParams {
     /// A 3D detection is kept if `score > det_score`.
     pub det_score: f64,
+    /// A 3D detection that fusion pairs with a 2D box is kept if `score > fused_det_score`
+    /// (≤ `det_score`; default: `det_score`, the reference's single filter). Both detectors
+    /// seeing a box is evidence of its own, so a weaker 3D score may pass — and a detector whose
+    /// output is already thresholded loses fewer real boxes to a quantile threshold.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub fused_det_score: Option<f64>,
     /// A 2D detection is kept if `score > seg_score`.
     pub seg_score: f64,
     /// θ_fusion: a projected 3D box and a 2D box are fused when IoU ≥ this.
@@ -352,6 +358,15 @@ fn default_spread() -> f64 {
     1.0
 }
 
+impl ClassParams {
+    /// The 3D score filter before fusion: the weaker of `det_score` and `fused_det_score`.
+    pub fn det_score_before_fusion(&self) -> f64 {
+        self.fused_det_score
+            .unwrap_or(self.det_score)
+            .min(self.det_score)
+    }
+}
+
 impl TrackerParams {
     /// The score a detection of quantile `q` gets under the configured calibration.
     pub fn calibrated(&self, q: f64) -> f64 {
@@ -541,6 +556,17 @@ impl TrackerConfig {
                 return Err(ConfigError::invalid(
                     format!("classes.{name}.max_age"),
                     "must be ≥ 1",
+                ));
+            }
+            if let Some(f) = c.fused_det_score
+                && !(f.is_finite() && f <= c.det_score)
+            {
+                return Err(ConfigError::invalid(
+                    format!("classes.{name}.fused_det_score"),
+                    format!(
+                        "must be a finite number ≤ det_score ({}), is {f}",
+                        c.det_score
+                    ),
                 ));
             }
             if !c.fused_bonus.is_finite() {

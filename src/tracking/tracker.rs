@@ -525,23 +525,37 @@ impl Tracker {
             .collect();
         self.stats.rejected_detections += rejected;
         let params = &self.params;
-        dets3d.retain(|d| d.score > params[d.class.index()].det_score);
+        dets3d.retain(|d| d.score > params[d.class.index()].det_score_before_fusion());
         for v in &mut dets2d {
             v.retain(|d| d.score > params[d.class.index()].seg_score);
         }
         (dets3d, dets2d)
     }
 
-    /// Fusion (docs/algorithm.md §1), in the ego frame where the cameras are calibrated.
+    /// Fusion (docs/algorithm.md §1), in the ego frame where the cameras are calibrated; then
+    /// the 3D-only instances below `det_score` are dropped (§0: fused ones pass with
+    /// `fused_det_score`).
     fn fusion(&self, frame: &Frame) -> Vec<Instance> {
-        fuse(
+        let mut instances = fuse(
             &frame.dets3d,
             &frame.dets2d,
             &self.cameras,
             &self.params,
             self.cfg.tracker.matching,
             self.cfg.tracker.multi_camera_fusion,
-        )
+        );
+        self.drop_weak_unfused(&mut instances, &frame.dets3d);
+        instances
+    }
+
+    /// Drops the instances with only a 3D box whose score does not pass `det_score` (they
+    /// were kept for fusion by a weaker `fused_det_score`).
+    fn drop_weak_unfused(&self, instances: &mut Vec<Instance>, dets3d: &[Detection3D]) {
+        let params = &self.params;
+        instances.retain(|i| match (i.det3d, i.det2d) {
+            (Some(d), None) => dets3d[d].score > params[i.class.index()].det_score,
+            _ => true,
+        });
     }
 
     /// Prediction (docs/algorithm.md §2, §6): every track's filter predicts to this frame's
@@ -1369,6 +1383,41 @@ mod tests {
         assert_eq!(scores(0.0, true), vec![5.0, 6.0, 7.0]);
         assert_eq!(scores(2.5, true), vec![7.5, 8.5, 9.5]);
         assert_eq!(scores(2.5, false), vec![5.0, 6.0, 7.0]);
+    }
+
+    /// `fused_det_score` lets a 3D detection below `det_score` through when fusion pairs it
+    /// with a 2D box; an unfused one below `det_score` is dropped either way.
+    #[test]
+    fn a_weak_fused_detection_passes_fused_det_score_only() {
+        let tracks = |fused_det_score: Option<f64>, with_2d: bool| {
+            let mut cfg = TrackerConfig::kitti_reference();
+            let car = cfg.class_id("car").unwrap();
+            let p = cfg.classes.get_mut("car").unwrap();
+            (p.det_score, p.fused_det_score) = (0.0, fused_det_score);
+            cfg.validate().unwrap();
+            let mut t = Tracker::new(cfg, vec![camera()]);
+            // A weak box (score −1) and, 15 m further, a strong one without 2D.
+            let weak = car_at(20.0, car, -1.0);
+            let strong = car_at(35.0, car, 5.0);
+            let d2 = (camera().project_box(&weak.bbox))
+                .filter(|_| with_2d)
+                .map(|b| Detection2D::new(b, car, 0.9));
+            t.step(&frame(0, vec![weak, strong], d2.into_iter().collect()));
+            t.tracks().len()
+        };
+        assert_eq!(tracks(None, true), 1, "the reference: one filter for all");
+        assert_eq!(tracks(Some(-2.0), true), 2, "fused: kept");
+        assert_eq!(
+            tracks(Some(-0.5), true),
+            1,
+            "fused, but below fused_det_score"
+        );
+        assert_eq!(tracks(Some(-2.0), false), 1, "unfused: det_score");
+        // Above det_score it would filter fused boxes harder than unfused ones: refused.
+        let mut cfg = TrackerConfig::kitti_reference();
+        cfg.classes.get_mut("car").unwrap().fused_det_score = Some(1.0);
+        let e = cfg.validate().unwrap_err().to_string();
+        assert!(e.contains("classes.car.fused_det_score"), "{e}");
     }
 
     #[test]

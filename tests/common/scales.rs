@@ -1,6 +1,7 @@
 //! Detectors on other score scales, made from the PointRCNN detections: every
 //! `<class>/NNNN.txt` of a comma-format folder (`frame,type,x1,y1,x2,y2,score,...`) copied
-//! with its score column changed, or with boxes dropped and moved (issue 10, item 3).
+//! with its score column changed, with boxes dropped and moved (issue 10, item 3), or cut at a
+//! score as a detector that thresholds its own output.
 
 use std::path::Path;
 
@@ -79,5 +80,34 @@ pub fn write_degraded(src: &Path, out: &Path, seed: u64) -> usize {
             p[k] = format!("{:.4}", v + g * 0.2 / std::f64::consts::SQRT_2);
         }
         Some(p.join(","))
+    })
+}
+
+/// The folder with each class's boxes scoring at most its `q`-quantile dropped (`q` in [0, 1)):
+/// a detector that publishes only what passes its own threshold. Classes are told apart by
+/// the type column.
+pub fn write_thresholded(src: &Path, out: &Path, q: f64) -> usize {
+    let fields = |l: &str| -> (String, f64) {
+        let p: Vec<&str> = l.split(',').collect();
+        (p[1].trim().to_string(), p[6].trim().parse().unwrap())
+    };
+    let mut by_type: std::collections::HashMap<String, Vec<f64>> = Default::default();
+    copy_lines(src, &out.join("scan"), |l| {
+        let (t, s) = fields(l);
+        by_type.entry(t).or_default().push(s);
+        None
+    });
+    std::fs::remove_dir_all(out.join("scan")).unwrap();
+    let cut: std::collections::HashMap<String, f64> = by_type
+        .into_iter()
+        .map(|(t, mut v)| {
+            v.sort_by(f64::total_cmp);
+            let k = ((v.len() as f64 * q) as usize).min(v.len() - 1);
+            (t, v[k])
+        })
+        .collect();
+    copy_lines(src, out, |l| {
+        let (t, s) = fields(l);
+        (s > cut[&t]).then(|| l.to_string())
     })
 }
