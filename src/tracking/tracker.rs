@@ -5,7 +5,7 @@
 use crate::tracking::association::{Affinity, match_pairs};
 use crate::tracking::confidence::{self, Confidence};
 use crate::tracking::config::{
-    ClassParams, FirstStageMetric, ScoreModel, ScoreRule, TrackerConfig,
+    ClassParams, FirstStageMetric, ScoreCalibration, ScoreModel, ScoreRule, TrackerConfig,
 };
 use crate::tracking::detection::{ClassId, Detection2D, Detection3D};
 use crate::tracking::fusion::{Instance, fuse};
@@ -1182,19 +1182,22 @@ impl Tracker {
             ScoreRule::HalveUnconfirmed => Some(self.divided(t.score, 2.0)),
         }
     }
-}
 
-impl Tracker {
     /// A score divided by `by` ≥ 1, as the score rule divides (docs/algorithm.md §6): with a
-    /// fitted calibration the odds of the probability the score stands for are divided and put
-    /// back on the scale (`fit_logit`: `s − fit_spread · ln by`), so the score falls whatever
-    /// its sign — a negative `fit_logit` score halved would rise; uncalibrated, the score itself
-    /// (the reference's rule, on the detector's own scale).
+    /// fitted calibration the odds of the probability the score stands for are divided
+    /// (`fit_logit`: `s − fit_spread · ln by`, on the logit itself; `fit`: `p / (p + (1 − p) ·
+    /// by)`, `p` clamped to [0, 1]), so the score falls whatever its sign — a negative
+    /// `fit_logit` score halved would rise; uncalibrated, the score itself (the reference's
+    /// rule, on the detector's own scale).
     fn divided(&self, score: f64, by: f64) -> f64 {
         let t = &self.cfg.tracker;
-        match confidence::probability(t, score) {
-            Some(p) => t.calibrated(p / (p + (1.0 - p) * by)),
-            None => score / by,
+        match t.score_calibration {
+            ScoreCalibration::FitLogit => score - t.fit_spread * by.ln(),
+            ScoreCalibration::Fit => {
+                let p = score.clamp(0.0, 1.0);
+                p / (p + (1.0 - p) * by)
+            }
+            ScoreCalibration::None => score / by,
         }
     }
 }
@@ -1845,7 +1848,6 @@ mod tests {
     /// uncalibrated it divides the score itself (the reference), which raises a negative one.
     #[test]
     fn the_score_decay_lowers_negative_scores_on_a_calibrated_scale() {
-        use crate::tracking::config::ScoreCalibration;
         let decayed = |cal: ScoreCalibration, score: f64| {
             let mut cfg = TrackerConfig::kitti_reference();
             cfg.tracker.score_calibration = cal;
@@ -1873,6 +1875,11 @@ mod tests {
         let got = decayed(ScoreCalibration::Fit, q);
         let p = 1.0 / (1.0 + (2.0 + 16f64.ln()).exp());
         assert!((got - p).abs() < 1e-12, "{got} vs {p}");
+        // Scores from the wire need not be on the scale: still finite, still lower.
+        let got = decayed(ScoreCalibration::FitLogit, -1e8);
+        assert!(got.is_finite() && got < -1e8, "{got}");
+        let got = decayed(ScoreCalibration::Fit, 3.0);
+        assert!((0.0..=1.0).contains(&got), "{got}");
     }
 
     #[test]
