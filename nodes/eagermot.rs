@@ -464,19 +464,31 @@ fn track_nuscenes_cmd(a: TrackArgs) -> Result<()> {
     Ok(())
 }
 
+/// The KITTI layout of `data`, its detection folders replaced where given; no 2D when the
+/// configuration does not use it.
+fn kitti_sources(
+    data: &std::path::Path,
+    det3d: Option<&PathBuf>,
+    det2d: Option<&PathBuf>,
+    cfg: &TrackerConfig,
+) -> Sources {
+    let mut sources = Sources::kitti(data);
+    if let Some(d) = det3d {
+        sources.det3d = d.clone();
+    }
+    if let Some(d) = det2d {
+        sources.det2d = Some(d.clone());
+    }
+    if !cfg.tracker.use_2d {
+        sources.det2d = None;
+    }
+    sources
+}
+
 fn track_kitti_cmd(a: TrackArgs) -> Result<()> {
     let data = one_data_dir("kitti", &a.data)?;
     let config = load_config(&a)?;
-    let mut sources = Sources::kitti(&data);
-    if let Some(d) = a.det3d {
-        sources.det3d = d;
-    }
-    if let Some(d) = a.det2d {
-        sources.det2d = Some(d);
-    }
-    if !config.tracker.use_2d {
-        sources.det2d = None;
-    }
+    let sources = kitti_sources(&data, a.det3d.as_ref(), a.det2d.as_ref(), &config);
     let min_score = eagermot::app::offline::kitti::parse_min_score(&a.min_score, &config)?;
     let opts = TrackOptions {
         min_score,
@@ -789,6 +801,13 @@ struct TuneArgs {
     /// Write only tracks scoring at least this, per class (matters for `hota`).
     #[arg(long, default_value = "")]
     min_score: String,
+    /// `kitti`: 3D detections laid out as `<class>/NNNN.txt` (default
+    /// `<data>/detections/pointrcnn`): your own detector's.
+    #[arg(long)]
+    det3d: Option<PathBuf>,
+    /// `kitti`: 2D detections laid out as `<class>/NNNN.txt` (default `<data>/detections/rrc`).
+    #[arg(long)]
+    det2d: Option<PathBuf>,
     /// Start no point after this many ...
     #[arg(long, default_value_t = 200)]
     max_points: usize,
@@ -991,10 +1010,7 @@ fn tune(dataset: &str, a: TuneArgs) -> Result<()> {
             eagermot::app::tune::tune(
                 &opts,
                 |cfg| {
-                    let mut sources = Sources::kitti(&data);
-                    if !cfg.tracker.use_2d {
-                        sources.det2d = None;
-                    }
+                    let sources = kitti_sources(&data, a.det3d.as_ref(), a.det2d.as_ref(), cfg);
                     let min = eagermot::app::offline::kitti::parse_min_score(&a.min_score, cfg)?;
                     Ok(eagermot::app::offline::kitti::track_and_evaluate(
                         &sources, &seqs, cfg, &min,

@@ -172,3 +172,61 @@ fn coordinate_search_budget_and_objective_take_effect() {
     assert_eq!(mota.points[0].score, want);
     assert_ne!(mota.points[0].score, grid.points[0].score);
 }
+
+/// `--det3d` and `--det2d` tune on the user's own detections: the score the written
+/// configuration names is the evaluator's on those folders, not on the default ones.
+#[test]
+fn tune_reads_the_detections_given_by_det3d_and_det2d() {
+    let Some(data) = common::kitti_data() else {
+        return;
+    };
+    let dir = common::temp_dir("tune-det");
+    let default = Sources::kitti(&data);
+    let det3d = dir.join("det3d");
+    assert!(common::scales::write_thresholded(&default.det3d, &det3d, 0.5) > 1000);
+    // Every other 2D box.
+    let det2d = dir.join("det2d");
+    let mut k = 0;
+    common::scales::copy_lines(default.det2d.as_ref().unwrap(), &det2d, |l| {
+        k += 1;
+        (k % 2 == 0).then(|| l.to_string())
+    });
+    let out = dir.join("best.toml");
+    let run = Command::new(BIN)
+        .args(["tune", "kitti", "--data"])
+        .arg(&data)
+        .args(["--split", "0000,0003", "--param", "classes.car.max_age=3"])
+        .args(["--classes", "car", "--quiet", "--det3d"])
+        .arg(&det3d)
+        .arg("--det2d")
+        .arg(&det2d)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let text = std::fs::read_to_string(&out).unwrap();
+    let cfg = TrackerConfig::from_file(&out).unwrap();
+    let seqs: Vec<String> = SEQS.iter().map(|s| s.to_string()).collect();
+    let samota = |src: &Sources| {
+        let r = track_and_evaluate(src, &seqs, &cfg, &[]).unwrap().0;
+        r.class(Class::Car)
+            .unwrap()
+            .kitti3d
+            .as_ref()
+            .unwrap()
+            .samota
+    };
+    let own = samota(&Sources {
+        det3d,
+        det2d: Some(det2d),
+        ..default.clone()
+    });
+    let theirs = samota(&default);
+    assert!((own - theirs).abs() > 1e-3, "{own} vs {theirs}");
+    assert!(text.contains(&format!("= {own:.4}")), "{text} vs {own}");
+}
