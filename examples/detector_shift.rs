@@ -4,9 +4,10 @@
 //! detector thresholded at its own 10 %, 30 % and 50 % score quantiles (each class's weakest
 //! boxes removed, as a detector that publishes only what passes a threshold).
 //! `cargo run --release --example detector_shift -- CONFIG SPLIT [key=value ...]` prints the
-//! 3D sAMOTA/MOTA (and sAMOTA without the score drift) per class for the original and each changed detector; `key=value` are
-//! TOML overrides of CONFIG (`tracker.score_calibration="fit"`). The changed folders are
-//! written under target/detector-shift/.
+//! 3D sAMOTA/MOTA (and sAMOTA without the score drift) per class for the original and each
+//! changed detector; `key=value` are TOML overrides of CONFIG
+//! (`tracker.score_calibration="fit"`). The changed folders are written under
+//! target/detector-shift/.
 
 #[path = "../tests/common/scales.rs"]
 mod scales;

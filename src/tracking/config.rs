@@ -203,6 +203,73 @@ fn default_edge_sigma() -> f64 {
     0.05
 }
 
+/// The settings of class `name` checked, its image settings included (its Kalman numbers are
+/// checked merged with `[kalman]`, by the caller); the error names the field.
+fn check_class(name: &str, c: &ClassParams) -> std::result::Result<(), ConfigError> {
+    for (field, v) in [
+        ("det_score", c.det_score),
+        ("seg_score", c.seg_score),
+        ("fusion_iou", c.fusion_iou),
+        ("first_stage_threshold", c.first_stage_threshold),
+        ("second_stage_iou", c.second_stage_iou),
+        ("fused_bonus", c.fused_bonus),
+    ] {
+        if !v.is_finite() {
+            return Err(ConfigError::invalid(
+                format!("classes.{name}.{field}"),
+                "must be finite",
+            ));
+        }
+    }
+    for (field, v) in [
+        ("fusion_iou", c.fusion_iou),
+        ("second_stage_iou", c.second_stage_iou),
+    ] {
+        if !(0.0..=1.0).contains(&v) {
+            return Err(ConfigError::invalid(
+                format!("classes.{name}.{field}"),
+                format!("is an IoU in [0, 1], is {v}"),
+            ));
+        }
+    }
+    if c.first_stage_threshold < 0.0 {
+        return Err(ConfigError::invalid(
+            format!("classes.{name}.first_stage_threshold"),
+            "must be ≥ 0",
+        ));
+    }
+    if c.report_coasting >= c.max_age {
+        return Err(ConfigError::invalid(
+            format!("classes.{name}.report_coasting"),
+            format!(
+                "must be < max_age (a track unmatched for max_age frames is dead), is {}",
+                c.report_coasting
+            ),
+        ));
+    }
+    if c.max_age == 0 {
+        return Err(ConfigError::invalid(
+            format!("classes.{name}.max_age"),
+            "must be ≥ 1",
+        ));
+    }
+    if let Some(f) = c.fused_det_score
+        && !(f.is_finite() && f <= c.det_score)
+    {
+        return Err(ConfigError::invalid(
+            format!("classes.{name}.fused_det_score"),
+            format!(
+                "must be a finite number ≤ det_score ({}), is {f}",
+                c.det_score
+            ),
+        ));
+    }
+    if let Some(i) = &c.image {
+        check_image(name, i)?;
+    }
+    Ok(())
+}
+
 /// The image settings of class `name` checked; the error names the field.
 fn check_image(name: &str, i: &ImageTracks) -> std::result::Result<(), ConfigError> {
     let at = |f: &str| format!("classes.{name}.image.{f}");
@@ -512,72 +579,7 @@ impl TrackerConfig {
             ));
         }
         for (name, c) in &self.classes {
-            for (field, v) in [
-                ("det_score", c.det_score),
-                ("seg_score", c.seg_score),
-                ("fusion_iou", c.fusion_iou),
-                ("first_stage_threshold", c.first_stage_threshold),
-                ("second_stage_iou", c.second_stage_iou),
-            ] {
-                if !v.is_finite() {
-                    return Err(ConfigError::invalid(
-                        format!("classes.{name}.{field}"),
-                        "must be finite",
-                    ));
-                }
-            }
-            for (field, v) in [
-                ("fusion_iou", c.fusion_iou),
-                ("second_stage_iou", c.second_stage_iou),
-            ] {
-                if !(0.0..=1.0).contains(&v) {
-                    return Err(ConfigError::invalid(
-                        format!("classes.{name}.{field}"),
-                        format!("is an IoU in [0, 1], is {v}"),
-                    ));
-                }
-            }
-            if c.first_stage_threshold < 0.0 {
-                return Err(ConfigError::invalid(
-                    format!("classes.{name}.first_stage_threshold"),
-                    "must be ≥ 0",
-                ));
-            }
-            if c.report_coasting >= c.max_age {
-                return Err(ConfigError::invalid(
-                    format!("classes.{name}.report_coasting"),
-                    format!(
-                        "must be < max_age (a track unmatched for max_age frames is dead), is {}",
-                        c.report_coasting
-                    ),
-                ));
-            }
-            if c.max_age == 0 {
-                return Err(ConfigError::invalid(
-                    format!("classes.{name}.max_age"),
-                    "must be ≥ 1",
-                ));
-            }
-            if let Some(f) = c.fused_det_score
-                && !(f.is_finite() && f <= c.det_score)
-            {
-                return Err(ConfigError::invalid(
-                    format!("classes.{name}.fused_det_score"),
-                    format!(
-                        "must be a finite number ≤ det_score ({}), is {f}",
-                        c.det_score
-                    ),
-                ));
-            }
-            if !c.fused_bonus.is_finite() {
-                return Err(ConfigError::invalid(
-                    format!("classes.{name}.fused_bonus"),
-                    format!("must be a finite number, is {}", c.fused_bonus),
-                ));
-            }
-            if let Some(i) = &c.image {
-                check_image(name, i)?;
-            }
+            check_class(name, c)?;
         }
         Ok(())
     }
